@@ -1,0 +1,33 @@
+# Two commands on a fresh machine: `make demo` (the paper scenario, recorded and
+# summarised) and `make test` (all tests). Both bootstrap .venv/ on their own.
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+PACKAGES := aff_common aff_sim aff_sensors aff_guidance aff_autopilot
+STAMP := $(VENV)/.installed
+
+.PHONY: demo test bench venv clean
+
+venv: $(STAMP)
+
+# Rebuilt only when the pins or a package's metadata change (idempotent).
+$(STAMP): requirements.lock $(foreach p,$(PACKAGES),ros2_ws/src/$(p)/setup.py ros2_ws/src/$(p)/package.xml)
+	@echo "[setup] creating $(VENV) with pinned dependencies (first run: about a minute)"
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	@$(PY) -m pip install --quiet --disable-pip-version-check -r requirements.lock
+	@$(PY) -m pip install --quiet --disable-pip-version-check --no-deps \
+		$(foreach p,$(PACKAGES),-e ros2_ws/src/$(p))
+	@touch $(STAMP)
+	@echo "[setup] ready: $(VENV)/bin/aff-sitl"
+
+demo: $(STAMP)
+	@$(VENV)/bin/aff-sitl demo
+
+test: $(STAMP)
+	@$(PY) -m pytest
+
+bench: $(STAMP)
+	@$(PY) bench/bench_rtf.py
+
+clean:
+	rm -rf $(VENV) runs build install log

@@ -1,0 +1,1 @@
+"""Autopilot: trajectory tracking for the point-mass plant (helicopter autopilot later)."""

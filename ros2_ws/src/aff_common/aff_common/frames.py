@@ -1,0 +1,140 @@
+"""
+Frames and attitude math shared by every package (numpy only, no ROS).
+
+Conventions
+-----------
+* Quaternions are ``[w, x, y, z]`` (scalar first), Hamilton product, and rotate
+  vectors from the body frame to the world frame: ``v_world = q * v_body * q^-1``.
+  ROS messages use ``(x, y, z, w)``; only the node conversion modules reorder.
+* World frames: ``map`` ENU on the wire (REP 103), NED inside the helicopter model
+  and autopilot. Body frames: FLU on the wire, FRD inside.
+* Euler angles are ZYX (yaw, pitch, roll) as in aerospace use. In NED/FRD the yaw
+  is the compass heading (0 = North, positive clockwise seen from above); in
+  ENU/FLU the yaw is measured from East, counter-clockwise (REP 103).
+  ``heading_ned = pi/2 - yaw_enu``.
+"""
+
+import numpy as np
+
+# The ENU <-> NED (and FLU <-> FRD) swap is its own inverse.
+_ENU_NED = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+_FLU_FRD = np.diag([1.0, -1.0, -1.0])
+
+
+def enu_to_ned(v):
+    """Convert a vector (or an (N, 3) array of them) between ENU and NED; self-inverse."""
+    return np.asarray(v, dtype=float) @ _ENU_NED.T
+
+
+ned_to_enu = enu_to_ned
+
+
+def flu_to_frd(v):
+    """Convert a body vector between FLU and FRD; self-inverse."""
+    return np.asarray(v, dtype=float) @ _FLU_FRD.T
+
+
+frd_to_flu = flu_to_frd
+
+
+def quat_multiply(q1, q2):
+    """Return the Hamilton product ``q1 * q2`` of two ``[w, x, y, z]`` quaternions."""
+    w1, x1, y1, z1 = q1
+    w2, x2, y2, z2 = q2
+    return np.array([
+        w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+        w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+        w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+        w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+    ])
+
+
+def quat_conjugate(q):
+    """Return the conjugate (the inverse of a unit quaternion)."""
+    return np.array([q[0], -q[1], -q[2], -q[3]])
+
+
+def quat_normalize(q):
+    """Return ``q`` scaled to unit norm, with a non-negative scalar part."""
+    q = np.asarray(q, dtype=float)
+    q = q / np.linalg.norm(q)
+    return -q if q[0] < 0.0 else q
+
+
+def quat_to_dcm(q):
+    """
+    Return the rotation matrix ``C`` with ``v_world = C @ v_body``.
+
+    Parameters
+    ----------
+    q : array_like, shape (4,)
+        Unit quaternion ``[w, x, y, z]``, body -> world.
+
+    """
+    w, x, y, z = q
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def quat_from_euler(roll, pitch, yaw):
+    """Return the ``[w, x, y, z]`` quaternion of ZYX Euler angles [rad]."""
+    cr, sr = np.cos(roll / 2), np.sin(roll / 2)
+    cp, sp = np.cos(pitch / 2), np.sin(pitch / 2)
+    cy, sy = np.cos(yaw / 2), np.sin(yaw / 2)
+    return np.array([
+        cr * cp * cy + sr * sp * sy,
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+    ])
+
+
+def quat_to_euler(q):
+    """Return ZYX Euler angles ``(roll, pitch, yaw)`` [rad] of a unit quaternion."""
+    w, x, y, z = q
+    roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
+    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return roll, pitch, yaw
+
+
+def quat_rotate(q, v):
+    """Rotate body vector ``v`` into the world frame with quaternion ``q``."""
+    return quat_to_dcm(q) @ np.asarray(v, dtype=float)
+
+
+# The constant rotation between the ENU/FLU and NED/FRD attitude conventions:
+# q_enu_flu = Q_ENU_NED * q_ned_frd * Q_FLU_FRD (both are 180-degree rotations).
+_Q_ENU_NED = np.array([0.0, np.sqrt(0.5), np.sqrt(0.5), 0.0])
+_Q_FLU_FRD = np.array([0.0, 1.0, 0.0, 0.0])
+
+
+def quat_ned_frd_to_enu_flu(q):
+    """Convert a body(FRD)->NED attitude quaternion to body(FLU)->ENU."""
+    return quat_normalize(quat_multiply(quat_multiply(_Q_ENU_NED, q), _Q_FLU_FRD))
+
+
+def quat_enu_flu_to_ned_frd(q):
+    """Convert a body(FLU)->ENU attitude quaternion to body(FRD)->NED."""
+    return quat_normalize(quat_multiply(quat_multiply(_Q_ENU_NED, q), _Q_FLU_FRD))
+
+
+def yaw_enu_to_heading(yaw_enu):
+    """Convert an ENU yaw (from East, CCW) to a NED heading (from North, CW) [rad]."""
+    return np.pi / 2 - yaw_enu
+
+
+heading_to_yaw_enu = yaw_enu_to_heading
+
+
+def wrap_angle(a):
+    """Wrap an angle (or an array of them) to [-pi, pi) [rad]."""
+    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
+
+
+def unwrap_near(angle, reference):
+    """Return ``angle`` shifted by a multiple of 2 pi to lie within pi of ``reference``."""
+    return reference + wrap_angle(angle - reference)

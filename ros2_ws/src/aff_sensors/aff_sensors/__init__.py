@@ -1,0 +1,1 @@
+"""Simulated passive line-of-sight range/angle sensor and own-ship navigation."""

@@ -1,0 +1,28 @@
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'aff_sensors'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*.yaml')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='AFF SITL developers',
+    maintainer_email='aff-sitl@example.org',
+    description='Simulated passive line-of-sight range/angle sensor and own-ship navigation.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'los_sensor_node = aff_sensors.los_sensor_node:main',
+            'navigation_node = aff_sensors.navigation_node:main',
+        ],
+    },
+)

@@ -1,0 +1,30 @@
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'aff_sim'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*.yaml')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='AFF SITL developers',
+    maintainer_email='aff-sitl@example.org',
+    description='Leader trajectory, follower plant (point mass and 6-DOF helicopter), MCAP recorder and the aff-sitl orchestrator.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'leader_node = aff_sim.leader_node:main',
+            'plant_node = aff_sim.plant_node:main',
+            'recorder_node = aff_sim.recorder_node:main',
+            'aff-sitl = aff_sim.cli:main',
+        ],
+    },
+)
