@@ -333,7 +333,7 @@ class LeaderTrajectory:
         )
 
     def phase(self, t):
-        """Return the phase name at ``t`` [s]: 'rest', 'accelerate', 'decelerate', 'straight', 'turn'."""
+        """Return the phase at ``t`` [s]: rest, accelerate, decelerate, straight or turn."""
         i = self._locate(t)
         return 'rest' if i is None else self.scenario.segments[i].phase
 
