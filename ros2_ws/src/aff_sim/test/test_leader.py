@@ -97,11 +97,13 @@ def test_matches_numerical_unicycle_integration():
         s = traj.state(t)
         return [s.speed * math.cos(x[2]), s.speed * math.sin(x[2]), s.yaw_rate]
 
-    sol = solve_ivp(rhs, (0.0, 200.0), [10.0, -5.0, 0.3], rtol=1e-10, atol=1e-10,
-                    max_step=0.05, t_eval=[60.0, 110.0, 200.0])
-    for k, t in enumerate(sol.t):
-        np.testing.assert_allclose(traj.state(t).position_ned[:2], sol.y[:2, k], atol=1e-5)
-        assert wrap_angle(traj.state(t).heading - sol.y[2, k]) == pytest.approx(0.0, abs=1e-6)
+    # Integrate segment by segment so that the integrator never steps over a kink.
+    x = np.array([10.0, -5.0, 0.3])
+    for start, end, _ in traj.segments_table():
+        x = solve_ivp(rhs, (start, end), x, method='DOP853', rtol=1e-12, atol=1e-12).y[:, -1]
+        s = traj.state(end)
+        np.testing.assert_allclose(s.position_ned[:2], x[:2], atol=1e-7)
+        assert wrap_angle(s.heading - x[2]) == pytest.approx(0.0, abs=1e-10)
 
 
 def test_rests_before_start_and_after_the_end(box):
