@@ -1,0 +1,161 @@
+"""
+Single-hidden-layer (SHL) neural network and its adaptive update law, ROS-free.
+
+Shared by the guidance law (Moon et al. 2007, Eqs. 10-12: 6 inputs, 8 sigmoids, 1 output)
+and the adaptive autopilot (Johnson & Kannan 2005: 18-5-7).
+
+Conventions
+-----------
+* Input ``mu`` (``n_in``,) **includes the input bias b1 = 1 as its first element**, as in the
+  paper's Eq. 11 ``mu = [1, u_d, y_d]`` and the autopilot's 18 inputs. The network does not
+  prepend it; :func:`with_bias` builds such a vector. Row 0 of ``V`` therefore holds the
+  hidden-layer thresholds.
+* ``V`` has shape (``n_in``, ``n_h``); ``W`` has shape (``n_h + 1``, ``n_out``); row 0 of ``W``
+  multiplies the hidden bias b2 = 1, which is prepended to the sigmoid outputs:
+  ``sigma_bar = [1, sigma_1 .. sigma_nh]``.
+* Output ``y = W^T sigma_bar(V^T mu)``, sigmoids ``sigma_i(z) = 1 / (1 + exp(-a_i z))``
+  with per-neuron activation potentials ``a_i``.
+* Update law (explicit Euler over ``dt``), with ``r`` (``n_out``,) the training signal supplied
+  by the caller (guidance: the scalar ``2 e~ P B``; autopilot: ``e^T P B``) and ``damping_w``,
+  ``damping_v`` the sigma-modification (constant ``k``) or e-modification (``kappa |e|``) factors::
+
+      Wdot = -Gamma_W [(sigma_bar - sigma' V^T mu) r^T + damping_w W]
+      Vdot = -Gamma_V [mu r^T W^T sigma' + damping_v V]
+
+  The sign convention of ``r`` is the caller's business (see the guidance law's Eq. 12 note).
+"""
+
+import numpy as np
+from scipy.linalg import solve_continuous_lyapunov
+from scipy.special import expit
+
+
+def with_bias(x):
+    """Return ``[1, x...]`` (the b1 bias prepended), as a float array."""
+    return np.concatenate(([1.0], np.asarray(x, dtype=float).ravel()))
+
+
+def lyapunov_p(a, q):
+    """
+    Solve ``A^T P + P A = -Q`` for the symmetric P (paper Eq. 13).
+
+    Parameters
+    ----------
+    a : array_like, shape (n, n) or scalar
+        Hurwitz error-dynamics matrix ``A``.
+    q : array_like, shape (n, n) or scalar
+        Positive definite ``Q``.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, n)
+        ``P``; for a scalar ``A = -alpha`` this is ``Q / (2 alpha)``.
+
+    """
+    a = np.atleast_2d(np.asarray(a, dtype=float))
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    # scipy solves a X + X a^H = q; pass a = A^T, q = -Q.
+    p = solve_continuous_lyapunov(a.T, -q)
+    return 0.5 * (p + p.T)
+
+
+class ShlNetwork:
+    """
+    SHL NN ``y = W^T sigma_bar(V^T mu)`` with sigmoid hidden layer and adaptive update.
+
+    Parameters
+    ----------
+    n_in : int
+        Input size **including** the bias element ``mu[0] = 1``.
+    activation : array_like, shape (n_h,)
+        Activation potentials ``a_i`` > 0 of the hidden sigmoids; use distinct values
+        (with ``V(0) = 0`` identical ones keep the neurons identical forever).
+    n_out : int
+        Output size.
+    gamma_w, gamma_v : float
+        Learning rates ``Gamma_W``, ``Gamma_V`` (scalars). Units follow the caller's ``r``
+        and output units (``Gamma_V`` scales with 1/length^2 when outputs are lengths/s).
+    w_norm_max, v_norm_max : float, optional
+        Frobenius-norm bounds applied after each update (projection by scaling); ``None`` or
+        0 means unbounded.
+    w0, v0 : array_like, optional
+        Initial weights; zeros by default (the network starts with zero output).
+
+    """
+
+    def __init__(self, n_in, activation, n_out=1, gamma_w=1.0, gamma_v=1.0,
+                 w_norm_max=None, v_norm_max=None, w0=None, v0=None):
+        self.a = np.asarray(activation, dtype=float).ravel()
+        self.n_in = int(n_in)
+        self.n_h = self.a.size
+        self.n_out = int(n_out)
+        self.gamma_w = float(gamma_w)
+        self.gamma_v = float(gamma_v)
+        self.w_norm_max = w_norm_max or None
+        self.v_norm_max = v_norm_max or None
+        self.W = (np.zeros((self.n_h + 1, self.n_out)) if w0 is None
+                  else np.array(w0, dtype=float).reshape(self.n_h + 1, self.n_out))
+        self.V = (np.zeros((self.n_in, self.n_h)) if v0 is None
+                  else np.array(v0, dtype=float).reshape(self.n_in, self.n_h))
+
+    def sigma_bar(self, z):
+        """Return ``[1, sigma_1(z_1) .. sigma_nh(z_nh)]`` (``n_h + 1``,)."""
+        return np.concatenate(([1.0], expit(self.a * np.asarray(z, dtype=float))))
+
+    def sigma_prime(self, z):
+        """
+        Return the Jacobian ``d sigma_bar / d z``, shape (``n_h + 1``, ``n_h``).
+
+        The first row (the b2 bias) is zero; below it ``diag(a_i s_i (1 - s_i))``.
+
+        """
+        s = expit(self.a * np.asarray(z, dtype=float))
+        return np.vstack((np.zeros(self.n_h), np.diag(self.a * s * (1.0 - s))))
+
+    def output(self, mu):
+        """Return ``y = W^T sigma_bar(V^T mu)`` (``n_out``,) for input ``mu`` (``n_in``,)."""
+        mu = np.asarray(mu, dtype=float)
+        return self.W.T @ self.sigma_bar(self.V.T @ mu)
+
+    def update(self, mu, r, dt, damping_w=0.0, damping_v=0.0):
+        """
+        Advance the weights by one explicit-Euler step of the update law.
+
+        Parameters
+        ----------
+        mu : array_like, shape (n_in,)
+            Input with ``mu[0] = 1``, the same one used for the output of this step.
+        r : array_like, shape (n_out,) or scalar
+            Training signal (the caller's ``2 e~ P B`` or ``e^T P B``).
+        dt : float
+            Step [s].
+        damping_w, damping_v : float
+            Sigma-modification gains ``k_W``, ``k_V`` or e-modification ``kappa |e|``.
+
+        """
+        mu = np.asarray(mu, dtype=float)
+        r = np.atleast_1d(np.asarray(r, dtype=float))
+        z = self.V.T @ mu
+        sb = self.sigma_bar(z)
+        sp = self.sigma_prime(z)
+        w_dot = -self.gamma_w * (np.outer(sb - sp @ z, r) + damping_w * self.W)
+        v_dot = -self.gamma_v * (np.outer(mu, r @ self.W.T @ sp) + damping_v * self.V)
+        self.W = self._bound(self.W + dt * w_dot, self.w_norm_max)
+        self.V = self._bound(self.V + dt * v_dot, self.v_norm_max)
+
+    @staticmethod
+    def _bound(m, limit):
+        if limit is None:
+            return m
+        n = np.linalg.norm(m)
+        return m * (limit / n) if n > limit else m
+
+    @property
+    def w_norm(self):
+        """Frobenius norm of ``W``."""
+        return float(np.linalg.norm(self.W))
+
+    @property
+    def v_norm(self):
+        """Frobenius norm of ``V``."""
+        return float(np.linalg.norm(self.V))

@@ -1,0 +1,230 @@
+"""
+Parameters of the formation guidance laws (SI), with validation and feet conversion.
+
+Defaults are the paper's gains (Moon et al. 2007, Eqs. 24-26, Sec. V) and the design table of
+``paper-notes.md`` Sec. 2.10 / 3.2. The paper works in feet; the values below are the same
+numbers converted once to SI. Note ``gamma_v``: the V-update contains ``e * W`` (length^2), so the
+paper's ``Gamma_V = 0.5`` (feet) is ``0.5 / 0.3048**2`` in SI (paper-notes Sec. 2.9).
+"""
+
+import dataclasses
+
+import numpy as np
+
+from aff_common.config import check_choice, check_keys, check_number, ConfigError
+from aff_common.units import FT
+
+SECTION = 'guidance'
+MODES = ('adaptive', 'proportional', 'acceleration')
+VELOCITY_DIRECTIONS = ('heading', 'los')
+UNITS = ('si', 'ft')
+
+# Fields converted by from_config(units='ft'), by dimension.
+_LENGTH = ('range_cmd', 'norm_range', 'position_leash')
+_SPEED = ('v_min', 'v_max', 'norm_speed')
+_ACCEL = ('accel_limit', 'accel_norm')
+_INV_LENGTH2 = ('gamma_v',)
+
+
+@dataclasses.dataclass(frozen=True)
+class GuidanceParams:
+    """
+    Guidance-law parameters, SI.
+
+    Attributes
+    ----------
+    mode : str
+        ``'adaptive'`` (velocity law + NN, Fig. 10), ``'proportional'`` (velocity law, NN off,
+        Fig. 9) or ``'acceleration'`` (Ref. [10] reconstruction, Fig. 12).
+    rate_hz : float
+        Guidance rate [Hz]; delays are counted in guidance steps of ``1 / rate_hz``.
+    range_cmd : float
+        Commanded range R_com [m] (100 ft).
+    alpha : float
+        Error-dynamics gain alpha [1/s] (Eq. 8).
+    tau : float
+        Command-filter time constant [s] (Eq. 26).
+    lyap_q : float
+        Q of the scalar Lyapunov equation [1/s]; P = Q / (2 alpha) (Q = 2 alpha gives P = 1).
+    gamma_w : float
+        Gamma_W [1/s^2] (Eq. 25; length-invariant).
+    gamma_v : float
+        Gamma_V [1/(m^2 s)] (Eq. 25: 0.5 in feet -> 0.5 / 0.3048^2 in SI).
+    k_w, k_v : float
+        Sigma-modification gains [-] (Eq. 25).
+    activation : tuple of float
+        Sigmoid activation potentials a_i [-], one per hidden neuron (Eq. 24), distinct.
+    n1 : int
+        Number of delayed outputs in mu; the inputs get ``n1 - 1`` delayed samples (r = 1).
+    delay : float
+        Delay d between samples in mu [s]; a whole number of guidance steps.
+    norm_range, norm_speed : float
+        NN input normalisations for R [m] and u [m/s] (100 ft, 30 ft/s).
+    nn_los_inputs : bool
+        Also feed ``sin(lambda_A), cos(lambda_A)`` to the NN.
+    nn_w_max, nn_v_max : float
+        Bounds on ``|W| / output_norm`` and ``|V|`` [-]; 0 disables.
+    freeze_nn_in_remark1 : bool
+        Stop adaptation while Remark 1 holds the speed.
+    c_min : float
+        Remark 1 threshold on ``cos(psi_F - lambda_A)`` [-]; below it the speed is held.
+    v_min, v_max : float
+        Speed-command saturation [m/s] (-15 ft/s, 60 ft/s).
+    accel_limit : float
+        Rate limit of the speed command / norm limit of the acceleration command [m/s^2].
+    velocity_direction : str
+        Direction of the velocity command vector: ``'heading'`` (paper-notes 4.8 reading (a),
+        along the current heading) or ``'los'`` (reading (b)).
+    position_leash : float
+        Max distance of the integrated position command from the own position [m]; 0 disables.
+    literal_eq12_sign : bool
+        Use the printed Eq. 12 sign (e = R - R_c); diverges. Only for the sign-trap test.
+    accel_omega_c, accel_zeta_c : float
+        Second-order range reference model [rad/s], [-] (acceleration mode).
+    accel_omega_n, accel_zeta : float
+        PD error dynamics ``K_p = omega_n^2``, ``K_d = 2 zeta omega_n`` [rad/s], [-].
+    accel_k_psi : float
+        Pure-pursuit lateral gain [1/s].
+    accel_deriv_tau : float
+        Time constant of the filtered derivatives of R, lambda_A and own velocity [s].
+    accel_norm : float
+        NN input normalisation of the acceleration pseudo-control [m/s^2] (10 ft/s^2).
+    accel_lyap_q : float
+        Q = accel_lyap_q * I of the 2x2 Lyapunov equation [-].
+
+    """
+
+    mode: str = 'adaptive'
+    rate_hz: float = 50.0
+    range_cmd: float = 100.0 * FT
+    alpha: float = 0.25
+    tau: float = 3.0
+    lyap_q: float = 0.5
+    gamma_w: float = 0.5
+    gamma_v: float = 0.5 / FT ** 2
+    k_w: float = 0.2
+    k_v: float = 0.1
+    activation: tuple = tuple(float(a) for a in np.linspace(0.2, 1.6, 8))
+    n1: int = 3
+    delay: float = 0.5
+    norm_range: float = 100.0 * FT
+    norm_speed: float = 30.0 * FT
+    nn_los_inputs: bool = False
+    nn_w_max: float = 0.0
+    nn_v_max: float = 0.0
+    freeze_nn_in_remark1: bool = False
+    c_min: float = 0.3
+    v_min: float = -15.0 * FT
+    v_max: float = 60.0 * FT
+    accel_limit: float = 9.0 * FT
+    velocity_direction: str = 'heading'
+    position_leash: float = 50.0 * FT
+    literal_eq12_sign: bool = False
+    accel_omega_c: float = 0.4
+    accel_zeta_c: float = 1.0
+    accel_omega_n: float = 0.5
+    accel_zeta: float = 0.8
+    accel_k_psi: float = 1.0
+    accel_deriv_tau: float = 0.2
+    accel_norm: float = 10.0 * FT
+    accel_lyap_q: float = 1.0
+
+    def __post_init__(self):
+        """Check ranges; raise ConfigError naming the field."""
+        check_choice(SECTION, 'mode', self.mode, MODES)
+        check_choice(SECTION, 'velocity_direction', self.velocity_direction,
+                     VELOCITY_DIRECTIONS)
+        positive = ('rate_hz', 'range_cmd', 'alpha', 'tau', 'lyap_q', 'delay', 'norm_range',
+                    'norm_speed', 'accel_limit', 'accel_omega_c', 'accel_zeta_c',
+                    'accel_omega_n', 'accel_zeta', 'accel_deriv_tau', 'accel_norm',
+                    'accel_lyap_q', 'v_max')
+        for key in positive:
+            check_number(SECTION, key, getattr(self, key), 0.0, low_open=True)
+        for key in ('gamma_w', 'gamma_v', 'k_w', 'k_v', 'nn_w_max', 'nn_v_max',
+                    'position_leash', 'accel_k_psi'):
+            check_number(SECTION, key, getattr(self, key), 0.0)
+        check_number(SECTION, 'c_min', self.c_min, 0.0, 1.0, low_open=True)
+        check_number(SECTION, 'v_min', self.v_min)
+        if self.v_min >= self.v_max:
+            raise ConfigError(f'{SECTION}.v_min: must be < v_max = {self.v_max!r}, '
+                              f'got {self.v_min!r}')
+        if isinstance(self.n1, bool) or not isinstance(self.n1, int) or self.n1 < 1:
+            raise ConfigError(f'{SECTION}.n1: expected a whole number >= 1, got {self.n1!r}')
+        steps = self.delay * self.rate_hz
+        if abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
+            raise ConfigError(
+                f'{SECTION}.delay: must be a whole number of guidance steps '
+                f'(1/rate_hz = {1.0 / self.rate_hz!r} s), got {self.delay!r} s')
+        act = self.activation
+        if not isinstance(act, tuple) or not act:
+            raise ConfigError(f'{SECTION}.activation: expected a non-empty list of numbers, '
+                              f'got {act!r}')
+        for a in act:
+            check_number(SECTION, 'activation', a, 0.0, low_open=True)
+        if len(set(act)) != len(act):
+            raise ConfigError(f'{SECTION}.activation: values must be distinct (identical '
+                              f'neurons never separate from V = 0), got {list(act)!r}')
+
+    @property
+    def dt(self):
+        """Guidance step [s]."""
+        return 1.0 / self.rate_hz
+
+    @property
+    def delay_steps(self):
+        """Delay d in guidance steps."""
+        return int(round(self.delay * self.rate_hz))
+
+    @classmethod
+    def from_config(cls, mapping, units='si'):
+        """
+        Build from a mapping (e.g. a YAML section), checking keys, types and ranges.
+
+        Parameters
+        ----------
+        mapping : dict
+            Overrides of the defaults; keys are the field names.
+        units : str
+            ``'si'`` or ``'ft'``. With ``'ft'`` the lengths [ft], speeds [ft/s],
+            accelerations [ft/s^2] and ``gamma_v`` [1/(ft^2 s)] are converted to SI here, once;
+            all other fields are unit-free or in seconds.
+
+        Raises
+        ------
+        aff_common.config.ConfigError
+            Unknown key, wrong type, value out of range.
+
+        """
+        check_choice(SECTION, 'units', units, UNITS)
+        fields = {f.name: f for f in dataclasses.fields(cls)}
+        check_keys(SECTION, mapping, fields)
+        values = {}
+        for key, value in mapping.items():
+            default = fields[key].default
+            if isinstance(default, bool):
+                if not isinstance(value, bool):
+                    raise ConfigError(f'{SECTION}.{key}: expected true or false, got {value!r}')
+            elif isinstance(default, int):
+                if (isinstance(value, bool) or not isinstance(value, (int, float))
+                        or not float(value).is_integer()):
+                    raise ConfigError(f'{SECTION}.{key}: expected a whole number, got {value!r}')
+                value = int(value)
+            elif isinstance(default, float):
+                value = check_number(SECTION, key, value)
+            elif isinstance(default, str):
+                if not isinstance(value, str):
+                    raise ConfigError(f'{SECTION}.{key}: expected a string, got {value!r}')
+            elif isinstance(default, tuple):
+                if isinstance(value, (str, bytes)) or not hasattr(value, '__iter__'):
+                    raise ConfigError(f'{SECTION}.{key}: expected a list of numbers, '
+                                      f'got {value!r}')
+                value = tuple(check_number(SECTION, key, v) for v in value)
+            values[key] = value
+        if units == 'ft':
+            for key in values:
+                if key in _LENGTH or key in _SPEED or key in _ACCEL:
+                    values[key] = values[key] * FT
+                elif key in _INV_LENGTH2:
+                    values[key] = values[key] / FT ** 2
+        return cls(**values)
+

@@ -1,0 +1,206 @@
+"""
+The paper's adaptive velocity-command guidance law (Moon et al. 2007, Sec. III), ROS-free.
+
+One :meth:`VelocityGuidance.step` per guidance tick (paper-notes Sec. 2.8):
+
+* heading command ``psi_com = lambda_A`` (pure pursuit, Eq. 2), unwrapped;
+* command filter ``1/(tau s + 1)`` on R_com with unhedged derivative ``h = (R_com - R_c)/tau``;
+* error ``e = R - R_c`` (Eq. 6), ``c = cos(psi_F - lambda_A)``;
+* desired pseudo-control ``nu = -h + alpha e + V_ad`` and speed command ``V_com = nu / c`` (Eq. 8,
+  with the **unhedged** h: paper-notes trap 2);
+* SHL NN ``V_ad = W^T sigma_bar(V^T mu)`` (Eqs. 10-11) with
+  ``mu = [1, u(t-), u(t-d-), ..., R(t), R(t-d), ...]`` normalised; u is the previous samples of the
+  sent pseudo-control ``V_com_sat c`` (no algebraic loop);
+* update Eq. 12 with the **corrected sign**: training signal ``2 e~ P`` with ``e~ = R_c - R``
+  (paper-notes trap 1) and ``P = Q/(2 alpha)`` (Eq. 13); sigma-modification ``k_W, k_V``;
+* Remark 1: if ``c < c_min`` (this includes ``c < -c_min``, facing away) the speed command is held
+  at the previous sent value while the heading command turns the vehicle;
+* rate limit (``accel_limit``) and saturation ``[v_min, v_max]``;
+* PCH hedge (Eq. 14) ``V_h = (V_F - V_com) c``, written as ``V_h = V_F c - nu``: identical
+  whenever Eq. 8 defines ``V_com``, and it stays defined through Remark 1, where ``V_com`` is the
+  held value. Hedged filter state (Eq. 15) ``R_c += (h - V_h) dt``. With this,
+  ``e_dot = -alpha e - V_ad + V_L cos(psi_L - lambda_A)`` (Eq. 9) exactly, whatever the speed
+  lag, saturation or hold (paper-notes Sec. 2.6);
+* output (Eq. 23): velocity command ``V_com_sat`` along the current heading (paper-notes 4.8
+  reading (a); ``velocity_direction='los'`` uses lambda_A), position command
+  ``P_com += v_cmd dt`` (the output at tick k is P_com integrated up to t_k, then advanced),
+  kept within ``position_leash`` of the own position.
+
+Mode ``'proportional'`` is the same law with the NN off (V_ad = 0; paper Fig. 9).
+
+Dropped LOS sample: :meth:`VelocityGuidance.hold` (also called by :meth:`step` when ``range``
+or ``los_angle`` is NaN) keeps the last speed and heading commands, integrates P_com, and freezes
+R_c, the NN and the delay lines.
+
+Signals (SI): R, R_c, R_com, e, h, V_ad, V_h, V_com (unsaturated; the held value in Remark 1),
+V_com_sat, V_F, nu, cos_term, lambda, W_norm, V_norm, remark1 (0/1), hold (0/1).
+"""
+
+import math
+
+import numpy as np
+
+from aff_common.frames import unwrap_near
+from aff_common.nn import lyapunov_p, ShlNetwork, with_bias
+
+from .interface import DelayLine, GuidanceOutput
+
+
+class VelocityGuidance:
+    """
+    Adaptive (or proportional) velocity-command guidance law.
+
+    Parameters
+    ----------
+    params : aff_guidance.params.GuidanceParams
+        Mode ``'adaptive'`` or ``'proportional'``.
+
+    """
+
+    def __init__(self, params):
+        if params.mode not in ('adaptive', 'proportional'):
+            raise ValueError(f'VelocityGuidance: mode {params.mode!r} is not a velocity law')
+        self.params = params
+        self.p_lyap = float(lyapunov_p(-params.alpha, params.lyap_q)[0, 0])
+        m = params.delay_steps
+        self._u_taps = [j * m for j in range(params.n1 - 1)]      # u(t- - j d)
+        self._r_taps = [j * m for j in range(params.n1)]          # R(t - j d)
+        self.nn = None
+        if params.mode == 'adaptive':
+            n_in = 1 + len(self._u_taps) + len(self._r_taps) + (2 if params.nn_los_inputs else 0)
+            self.nn = ShlNetwork(n_in, params.activation, 1, params.gamma_w, params.gamma_v,
+                                 params.nn_w_max * params.norm_speed, params.nn_v_max)
+        self._initialised = False
+        self.last = None
+
+    def _initialise(self, meas):
+        c = math.cos(meas.heading - meas.los_angle)
+        self.r_c = float(meas.range)
+        self.lam = float(meas.los_angle)
+        self.p_com = np.array(meas.position_ne, dtype=float)
+        self.v_sat = meas.speed
+        self._u_hist = DelayLine(self._u_taps[-1] + 1 if self._u_taps else 1, self.v_sat * c)
+        self._r_hist = DelayLine(self._r_taps[-1] + 1, meas.range)
+        self._initialised = True
+
+    def _mu(self, lam):
+        prm = self.params
+        x = [self._u_hist.get(k) / prm.norm_speed for k in self._u_taps]
+        x += [self._r_hist.get(k) / prm.norm_range for k in self._r_taps]
+        if prm.nn_los_inputs:
+            x += [math.sin(lam), math.cos(lam)]
+        return with_bias(x)
+
+    def _direction(self, heading):
+        ang = heading if self.params.velocity_direction == 'heading' else self.lam
+        return np.array([math.cos(ang), math.sin(ang)])
+
+    def _advance_position(self, position_ne, v_cmd, dt):
+        """Return P_com at this tick (leashed to the own position) and advance it by dt."""
+        leash = self.params.position_leash
+        p = np.asarray(position_ne, dtype=float)
+        d = self.p_com - p
+        n = math.hypot(d[0], d[1])
+        if leash > 0.0 and n > leash:
+            self.p_com = p + d * (leash / n)
+        out = self.p_com.copy()
+        self.p_com = self.p_com + v_cmd * dt
+        return out
+
+    def step(self, t, dt, meas):
+        """
+        Run one guidance tick.
+
+        Parameters
+        ----------
+        t : float
+            Tick time [s] (not used by the law; kept for the common interface).
+        dt : float
+            Guidance step [s] (normally ``1 / params.rate_hz``; the delays are counted in steps).
+        meas : aff_guidance.interface.GuidanceMeasurement
+            Measurements at ``t``; a NaN range or LOS angle calls :meth:`hold`.
+
+        Returns
+        -------
+        aff_guidance.interface.GuidanceOutput
+
+        """
+        if not meas.los_valid:
+            return self.hold(t, dt, meas)
+        prm = self.params
+        if not self._initialised:
+            self._initialise(meas)
+        big_r = float(meas.range)
+        self.lam = float(unwrap_near(meas.los_angle, self.lam))
+        psi = float(meas.heading)
+        v_f = meas.speed
+        c = math.cos(psi - self.lam)
+        self._r_hist.push(big_r)
+
+        h = (prm.range_cmd - self.r_c) / prm.tau
+        e = big_r - self.r_c
+        mu = self._mu(self.lam)
+        v_ad = float(self.nn.output(mu)[0]) if self.nn is not None else 0.0
+        nu = -h + prm.alpha * e + v_ad
+        remark1 = c < prm.c_min
+        v_com = self.v_sat if remark1 else nu / c
+
+        v_prev = self.v_sat
+        step_max = prm.accel_limit * dt
+        v_sat = v_prev + min(max(v_com - v_prev, -step_max), step_max)
+        self.v_sat = min(max(v_sat, prm.v_min), prm.v_max)
+
+        if self.nn is not None and not (remark1 and prm.freeze_nn_in_remark1):
+            e_tilde = e if prm.literal_eq12_sign else -e
+            self.nn.update(mu, 2.0 * e_tilde * self.p_lyap, dt, prm.k_w, prm.k_v)
+
+        v_h = v_f * c - nu
+        self.r_c += (h - v_h) * dt
+        self._u_hist.push(self.v_sat * c)
+
+        direction = self._direction(psi)
+        v_cmd = self.v_sat * direction
+        p_out = self._advance_position(meas.position_ne, v_cmd, dt)
+        signals = {
+            'R': big_r, 'R_c': self.r_c, 'R_com': prm.range_cmd, 'e': e, 'h': h,
+            'V_ad': v_ad, 'V_h': v_h, 'V_com': v_com, 'V_com_sat': self.v_sat, 'V_F': v_f,
+            'nu': nu, 'cos_term': c, 'lambda': self.lam,
+            'W_norm': self.nn.w_norm if self.nn is not None else 0.0,
+            'V_norm': self.nn.v_norm if self.nn is not None else 0.0,
+            'remark1': float(remark1), 'hold': 0.0,
+        }
+        self.last = GuidanceOutput(p_out, v_cmd, (self.v_sat - v_prev) / dt * direction,
+                                   self.lam, signals)
+        return self.last
+
+    def hold(self, t, dt, meas):
+        """
+        Handle a dropped LOS sample: keep the last commands, no NN or filter update.
+
+        The speed command is kept along the current heading (or the last LOS angle), the
+        position command keeps integrating, the heading command stays the last lambda_A.
+        R_c, the weights and the delay lines are frozen. Before the first valid sample the
+        command is: hold the own position, zero velocity, current heading.
+
+        Parameters
+        ----------
+        t, dt : float
+            Tick time and step [s].
+        meas : aff_guidance.interface.GuidanceMeasurement
+            Own-ship fields are used; ``range`` and ``los_angle`` are ignored.
+
+        Returns
+        -------
+        aff_guidance.interface.GuidanceOutput
+
+        """
+        if not self._initialised:
+            p = np.array(meas.position_ne, dtype=float)
+            return GuidanceOutput(p, np.zeros(2), np.zeros(2), float(meas.heading),
+                                  {'hold': 1.0})
+        v_cmd = self.v_sat * self._direction(float(meas.heading))
+        p_out = self._advance_position(meas.position_ne, v_cmd, dt)
+        signals = dict(self.last.signals) if self.last is not None else {}
+        signals['hold'] = 1.0
+        self.last = GuidanceOutput(p_out, v_cmd, np.zeros(2), self.lam, signals)
+        return self.last
