@@ -1,0 +1,587 @@
+"""
+rosbag2-compatible MCAP bags: a writer for the recorder and readers for tests and tools.
+
+A bag is a directory, as ``ros2 bag record`` makes it::
+
+    <bag_dir>/<name>_0.mcap    MCAP, profile 'ros2', 'ros2msg' schemas, 'cdr' messages
+    <bag_dir>/metadata.yaml     rosbag2 (Jazzy) metadata, version 9
+
+so that ``ros2 bag info/play``, Foxglove, PlotJuggler, ``rosbags`` and ``mcap_ros2`` read it.
+Schemas carry the complete definition (the top type's ``.msg`` text, then for each nested
+type a line of 80 ``=``, ``MSG: pkg/Type`` and its text), built as rosbag2 builds it from the
+``.msg`` files installed under ``<prefix>/share/<pkg>/msg/``.
+
+This module does not import rclpy at module level: the writer works on CDR bytes, and only
+:func:`read_messages` (deserialisation) imports ``rclpy.serialization`` when called.
+Times are nanoseconds; in this project they are simulation time.
+"""
+
+import dataclasses
+import importlib
+import importlib.metadata
+import json
+import logging
+import os
+from pathlib import Path
+import re
+import sys
+
+from mcap.reader import make_reader
+from mcap.records import Channel, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader
+from mcap.writer import CompressionType, MCAP0_MAGIC, Writer
+import yaml
+
+_LOG = logging.getLogger(__name__)
+
+METADATA_FILE = 'metadata.yaml'
+METADATA_VERSION = 9
+ROS_DISTRO = 'jazzy'
+SEPARATOR = '=' * 80
+_PRIMITIVES = frozenset((
+    'bool', 'byte', 'char', 'float32', 'float64', 'int8', 'uint8', 'int16', 'uint16',
+    'int32', 'uint32', 'int64', 'uint64', 'string', 'wstring'))
+_TYPE_RE = re.compile(r'^([A-Za-z0-9_]+)/(?:msg/)?([A-Za-z0-9_]+)$')
+# rmw's RMW_DURATION_INFINITE, as rosbag2 writes it: {sec: 9223372036, nsec: 854775807}.
+_INFINITE_NS = 2**63 - 1
+
+
+# --------------------------------------------------------------------------------------------
+# Message definitions
+
+def normalize_type(type_name):
+    """
+    Return ``type_name`` as ``pkg/msg/Type``.
+
+    Accepts ``pkg/msg/Type`` and ``pkg/Type``; raises ValueError otherwise.
+
+    """
+    match = _TYPE_RE.match(type_name)
+    if not match:
+        raise ValueError(f'message type {type_name!r}: expected pkg/msg/Type')
+    return f'{match.group(1)}/msg/{match.group(2)}'
+
+
+def _share_dirs():
+    """Yield the share directories where ``<pkg>/msg/*.msg`` may be installed."""
+    seen = set()
+    prefixes = os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) + [sys.prefix]
+    for prefix in prefixes:
+        if prefix and prefix not in seen:
+            seen.add(prefix)
+            yield Path(prefix) / 'share'
+
+
+def _interface_file(type_name, suffix):
+    pkg, _, name = normalize_type(type_name).split('/')
+    for share in _share_dirs():
+        path = share / pkg / 'msg' / (name + suffix)
+        if path.is_file():
+            return path
+    return None
+
+
+def _msg_dependencies(text, package):
+    """Return the sorted non-primitive field types of a ``.msg`` text, as written (pkg/Type)."""
+    deps = set()
+    for line in text.splitlines():
+        line = line.split('#', 1)[0].strip()
+        if not line:
+            continue
+        base = re.sub(r'\[[^\]]*\]$', '', line.split()[0]).split('<=')[0]
+        if base in _PRIMITIVES:
+            continue
+        deps.add(base if '/' in base else f'{package}/{base}')
+    return sorted(deps)
+
+
+def message_definition(type_name):
+    """
+    Return the complete ``ros2msg`` definition of ``type_name`` in the rosbag2 layout.
+
+    The text of the type's installed ``.msg`` file, then, depth first and once each, every
+    nested type as ``'=' * 80``, ``MSG: pkg/Type`` and its text (rosbag2's
+    LocalMessageDefinitionSource does the same). If a ``.msg`` file is not installed, falls
+    back to ``rosbags``' Jazzy type store.
+
+    """
+    seen = set()
+
+    def expand(name):
+        path = _interface_file(name, '.msg')
+        if path is None:
+            return None
+        text = path.read_text(encoding='utf-8')
+        for dep in _msg_dependencies(text, normalize_type(name).split('/')[0]):
+            key = normalize_type(dep)
+            if key in seen:
+                continue
+            seen.add(key)
+            sub = expand(dep)
+            if sub is None:
+                raise LookupError(dep)
+            text += f'\n{SEPARATOR}\nMSG: {dep}\n{sub}'
+        return text
+
+    try:
+        text = expand(type_name)
+    except LookupError:
+        text = None
+    if text is None:
+        from rosbags.typesys import get_typestore, Stores
+        text, _ = get_typestore(Stores.ROS2_JAZZY).generate_msgdef(
+            normalize_type(type_name), ros_version=2)
+    return text
+
+
+def type_description_hash(type_name):
+    """Return the RIHS01 type hash of ``type_name`` from its installed ``.json``, or ''."""
+    path = _interface_file(type_name, '.json')
+    if path is None:
+        return ''
+    wanted = normalize_type(type_name)
+    for entry in json.loads(path.read_text(encoding='utf-8')).get('type_hashes', []):
+        if entry.get('type_name') == wanted:
+            return entry.get('hash_string', '')
+    return ''
+
+
+def get_message_class(type_name):
+    """Return the Python message class of ``pkg/msg/Type`` (imports ``pkg.msg``)."""
+    pkg, sub, name = normalize_type(type_name).split('/')
+    return getattr(importlib.import_module(f'{pkg}.{sub}'), name)
+
+
+# --------------------------------------------------------------------------------------------
+# QoS as rosbag2 (metadata version 9) writes it
+
+def _duration_dict(duration):
+    ns = duration if isinstance(duration, int) else int(duration.nanoseconds)
+    ns = min(max(ns, 0), _INFINITE_NS)
+    return {'sec': ns // 1_000_000_000, 'nsec': ns % 1_000_000_000}
+
+
+def qos_profile_dict(profile):
+    """
+    Return an rclpy ``QoSProfile`` as the rosbag2 v9 mapping (policy names in lower case).
+
+    Duck-typed, so that this module needs no rclpy import.
+
+    """
+    def policy(value):
+        return value.name.lower() if hasattr(value, 'name') else str(value).lower()
+
+    return {
+        'history': policy(profile.history),
+        'depth': int(profile.depth),
+        'reliability': policy(profile.reliability),
+        'durability': policy(profile.durability),
+        'deadline': _duration_dict(profile.deadline),
+        'lifespan': _duration_dict(profile.lifespan),
+        'liveliness': policy(profile.liveliness),
+        'liveliness_lease_duration': _duration_dict(profile.liveliness_lease_duration),
+        'avoid_ros_namespace_conventions': bool(profile.avoid_ros_namespace_conventions),
+    }
+
+
+def qos_profiles_yaml(profiles):
+    """Return the offered QoS profiles as the YAML string rosbag2 stores per MCAP channel."""
+    dicts = [p if isinstance(p, dict) else qos_profile_dict(p) for p in profiles]
+    return yaml.safe_dump(dicts, sort_keys=False) if dicts else ''
+
+
+# --------------------------------------------------------------------------------------------
+# Writer
+
+@dataclasses.dataclass
+class _Topic:
+    name: str
+    type_name: str
+    channel_id: int
+    qos_yaml: str
+    type_hash: str
+    count: int = 0
+    sequence: int = 0
+
+
+class BagWriter:
+    """
+    Write a rosbag2-compatible bag directory (MCAP storage) from CDR-serialised messages.
+
+    Parameters
+    ----------
+    bag_dir : str or Path
+        The bag directory to create; it must not exist or be empty (as ``ros2 bag record -o``).
+        The MCAP file is ``<bag_dir>/<basename>_0.mcap``.
+    metadata : dict of str to dict of str to str, optional
+        MCAP metadata records written at once (e.g. ``{'config': {...}, 'run': {...}}``).
+    chunk_size : int
+        Uncompressed chunk size [bytes]. A crash loses at most the chunk being filled: every
+        finished chunk is flushed to the file at once, and :meth:`flush` ends a chunk early.
+    compression : {'zstd', 'lz4', 'none'}
+        Chunk compression.
+
+    """
+
+    def __init__(self, bag_dir, metadata=None, *, chunk_size=1024 * 1024, compression='zstd'):
+        self.bag_dir = Path(bag_dir)
+        if self.bag_dir.exists() and (not self.bag_dir.is_dir() or any(self.bag_dir.iterdir())):
+            raise FileExistsError(f'bag directory {str(self.bag_dir)!r} exists and is not empty')
+        modes = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4,
+                 'none': CompressionType.NONE}
+        if compression not in modes:
+            raise ValueError(f'compression {compression!r}: allowed {", ".join(modes)}')
+        self.bag_dir.mkdir(parents=True, exist_ok=True)
+        self.mcap_path = self.bag_dir / f'{self.bag_dir.resolve().name}_0.mcap'
+        self._file = open(self.mcap_path, 'wb')
+        self._writer = Writer(_FlushingFile(self._file), chunk_size=chunk_size,
+                              compression=modes[compression])
+        self._writer.start(profile='ros2', library=_library_identifier())
+        self._schemas = {}
+        self._topics = {}
+        self._start_ns = None
+        self._end_ns = None
+        self._count = 0
+        self._closed = False
+        for name, data in (metadata or {}).items():
+            self.add_metadata(name, data)
+
+    @property
+    def message_count(self):
+        """Number of messages written so far."""
+        return self._count
+
+    @property
+    def closed(self):
+        """True once :meth:`close` has run."""
+        return self._closed
+
+    def topics(self):
+        """Return ``{topic: type_name}`` of the topics added so far."""
+        return {t.name: t.type_name for t in self._topics.values()}
+
+    def add_topic(self, name, type_name, qos_yaml=''):
+        """
+        Register a topic (MCAP channel with its schema); return its channel id.
+
+        ``qos_yaml`` is the offered QoS profiles as rosbag2 stores them (see
+        :func:`qos_profiles_yaml`); empty if unknown. Adding the same topic again with the same
+        type returns the existing id.
+
+        """
+        self._check_open()
+        type_name = normalize_type(type_name)
+        if name in self._topics:
+            topic = self._topics[name]
+            if topic.type_name != type_name:
+                raise ValueError(
+                    f'topic {name!r} already added with type {topic.type_name}, not {type_name}')
+            return topic.channel_id
+        if type_name not in self._schemas:
+            text = message_definition(type_name)
+            self._schemas[type_name] = self._writer.register_schema(
+                name=type_name, encoding='ros2msg', data=text.encode('utf-8'))
+        type_hash = type_description_hash(type_name)
+        channel_id = self._writer.register_channel(
+            topic=name, message_encoding='cdr', schema_id=self._schemas[type_name],
+            metadata={'offered_qos_profiles': qos_yaml, 'topic_type_hash': type_hash})
+        self._topics[name] = _Topic(name, type_name, channel_id, qos_yaml, type_hash)
+        return channel_id
+
+    def write(self, topic, data, log_time_ns, publish_time_ns=None):
+        """
+        Write one CDR-serialised message of an added topic.
+
+        ``log_time_ns`` is rosbag2's receive time (``ros2 bag play`` orders by it),
+        ``publish_time_ns`` its send time (defaults to ``log_time_ns``) [ns].
+
+        """
+        self._check_open()
+        entry = self._topics.get(topic)
+        if entry is None:
+            raise KeyError(f'topic {topic!r} was not added to the bag')
+        log_time_ns = int(log_time_ns)
+        publish_time_ns = log_time_ns if publish_time_ns is None else int(publish_time_ns)
+        self._writer.add_message(entry.channel_id, log_time=log_time_ns, data=bytes(data),
+                                 publish_time=publish_time_ns, sequence=entry.sequence)
+        entry.sequence += 1
+        entry.count += 1
+        self._count += 1
+        self._start_ns = log_time_ns if self._start_ns is None else min(self._start_ns,
+                                                                        log_time_ns)
+        self._end_ns = log_time_ns if self._end_ns is None else max(self._end_ns, log_time_ns)
+
+    def add_metadata(self, name, data):
+        """Write an MCAP Metadata record ``name`` holding a str-to-str mapping."""
+        self._check_open()
+        if not isinstance(data, dict) or not all(
+                isinstance(k, str) and isinstance(v, str) for k, v in data.items()):
+            raise TypeError(f'metadata {name!r}: expected a dict of str to str')
+        self._writer.add_metadata(name, data)
+
+    def flush(self):
+        """End the current chunk and flush the file (bounds what a crash can lose)."""
+        self._check_open()
+        self._writer.flush()
+
+    def close(self):
+        """Finish the MCAP (summary, indexes, rosbag2 metadata record), write metadata.yaml."""
+        if self._closed:
+            return
+        self._closed = True
+        info = self.bag_info()
+        # ros2 bag (Jazzy) reads its metadata from this record when present.
+        self._writer.add_metadata('rosbag2', {'serialized_metadata': yaml.safe_dump(
+            info, sort_keys=False)})
+        self._writer.finish()
+        self._file.close()
+        with open(self.bag_dir / METADATA_FILE, 'w', encoding='utf-8') as out:
+            yaml.safe_dump({'rosbag2_bagfile_information': info}, out, sort_keys=False)
+
+    def bag_info(self):
+        """Return the rosbag2 metadata (the ``rosbag2_bagfile_information`` mapping)."""
+        start = self._start_ns or 0
+        duration = (self._end_ns - self._start_ns) if self._count else 0
+        rel = self.mcap_path.name
+        return {
+            'version': METADATA_VERSION,
+            'storage_identifier': 'mcap',
+            'duration': {'nanoseconds': duration},
+            'starting_time': {'nanoseconds_since_epoch': start},
+            'message_count': self._count,
+            'topics_with_message_count': [
+                {'topic_metadata': {
+                    'name': t.name,
+                    'type': t.type_name,
+                    'serialization_format': 'cdr',
+                    'offered_qos_profiles': yaml.safe_load(t.qos_yaml) if t.qos_yaml else [],
+                    'type_description_hash': t.type_hash},
+                 'message_count': t.count}
+                for t in self._topics.values()],
+            'compression_format': '',
+            'compression_mode': '',
+            'relative_file_paths': [rel],
+            'files': [{'path': rel,
+                       'starting_time': {'nanoseconds_since_epoch': start},
+                       'duration': {'nanoseconds': duration},
+                       'message_count': self._count}],
+            'custom_data': {},
+            'ros_distro': ROS_DISTRO,
+        }
+
+    def _check_open(self):
+        if self._closed:
+            raise ValueError(f'bag {str(self.bag_dir)!r} is closed')
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+class _FlushingFile:
+    """File wrapper that flushes after every write: the mcap writer writes whole records."""
+
+    def __init__(self, file):
+        self._file = file
+
+    def write(self, data):
+        n = self._file.write(data)
+        self._file.flush()
+        return n
+
+    def tell(self):
+        return self._file.tell()
+
+    def flush(self):
+        self._file.flush()
+
+    def close(self):
+        self._file.close()
+
+
+def _library_identifier():
+    try:
+        version = importlib.metadata.version('aff_sim')
+    except importlib.metadata.PackageNotFoundError:
+        version = 'unknown'
+    try:
+        mcap_version = importlib.metadata.version('mcap')
+    except importlib.metadata.PackageNotFoundError:
+        mcap_version = 'unknown'
+    return f'aff_sim {version} bag.py (mcap-python {mcap_version})'
+
+
+# --------------------------------------------------------------------------------------------
+# Readers
+
+class Bag:
+    """
+    A bag opened for reading: the directory (with or without metadata.yaml) or a bare .mcap.
+
+    An unfinished MCAP (crashed writer, no summary) is read by a linear scan as far as its
+    last complete chunk; :attr:`complete` is then False and :attr:`recovered_count` says how
+    many messages were recovered.
+
+    """
+
+    def __init__(self, path):
+        path = Path(path)
+        if path.is_dir():
+            files = sorted(path.glob('*.mcap'))
+            meta = path / METADATA_FILE
+            if meta.is_file():
+                info = yaml.safe_load(meta.read_text(encoding='utf-8'))
+                rel = info['rosbag2_bagfile_information'].get('relative_file_paths') or []
+                files = [path / r for r in rel] or files
+            if len(files) != 1:
+                raise FileNotFoundError(
+                    f'bag {str(path)!r}: expected one .mcap file, found {len(files)}')
+            self.bag_dir, self.mcap_path = path, files[0]
+        elif path.is_file():
+            self.bag_dir, self.mcap_path = path.parent, path
+        else:
+            raise FileNotFoundError(f'bag {str(path)!r} does not exist')
+        self.metadata_path = self.bag_dir / METADATA_FILE
+        self._summary = self._read_summary()
+        self.complete = self._summary is not None
+        self.recovered_count = None
+        self._scan = None
+
+    def _read_summary(self):
+        with open(self.mcap_path, 'rb') as stream:
+            stream.seek(0, os.SEEK_END)
+            if stream.tell() < 2 * len(MCAP0_MAGIC):
+                return None
+            stream.seek(-len(MCAP0_MAGIC), os.SEEK_END)
+            if stream.read() != MCAP0_MAGIC:
+                return None  # no closing magic: the writer did not finish
+            stream.seek(0)
+            try:
+                summary = make_reader(stream).get_summary()
+            except Exception as exc:  # noqa: B902 -- a damaged footer means no usable summary
+                _LOG.debug('no summary in %s: %r', self.mcap_path, exc)
+                return None
+        return summary if summary is not None and summary.statistics is not None else None
+
+    def _scan_records(self):
+        """Read every record up to the first damaged one: (schemas, channels, msgs, metas)."""
+        if self._scan is not None:
+            return self._scan
+        schemas, channels, messages, metadata = {}, {}, [], {}
+        with open(self.mcap_path, 'rb') as stream:
+            records = StreamReader(stream, skip_magic=False).records
+            try:
+                for record in records:
+                    if isinstance(record, Schema):
+                        schemas[record.id] = record
+                    elif isinstance(record, Channel):
+                        channels[record.id] = record
+                    elif isinstance(record, Message):
+                        messages.append(record)
+                    elif isinstance(record, Metadata):
+                        metadata[record.name] = dict(record.metadata)
+            except Exception as exc:  # noqa: B902 -- any damage ends the readable part
+                _LOG.debug('scan of %s stopped: %r', self.mcap_path, exc)
+        self.recovered_count = len(messages)
+        if not self.complete:
+            _LOG.warning('bag %s is unfinished (no MCAP summary): recovered %d messages',
+                         self.mcap_path, len(messages))
+        self._scan = (schemas, channels, messages, metadata)
+        return self._scan
+
+    def topics(self):
+        """Return ``{topic: type_name}``."""
+        if self.complete:
+            channels, schemas = self._summary.channels, self._summary.schemas
+        else:
+            schemas, channels, _, _ = self._scan_records()
+        return {c.topic: schemas[c.schema_id].name for c in channels.values()}
+
+    def message_counts(self):
+        """Return ``{topic: message count}`` (from the MCAP statistics, else by scanning)."""
+        if self.complete:
+            stats = self._summary.statistics
+            return {c.topic: stats.channel_message_counts.get(c.id, 0)
+                    for c in self._summary.channels.values()}
+        _, channels, messages, _ = self._scan_records()
+        counts = {c.topic: 0 for c in channels.values()}
+        for message in messages:
+            counts[channels[message.channel_id].topic] += 1
+        return counts
+
+    def mcap_metadata(self):
+        """Return the MCAP Metadata records as ``{name: {key: value}}``."""
+        if not self.complete:
+            return dict(self._scan_records()[3])
+        with open(self.mcap_path, 'rb') as stream:
+            return {m.name: dict(m.metadata) for m in make_reader(stream).iter_metadata()}
+
+    def bag_info(self):
+        """Return metadata.yaml's ``rosbag2_bagfile_information`` mapping, or None."""
+        if not self.metadata_path.is_file():
+            return None
+        info = yaml.safe_load(self.metadata_path.read_text(encoding='utf-8'))
+        return info['rosbag2_bagfile_information']
+
+    def raw_messages(self, topics=None, log_time_order=True):
+        """
+        Yield ``(topic, type_name, log_time_ns, publish_time_ns, cdr_bytes)``.
+
+        In log-time order (ties in file order) by default. An unfinished bag is read into
+        memory to sort it; pass ``log_time_order=False`` for file order.
+
+        """
+        wanted = None if topics is None else set([topics] if isinstance(topics, str)
+                                                 else topics)
+        if self.complete:
+            with open(self.mcap_path, 'rb') as stream:
+                reader = make_reader(stream)
+                for schema, channel, message in reader.iter_messages(
+                        topics=wanted, log_time_order=log_time_order):
+                    yield (channel.topic, schema.name, message.log_time, message.publish_time,
+                           message.data)
+            return
+        schemas, channels, messages, _ = self._scan_records()
+        if log_time_order:
+            messages = sorted(messages, key=lambda m: m.log_time)
+        for message in messages:
+            channel = channels[message.channel_id]
+            if wanted is None or channel.topic in wanted:
+                yield (channel.topic, schemas[channel.schema_id].name, message.log_time,
+                       message.publish_time, message.data)
+
+    def messages(self, topics=None, log_time_order=True):
+        """Yield ``(topic, log_time_ns, message)`` with the message deserialised by rclpy."""
+        from rclpy.serialization import deserialize_message
+        classes = {}
+        for topic, type_name, log_time, _, data in self.raw_messages(topics, log_time_order):
+            if type_name not in classes:
+                classes[type_name] = get_message_class(type_name)
+            yield topic, log_time, deserialize_message(data, classes[type_name])
+
+
+def open_bag(path):
+    """Open a bag directory or a bare .mcap file for reading; return a :class:`Bag`."""
+    return Bag(path)
+
+
+def read_messages(path, topics=None):
+    """Yield ``(topic, log_time_ns, message)`` of a bag (directory or .mcap), in log-time order."""
+    yield from open_bag(path).messages(topics)
+
+
+def read_metadata(path):
+    """Return the bag's MCAP Metadata records ``{name: {key: value}}`` (run config, seed, ...)."""
+    return open_bag(path).mcap_metadata()
+
+
+def read_bag_info(path):
+    """Return metadata.yaml's ``rosbag2_bagfile_information`` (what ``ros2 bag info`` shows)."""
+    return open_bag(path).bag_info()
+
+
+def message_counts(path):
+    """Return ``{topic: message count}`` of a bag (directory or .mcap)."""
+    return open_bag(path).message_counts()
