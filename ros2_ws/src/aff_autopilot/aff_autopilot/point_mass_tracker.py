@@ -1,0 +1,119 @@
+"""
+Trajectory tracker for the ``point_mass`` plant (ROS-free).
+
+The guidance law sends the paper's Eq. 23 trajectory command: integrated position P_com,
+velocity V_com and heading psi_com = lambda_A (paper-notes §4.8). The point-mass plant takes a
+velocity and a heading command, so this autopilot only closes a proportional position loop around
+the velocity feed-forward:
+
+    v = V_com + k_p * clip_norm(P_com - P, max_position_error)
+
+The clip is the 50 ft wind-up guard of paper-notes §4.8: a large position error (a saturated
+plant, a hover start) cannot ask for more than ``k_p * max_position_error`` of correction.
+Horizontal only, NED [m], [m/s], headings [rad, from North, clockwise].
+"""
+
+import dataclasses
+import math
+
+import numpy as np
+
+from aff_common.config import dataclass_from_config
+
+
+@dataclasses.dataclass(frozen=True)
+class TrackerParams:
+    """
+    Parameters of the point-mass tracker.
+
+    Attributes
+    ----------
+    position_gain : float
+        Proportional gain k_p of the position loop [1/s], >= 0 (0 = velocity feed-forward only).
+    max_position_error : float
+        Position error magnitude beyond which the correction stops growing [m], > 0
+        (default 15.24 m = 50 ft, paper-notes §4.8).
+
+    """
+
+    position_gain: float = 0.5
+    max_position_error: float = 15.24
+
+    @classmethod
+    def from_config(cls, mapping, section='autopilot.point_mass'):
+        """Build from a mapping, raising ConfigError on unknown keys, bad types or ranges."""
+        return dataclass_from_config(cls, section, mapping, ranges={
+            'position_gain': (0.0, None, False), 'max_position_error': (0.0, None, True)})
+
+
+def _horizontal(name, value):
+    """Return the North, East part of a (2,) or (3,) vector, rejecting non-finite values."""
+    v = np.asarray(value, dtype=float).reshape(-1)
+    if v.shape[0] not in (2, 3):
+        raise ValueError(f'{name} must have 2 or 3 components, got {v.shape[0]}')
+    if not np.all(np.isfinite(v[:2])):
+        raise ValueError(f'{name} is not finite: {v.tolist()}')
+    return v[:2]
+
+
+class PointMassTracker:
+    """
+    Position-plus-feed-forward velocity tracker for the point-mass plant.
+
+    Parameters
+    ----------
+    params : TrackerParams
+        Gains and the wind-up guard.
+
+    Attributes
+    ----------
+    guard_active : bool
+        True if the last :meth:`step` clipped the position error.
+
+    """
+
+    def __init__(self, params):
+        self.params = params
+        self.guard_active = False
+
+    def step(self, position_cmd_ne, velocity_cmd_ne, heading_cmd, position_ne, velocity_ne,
+             heading):
+        """
+        Return the plant commands for one autopilot tick.
+
+        Parameters
+        ----------
+        position_cmd_ne : array_like, shape (2,) or (3,)
+            Commanded position P_com [m; NED, horizontal part used].
+        velocity_cmd_ne : array_like, shape (2,) or (3,)
+            Commanded velocity V_com [m/s; NED, horizontal part used].
+        heading_cmd : float
+            Commanded heading [rad, from North, clockwise]; passed through.
+        position_ne : array_like, shape (2,) or (3,)
+            Estimated position [m; NED].
+        velocity_ne, heading : array_like, float
+            Estimated velocity [m/s; NED] and heading [rad]; unused by this proportional law,
+            kept so that every autopilot has the same inputs.
+
+        Returns
+        -------
+        (numpy.ndarray, float)
+            Velocity command [m/s; North, East] and heading command [rad].
+
+        Raises
+        ------
+        ValueError
+            If a command or the position is not finite.
+
+        """
+        error = (_horizontal('position_cmd_ne', position_cmd_ne)
+                 - _horizontal('position_ne', position_ne))
+        v_com = _horizontal('velocity_cmd_ne', velocity_cmd_ne)
+        if not math.isfinite(heading_cmd):
+            raise ValueError(f'heading_cmd is not finite: {heading_cmd!r}')
+        norm = math.hypot(error[0], error[1])
+        limit = self.params.max_position_error
+        self.guard_active = norm > limit
+        if self.guard_active:
+            error = error * (limit / norm)
+        return v_com + self.params.position_gain * error, float(heading_cmd)
