@@ -143,7 +143,7 @@ class LosSensor:
 
         """
         prm = self.params
-        noise = self._rng.standard_normal(3)    # always drawn: fixed stream layout
+        noise = self._rng.standard_normal(3).tolist()    # always drawn: fixed stream layout
         lost = self._rng.random() < prm.dropout_probability
         p_l = np.asarray(p_leader_ned, dtype=float)
         p_f = np.asarray(p_follower_ned, dtype=float)

@@ -104,7 +104,7 @@ class Navigation:
         noise = self._rng.standard_normal(7)    # always drawn: fixed stream layout
         position = np.asarray(position_ned, dtype=float) + prm.position_noise_std * noise[:3]
         velocity = np.asarray(velocity_ned, dtype=float) + prm.velocity_noise_std * noise[3:6]
-        psi = float(heading) + prm.heading_noise_std * noise[6]
+        psi = float(heading) + prm.heading_noise_std * float(noise[6])
         return NavEstimate(
             position_ned=position, velocity_ned=velocity,
             heading=psi if -math.pi <= psi < math.pi else float(wrap_angle(psi)))
