@@ -41,6 +41,7 @@ SEPARATOR = '=' * 80
 _PRIMITIVES = frozenset((
     'bool', 'byte', 'char', 'float32', 'float64', 'int8', 'uint8', 'int16', 'uint16',
     'int32', 'uint32', 'int64', 'uint64', 'string', 'wstring'))
+_CONSTANT_RE = re.compile(r'^\S+\s+[A-Za-z0-9_]+\s*=')
 _TYPE_RE = re.compile(r'^([A-Za-z0-9_]+)/(?:msg/)?([A-Za-z0-9_]+)$')
 # rmw's RMW_DURATION_INFINITE, as rosbag2 writes it: {sec: 9223372036, nsec: 854775807}.
 _INFINITE_NS = 2**63 - 1
@@ -144,6 +145,45 @@ def type_description_hash(type_name):
         if entry.get('type_name') == wanted:
             return entry.get('hash_string', '')
     return ''
+
+
+def first_field_type(type_name):
+    """
+    Return the type of the first field of ``type_name`` as ``pkg/msg/Type`` (or a primitive).
+
+    Read from the installed ``.msg`` file; None if there is none or it has no field.
+
+    """
+    path = _interface_file(type_name, '.msg')
+    if path is None:
+        return None
+    package = normalize_type(type_name).split('/')[0]
+    for line in path.read_text(encoding='utf-8').splitlines():
+        line = line.split('#', 1)[0].strip()
+        if not line or _CONSTANT_RE.match(line):
+            continue  # blank, comment or constant
+        base = line.split()[0]
+        if base in _PRIMITIVES or base.rstrip(']').split('[')[0] in _PRIMITIVES:
+            return base
+        return normalize_type(base if '/' in base else f'{package}/{base}')
+    return None
+
+
+def cdr_leading_stamp_ns(data):
+    """
+    Return the ``builtin_interfaces/Time`` at the start of a CDR message [ns], or None.
+
+    For messages whose first field is a Time or a ``std_msgs/Header`` (whose first field is
+    its stamp): after the 4-byte encapsulation header come int32 ``sec`` and uint32
+    ``nanosec``, little or big endian as the encapsulation says.
+
+    """
+    if len(data) < 12 or data[0] != 0 or data[1] not in (0, 1):
+        return None
+    order = 'little' if data[1] == 1 else 'big'
+    sec = int.from_bytes(data[4:8], order, signed=True)
+    nanosec = int.from_bytes(data[8:12], order, signed=False)
+    return sec * 1_000_000_000 + nanosec
 
 
 def get_message_class(type_name):

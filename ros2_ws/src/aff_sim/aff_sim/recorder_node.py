@@ -1,0 +1,305 @@
+"""
+The recorder node: every topic of the run, raw (CDR), into a rosbag2-compatible MCAP bag.
+
+It replaces ``ros2 bag record`` (not installable here) and writes what that tool writes, so
+``ros2 bag info/play`` and Foxglove read the result (see :mod:`aff_sim.bag`).
+
+Time stamps
+-----------
+The bag's times are simulation time [ns]. ``log_time`` (= ``publish_time``) of a message is
+its own ``header.stamp`` when its type starts with a ``std_msgs/Header`` and the stamp is
+non-zero (the sim time of the data, independent of the order in which topics arrive),
+otherwise the latest ``/clock`` received (0 before the first one). A ``/clock`` message is
+logged at the time it carries. Stamps are read straight from the CDR bytes (Header and
+Clock begin with a ``builtin_interfaces/Time``); nothing else is deserialised except
+``/sim/status``.
+
+Protocol
+--------
+- Readiness: once every declared topic's subscription sees a publisher, the node publishes
+  its name (std_msgs/String) on ``/sim/ready`` (RELIABLE, TRANSIENT_LOCAL, depth 50).
+- End of run: after 'finished' on ``/sim/status`` (recorded too, TRANSIENT_LOCAL) and
+  ``drain_quiet_s`` of wall time with no message (at most ``drain_max_s`` after 'finished'),
+  the node closes the bag and exits 0. SIGINT/SIGTERM also close the bag cleanly, exit 0.
+- A configuration error (e.g. empty ``output_dir``) exits 2 with one line on stderr.
+"""
+
+import json
+import sys
+import time
+
+from aff_common.config import ConfigError
+from rcl_interfaces.msg import ParameterDescriptor
+import rclpy
+from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+from rclpy.task import Future
+from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
+from std_msgs.msg import String
+
+from .bag import (BagWriter, cdr_leading_stamp_ns, first_field_type, get_message_class,
+                  normalize_type, qos_profiles_yaml)
+
+CLOCK_TOPIC = '/clock'
+STATUS_TOPIC = '/sim/status'
+READY_TOPIC = '/sim/ready'
+FINISHED = 'finished'
+
+DECLARED_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE,
+                          history=HistoryPolicy.KEEP_ALL)
+"""The lockstep publishers' profile: reliable, volatile, unbounded."""
+
+LATCHED_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                         history=HistoryPolicy.KEEP_LAST, depth=50)
+"""Control topics (/sim/ready, /sim/status): late joiners still get them."""
+
+_LATCHED_TOPICS = (STATUS_TOPIC, READY_TOPIC)
+_DISCOVERY_PERIOD_S = 0.5
+_TICK_PERIOD_S = 0.1
+
+
+def parse_topic_spec(spec):
+    """Return ``(topic, 'pkg/msg/Type')`` from ``'name:pkg/msg/Type'``; ConfigError if bad."""
+    name, sep, type_name = spec.partition(':')
+    try:
+        if not sep or not name:
+            raise ValueError(spec)
+        return name, normalize_type(type_name)
+    except ValueError:
+        raise ConfigError(
+            f'topics: bad entry {spec!r}; expected name:pkg/msg/Type, '
+            f'e.g. /clock:rosgraph_msgs/msg/Clock') from None
+
+
+def parse_metadata_json(text):
+    """Return ``{name: {key: value}}`` from the ``metadata_json`` parameter; ConfigError if bad."""
+    if not text.strip():
+        return {}
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ConfigError(f'metadata_json: not valid JSON ({exc})') from None
+    if not isinstance(value, dict) or not all(
+            isinstance(data, dict) and all(isinstance(k, str) and isinstance(v, str)
+                                           for k, v in data.items())
+            for data in value.values()):
+        raise ConfigError('metadata_json: expected a JSON object of str->str objects, '
+                          'e.g. {"config": {"seed": "1"}}')
+    return value
+
+
+def adapted_qos(offered):
+    """
+    Return a subscription QoS compatible with every offered profile (rosbag2's rule).
+
+    Reliable only if every publisher is, transient-local only if every publisher is;
+    history KEEP_ALL so that the recorder itself never drops.
+
+    """
+    reliable = bool(offered) and all(
+        p.reliability == ReliabilityPolicy.RELIABLE for p in offered)
+    latched = bool(offered) and all(
+        p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in offered)
+    return QoSProfile(
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+        history=HistoryPolicy.KEEP_ALL)
+
+
+class Recorder(Node):
+    """Subscribe raw to the declared (and discovered) topics and write them to one bag."""
+
+    def __init__(self, **kwargs):
+        super().__init__('recorder', **kwargs)
+        output_dir = self._declare('output_dir', '', 'bag directory to create (required; must '
+                                   'not exist or be empty), as ros2 bag record -o')
+        specs = self._declare('topics', Parameter.Type.STRING_ARRAY, "topics to record from "
+                              "the start, each 'name:pkg/msg/Type' (e.g. "
+                              "'/clock:rosgraph_msgs/msg/Clock')") or []
+        self._discover_all = self._declare('discover_all', True, 'also record every other '
+                                           'topic that appears in the graph (polled every '
+                                           f'{_DISCOVERY_PERIOD_S} s)')
+        metadata_text = self._declare('metadata_json', '', 'JSON object {name: {key: value}} '
+                                      'of str->str maps, written as MCAP metadata records')
+        self._drain_quiet_s = self._declare('drain_quiet_s', 1.0, "after 'finished' on "
+                                            f'{STATUS_TOPIC}, close once no message arrived '
+                                            'for this long [s, wall time]')
+        self._drain_max_s = self._declare('drain_max_s', 30.0, "close at the latest this "
+                                          "long after 'finished' [s, wall time]")
+        self._flush_period_s = self._declare('flush_period_s', 1.0, 'end the MCAP chunk and '
+                                             'flush the file this often, bounding what a '
+                                             'crash loses [s, wall time; 0: only when full]')
+        if not isinstance(output_dir, str) or not output_dir:
+            raise ConfigError('output_dir: required, got an empty string')
+        for key in ('drain_quiet_s', 'drain_max_s', 'flush_period_s'):
+            if getattr(self, '_' + key) < 0.0:
+                raise ConfigError(f'{key}: must be >= 0, got {getattr(self, "_" + key)}')
+        declared = [parse_topic_spec(s) for s in specs if s]
+        metadata = parse_metadata_json(metadata_text)
+
+        self._writer = BagWriter(output_dir, metadata=metadata)
+        self._subs = {}      # topic -> (type_name, Subscription)
+        self._skipped = set()
+        self._declared = []
+        self._clock_ns = 0
+        self._last_message = time.monotonic()
+        self._last_flush = time.monotonic()
+        self._unflushed = 0
+        self._finished_at = None
+        self._ready_sent = False
+        self.done = Future()
+
+        self._ready_pub = self.create_publisher(String, READY_TOPIC, LATCHED_QOS)
+        for topic, type_name in declared:
+            qos = LATCHED_QOS if topic in _LATCHED_TOPICS else DECLARED_QOS
+            self._declared.append(self._subscribe(topic, type_name, qos))
+        if STATUS_TOPIC not in self._subs:
+            self._subscribe(STATUS_TOPIC, 'std_msgs/msg/String', LATCHED_QOS)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(_TICK_PERIOD_S, self._on_tick, clock=steady)
+        if self._discover_all:
+            self.create_timer(_DISCOVERY_PERIOD_S, self._discover, clock=steady)
+            self._discover()
+        self.get_logger().info(
+            f'recording {len(self._declared)} declared topics'
+            f'{" and any discovered" if self._discover_all else ""} to {self._writer.bag_dir}')
+
+    @property
+    def bag_dir(self):
+        """The bag directory being written."""
+        return self._writer.bag_dir
+
+    def _declare(self, name, default, description):
+        descriptor = ParameterDescriptor(description=description, read_only=True)
+        value = self.declare_parameter(name, default, descriptor).value
+        return list(value) if isinstance(value, (list, tuple)) else value
+
+    def _subscribe(self, topic, type_name, qos):
+        """Subscribe raw to ``topic``; return its resolved name."""
+        msg_class = get_message_class(type_name)
+        first = first_field_type(type_name)
+        if first == 'builtin_interfaces/msg/Time' and type_name == 'rosgraph_msgs/msg/Clock':
+            stamp = 'clock'
+        elif first == 'std_msgs/msg/Header':
+            stamp = 'header'
+        else:
+            stamp = None
+        events = SubscriptionEventCallbacks(
+            incompatible_qos=lambda event, t=topic: self.get_logger().warning(
+                f'{t}: a publisher offers an incompatible QoS '
+                f'(policy {event.last_policy_kind}); its messages are not recorded'))
+        name = self.resolve_topic_name(topic)
+        sub = self.create_subscription(
+            msg_class, name, lambda data, n=name, s=stamp: self._on_message(n, data, s), qos,
+            raw=True, event_callbacks=events)
+        self._subs[name] = (type_name, sub)
+        return name
+
+    def _on_message(self, topic, data, stamp):
+        if self._writer.closed:
+            return
+        if stamp is not None:
+            t = cdr_leading_stamp_ns(data)
+            if stamp == 'clock' and t is not None and t >= 0:
+                self._clock_ns = t
+            elif not t or t < 0:
+                t = self._clock_ns
+        else:
+            t = self._clock_ns
+        if topic not in self._writer.topics():
+            self._add_topic(topic)
+        self._writer.write(topic, data, t, t)
+        self._unflushed += 1
+        self._last_message = time.monotonic()
+        if topic == STATUS_TOPIC and self._finished_at is None:
+            if deserialize_message(data, String).data == FINISHED:
+                self._finished_at = self._last_message
+
+    def _add_topic(self, topic):
+        offered = [info.qos_profile for info in self.get_publishers_info_by_topic(topic)]
+        self._writer.add_topic(topic, self._subs[topic][0], qos_profiles_yaml(offered))
+
+    def _discover(self):
+        if self._writer.closed:
+            return
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._subs or topic in self._skipped or topic_or_service_is_hidden(topic):
+                continue
+            offered = [info.qos_profile for info in self.get_publishers_info_by_topic(topic)]
+            if not offered:
+                continue  # only subscribers so far: wait until the offered QoS is known
+            if len(types) != 1:
+                self.get_logger().warning(f'{topic}: several types {types}; not recorded')
+                self._skipped.add(topic)
+                continue
+            try:
+                self._subscribe(topic, types[0], adapted_qos(offered))
+            except (ImportError, AttributeError, ValueError) as exc:
+                self.get_logger().warning(f'{topic}: type {types[0]} not importable ({exc}); '
+                                          'not recorded')
+                self._skipped.add(topic)
+
+    def _on_tick(self):
+        now = time.monotonic()
+        if not self._ready_sent and all(
+                self._subs[t][1].get_publisher_count() > 0 for t in self._declared):
+            self._ready_pub.publish(String(data=self.get_name()))
+            self._ready_sent = True
+            self.get_logger().info('every declared topic has a publisher: ready')
+        if (self._flush_period_s > 0.0 and self._unflushed
+                and now - self._last_flush >= self._flush_period_s):
+            self._writer.flush()
+            self._unflushed = 0
+            self._last_flush = now
+        if self._finished_at is not None and not self.done.done() and (
+                now - self._last_message >= self._drain_quiet_s
+                or now - self._finished_at >= self._drain_max_s):
+            self.done.set_result(True)
+
+    def close(self):
+        """Close the bag (idempotent) and log the final line: message count and bag path."""
+        if self._writer.closed:
+            return
+        for topic in self._subs:
+            if topic not in self._writer.topics():
+                # Subscribed but silent: listed with 0 messages, as ros2 bag record does.
+                try:
+                    self._add_topic(topic)
+                except Exception:  # noqa: B902 -- graph queries fail after shutdown
+                    self._writer.add_topic(topic, self._subs[topic][0])
+        self._writer.close()
+        info = self._writer.bag_info()
+        self.get_logger().info(
+            f'recorded {info["message_count"]} messages on '
+            f'{len(info["topics_with_message_count"])} topics to {self._writer.bag_dir}')
+
+
+def main(args=None):
+    """Run the recorder until 'finished' + quiet, SIGINT/SIGTERM or shutdown; return 0."""
+    rclpy.init(args=args)
+    try:
+        node = Recorder()
+    except (ConfigError, FileExistsError) as exc:
+        print(f'recorder: {exc}', file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    try:
+        rclpy.spin_until_future_complete(node, node.done)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.close()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
