@@ -34,15 +34,15 @@ def test_noise_statistics_match_the_parameters():
 
 def test_same_seed_same_stream_and_fixed_layout():
     prm = NavigationParams(position_noise_std=1.0)
-    a = [Navigation(prm, 9).estimate(P, V, PSI).position_ned for _ in range(1)]
+    first = Navigation(prm, 9).estimate(P, V, PSI).position_ned
     nav1, nav2 = Navigation(prm, 9), Navigation(
         NavigationParams(position_noise_std=1.0, velocity_noise_std=0.5), 9)
     for _ in range(100):
         e1, e2 = nav1.estimate(P, V, PSI), nav2.estimate(P, V, PSI)
         np.testing.assert_array_equal(e1.position_ned, e2.position_ned)
         assert not np.array_equal(e1.velocity_ned, e2.velocity_ned)
-    np.testing.assert_array_equal(a[0], Navigation(prm, 9).estimate(P, V, PSI).position_ned)
-    assert not np.array_equal(a[0], Navigation(prm, 10).estimate(P, V, PSI).position_ned)
+    np.testing.assert_array_equal(first, Navigation(prm, 9).estimate(P, V, PSI).position_ned)
+    assert not np.array_equal(first, Navigation(prm, 10).estimate(P, V, PSI).position_ned)
 
 
 def test_heading_stays_wrapped():

@@ -144,7 +144,7 @@ def test_from_config_equals_paper_box_and_accepts_deg():
 
 @pytest.mark.parametrize('rows, words', [
     ([{'kind': 'hover', 'duration': 1}], ["'hover'", 'rest, accelerate, straight, turn']),
-    ([{'duration': 1}], ["segments[0]", "'kind'"]),
+    ([{'duration': 1}], ['segments[0]', "'kind'"]),
     ([{'kind': 'straight'}], ["'duration'"]),
     ([{'kind': 'straight', 'duration': 0}], ['duration', '> 0.0']),
     ([{'kind': 'straight', 'duration': -3}], ['duration', '-3']),
