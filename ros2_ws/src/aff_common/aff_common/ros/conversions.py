@@ -1,0 +1,223 @@
+"""
+The single boundary between ROS messages (ENU/FLU, REP 103) and the cores (NED/FRD, SI).
+
+Every node converts here and nowhere else. Functions that read a message return ``None``
+when it holds a non-finite number, so a node can reject and count it instead of
+propagating it.
+"""
+
+import math
+
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import PointStamped, Transform, Twist
+from nav_msgs.msg import Odometry
+import numpy as np
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
+
+from .. import frames
+
+WORLD_FRAME = 'map'
+
+
+# --- time -------------------------------------------------------------------------------
+
+def stamp_to_ns(stamp):
+    """Return a builtin_interfaces/Time as integer nanoseconds."""
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def ns_to_stamp(t_ns):
+    """Return integer nanoseconds as a builtin_interfaces/Time."""
+    return Time(sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000)
+
+
+def _finite(values):
+    return all(math.isfinite(v) for v in values)
+
+
+# --- odometry ---------------------------------------------------------------------------
+
+class VehicleState:
+    """
+    Vehicle state in the cores' conventions.
+
+    Attributes
+    ----------
+    position_ned : ndarray (3,)  [m; NED]
+    velocity_ned : ndarray (3,)  [m/s; NED]
+    quaternion : ndarray (4,)    [w, x, y, z; body FRD -> NED]
+    rates_frd : ndarray (3,)     [rad/s; body FRD]
+
+    """
+
+    __slots__ = ('position_ned', 'velocity_ned', 'quaternion', 'rates_frd')
+
+    def __init__(self, position_ned, velocity_ned, quaternion, rates_frd):
+        self.position_ned = np.asarray(position_ned, dtype=float)
+        self.velocity_ned = np.asarray(velocity_ned, dtype=float)
+        self.quaternion = np.asarray(quaternion, dtype=float)
+        self.rates_frd = np.asarray(rates_frd, dtype=float)
+
+    @property
+    def euler(self):
+        """Return (roll, pitch, heading) [rad; ZYX, NED/FRD]."""
+        return frames.quat_to_euler(self.quaternion)
+
+    @property
+    def heading(self):
+        """Return the heading [rad, from North, clockwise]."""
+        return self.euler[2]
+
+
+def odometry_from_state(t_ns, child_frame, state):
+    """Return a nav_msgs/Odometry (map ENU, twist in the FLU child frame) of a VehicleState."""
+    msg = Odometry()
+    msg.header.stamp = ns_to_stamp(t_ns)
+    msg.header.frame_id = WORLD_FRAME
+    msg.child_frame_id = child_frame
+    p = frames.ned_to_enu(state.position_ned)
+    msg.pose.pose.position.x, msg.pose.pose.position.y, msg.pose.pose.position.z = p
+    q = frames.quat_ned_frd_to_enu_flu(state.quaternion)
+    o = msg.pose.pose.orientation
+    o.w, o.x, o.y, o.z = q
+    v_frd = frames.quat_to_dcm(state.quaternion).T @ state.velocity_ned
+    lin = msg.twist.twist.linear
+    lin.x, lin.y, lin.z = frames.frd_to_flu(v_frd)
+    ang = msg.twist.twist.angular
+    ang.x, ang.y, ang.z = frames.frd_to_flu(state.rates_frd)
+    return msg
+
+
+def state_from_odometry(msg):
+    """Return the VehicleState of a nav_msgs/Odometry, or None if it holds NaN/Inf."""
+    p, o = msg.pose.pose.position, msg.pose.pose.orientation
+    lin, ang = msg.twist.twist.linear, msg.twist.twist.angular
+    values = (p.x, p.y, p.z, o.w, o.x, o.y, o.z, lin.x, lin.y, lin.z, ang.x, ang.y, ang.z)
+    if not _finite(values):
+        return None
+    norm = math.sqrt(o.w * o.w + o.x * o.x + o.y * o.y + o.z * o.z)
+    if norm < 0.5:
+        return None
+    q = frames.quat_enu_flu_to_ned_frd(np.array([o.w, o.x, o.y, o.z]) / norm)
+    v_ned = frames.quat_to_dcm(q) @ frames.flu_to_frd([lin.x, lin.y, lin.z])
+    return VehicleState(frames.enu_to_ned([p.x, p.y, p.z]), v_ned, q,
+                        frames.flu_to_frd([ang.x, ang.y, ang.z]))
+
+
+# --- guidance command (REP 147 command_trajectory) --------------------------------------
+
+class TrajectoryCommand:
+    """
+    Guidance command in the cores' conventions (paper Eq. 23).
+
+    Attributes
+    ----------
+    position_ned : ndarray (3,)  [m; NED]
+    velocity_ned : ndarray (3,)  [m/s; NED]
+    accel_ned : ndarray (3,)     [m/s^2; NED] feed-forward
+    heading : float              [rad, from North, clockwise]
+
+    """
+
+    __slots__ = ('position_ned', 'velocity_ned', 'accel_ned', 'heading')
+
+    def __init__(self, position_ned, velocity_ned, accel_ned, heading):
+        self.position_ned = np.asarray(position_ned, dtype=float)
+        self.velocity_ned = np.asarray(velocity_ned, dtype=float)
+        self.accel_ned = np.asarray(accel_ned, dtype=float)
+        self.heading = float(heading)
+
+
+def trajectory_from_command(t_ns, command):
+    """Return a one-point trajectory_msgs/MultiDOFJointTrajectory (map ENU) of a command."""
+    msg = MultiDOFJointTrajectory()
+    msg.header.stamp = ns_to_stamp(t_ns)
+    msg.header.frame_id = WORLD_FRAME
+    msg.joint_names = ['follower']
+    point = MultiDOFJointTrajectoryPoint()
+    tf = Transform()
+    tf.translation.x, tf.translation.y, tf.translation.z = frames.ned_to_enu(command.position_ned)
+    q = frames.quat_ned_frd_to_enu_flu(frames.quat_from_euler(0.0, 0.0, command.heading))
+    tf.rotation.w, tf.rotation.x, tf.rotation.y, tf.rotation.z = q
+    vel, acc = Twist(), Twist()
+    vel.linear.x, vel.linear.y, vel.linear.z = frames.ned_to_enu(command.velocity_ned)
+    acc.linear.x, acc.linear.y, acc.linear.z = frames.ned_to_enu(command.accel_ned)
+    point.transforms, point.velocities, point.accelerations = [tf], [vel], [acc]
+    msg.points = [point]
+    return msg
+
+
+def command_from_trajectory(msg):
+    """Return the TrajectoryCommand of a MultiDOFJointTrajectory, or None if malformed/NaN."""
+    if len(msg.points) != 1 or len(msg.points[0].transforms) != 1:
+        return None
+    point = msg.points[0]
+    tr, r = point.transforms[0].translation, point.transforms[0].rotation
+    vel = point.velocities[0].linear if point.velocities else None
+    acc = point.accelerations[0].linear if point.accelerations else None
+    values = [tr.x, tr.y, tr.z, r.w, r.x, r.y, r.z]
+    values += [vel.x, vel.y, vel.z] if vel else []
+    values += [acc.x, acc.y, acc.z] if acc else []
+    if not _finite(values):
+        return None
+    q = frames.quat_enu_flu_to_ned_frd(frames.quat_normalize([r.w, r.x, r.y, r.z]))
+    v = frames.enu_to_ned([vel.x, vel.y, vel.z]) if vel else np.zeros(3)
+    a = frames.enu_to_ned([acc.x, acc.y, acc.z]) if acc else np.zeros(3)
+    return TrajectoryCommand(frames.enu_to_ned([tr.x, tr.y, tr.z]), v, a,
+                             frames.quat_to_euler(q)[2])
+
+
+# --- named channels (actuators, internal signals) ---------------------------------------
+
+def joint_state_from_channels(t_ns, channels, frame_id=''):
+    """Return a sensor_msgs/JointState whose ``name``/``position`` hold the given channels."""
+    msg = JointState()
+    msg.header.stamp = ns_to_stamp(t_ns)
+    msg.header.frame_id = frame_id
+    msg.name = list(channels)
+    msg.position = [float(v) for v in channels.values()]
+    return msg
+
+
+def channels_from_joint_state(msg, expected_names=None):
+    """
+    Return ``{name: value}`` of a JointState, or None if NaN/Inf or the layout is wrong.
+
+    ``expected_names``, if given, must match ``msg.name`` exactly (same order).
+    """
+    names, values = list(msg.name), list(msg.position)
+    if len(names) != len(values) or not _finite(values):
+        return None
+    if expected_names is not None and names != list(expected_names):
+        return None
+    return dict(zip(names, values))
+
+
+# --- line-of-sight measurement ----------------------------------------------------------
+
+LOS_FRAME = 'follower/level'
+"""Follower-centred, level frame with the axes of ``map`` (ENU)."""
+
+
+def point_from_relative_position(t_ns, relative_ned):
+    """
+    Return a geometry_msgs/PointStamped of the measured leader position.
+
+    ``relative_ned`` is leader minus follower [m; NED], or None for a dropped sample,
+    which is published with NaN coordinates (an explicit "no measurement this tick").
+    """
+    msg = PointStamped()
+    msg.header.stamp = ns_to_stamp(t_ns)
+    msg.header.frame_id = LOS_FRAME
+    rel = frames.ned_to_enu(relative_ned) if relative_ned is not None else [math.nan] * 3
+    msg.point.x, msg.point.y, msg.point.z = (float(v) for v in rel)
+    return msg
+
+
+def relative_position_from_point(msg):
+    """Return leader minus follower [m; NED] of a LOS PointStamped, or None if no measurement."""
+    p = msg.point
+    if not _finite((p.x, p.y, p.z)):
+        return None
+    return frames.enu_to_ned([p.x, p.y, p.z])

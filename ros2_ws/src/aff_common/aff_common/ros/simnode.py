@@ -1,0 +1,272 @@
+"""
+SimNode: the base of every node of the graph (lockstep and realtime with one node code).
+
+Lockstep protocol (deterministic)
+---------------------------------
+Every node ticks at its own rate, at sim times ``t = k * period`` (integer nanoseconds).
+Each input declares which stamp it needs at tick ``t`` (``'same'``: exactly ``t``;
+``'latest'``: the newest tick of the producer at or before ``t``; ``'previous'``: the
+newest producer tick strictly before ``t``, the one-sample delay of a real computer).
+Received messages wait in an inbox keyed by stamp; the tick fires as soon as every
+needed stamp is there, and publishes each output exactly once, stamped ``t``. A rejected
+message (NaN/Inf, wrong layout) still counts as arrived, as ``None``, so the schedule
+never stalls and the node decides how to hold. Nothing depends on arrival order or on
+wall time, so two runs with the same configuration give identical payloads.
+
+Realtime
+--------
+A timer on the ROS clock (``/clock`` from the plant, ``use_sim_time``) calls the same
+tick with the latest input of each topic, as on a real flight computer.
+
+Start-up handshake
+------------------
+Once every publisher has matched the number of subscribers the orchestrator expects
+(parameter ``expected_subscribers``) and every input sees a publisher, the node
+publishes its name on ``/sim/ready``. The orchestrator starts the clock when all nodes
+are ready, so no sample is lost to discovery.
+"""
+
+from collections import Counter
+import dataclasses
+import json
+import sys
+
+from rcl_interfaces.msg import ParameterDescriptor
+import rclpy
+from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import InvalidParameterTypeException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from std_msgs.msg import String
+
+from .conversions import stamp_to_ns
+from .qos import DATA_QOS, LATCHED_QOS
+from ..config import ConfigError
+
+NS_PER_S = 1_000_000_000
+
+_PARAMETER_TYPES = {
+    bool: Parameter.Type.BOOL, int: Parameter.Type.INTEGER, float: Parameter.Type.DOUBLE,
+    str: Parameter.Type.STRING, tuple: Parameter.Type.DOUBLE_ARRAY,
+}
+
+
+def period_ns(rate_hz):
+    """Return the tick period [ns] of a rate [Hz], which must give a whole number of ns."""
+    period = round(NS_PER_S / rate_hz)
+    if abs(period * rate_hz - NS_PER_S) > 1e-6 * NS_PER_S:
+        raise ConfigError(f'rate {rate_hz} Hz does not give a whole number of nanoseconds')
+    return period
+
+
+class _Input:
+    def __init__(self, topic, convert, stamp_rule, producer_period, stamp_of):
+        self.topic = topic
+        self.convert = convert
+        self.stamp_rule = stamp_rule
+        self.producer_period = producer_period
+        self.stamp_of = stamp_of
+        self.inbox = {}
+        self.latest = None
+        self.has_latest = False
+        self.subscription = None
+
+    def needed_stamp(self, t_ns):
+        """Return the producer stamp this input needs at tick t, or None if none exists."""
+        if self.stamp_rule == 'same':
+            return t_ns
+        p = self.producer_period
+        if self.stamp_rule == 'latest':
+            return (t_ns // p) * p
+        stamp = ((t_ns - 1) // p) * p  # 'previous': strictly before t
+        return stamp if stamp >= 0 else None
+
+
+def _header_stamp(msg):
+    return stamp_to_ns(msg.header.stamp)
+
+
+class SimNode(Node):
+    """
+    Node base class: parameters, QoS, the lockstep inbox, realtime timers, readiness.
+
+    Subclasses call :meth:`add_input` / :meth:`add_output` in ``__init__``, then
+    :meth:`start_schedule`, and implement :meth:`on_tick`.
+    """
+
+    def __init__(self, name, default_rate_hz, **kwargs):
+        super().__init__(name, **kwargs)
+        self.time_mode = self.declare_parameter(
+            'time_mode', 'lockstep', ParameterDescriptor(
+                description='lockstep (deterministic, the schedule sets time) or realtime',
+                read_only=True)).value
+        if self.time_mode not in ('lockstep', 'realtime'):
+            raise ConfigError(f'{name}.time_mode: {self.time_mode!r} is not allowed; '
+                              'choose one of: lockstep, realtime')
+        self.rate_hz = self.declare_parameter(
+            'rate_hz', float(default_rate_hz), ParameterDescriptor(
+                description='tick rate of this node [Hz]', read_only=True)).value
+        self.period_ns = period_ns(self.rate_hz)
+        expected = self.declare_parameter(
+            'expected_subscribers', Parameter.Type.STRING_ARRAY, ParameterDescriptor(
+                description="start-up handshake: 'topic=count' per output topic",
+                read_only=True)).value or []
+        self._expected = {}
+        for item in expected:
+            topic, _, count = item.partition('=')
+            self._expected[topic] = int(count)
+        self.rejected = Counter()
+        self.ticks = 0
+        self._inputs = []
+        self._outputs = {}
+        self._next_tick = 0
+        self._ready_pub = self.create_publisher(String, '/sim/ready', LATCHED_QOS)
+        self._ready = False
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._ready_timer = None
+
+    # --- declaration helpers ----------------------------------------------------------
+
+    def declare_schema(self, schema):
+        """
+        Declare the parameters of ``schema`` (typed, no value); return those that were set.
+
+        Defaults live only in the schema and its dataclasses, applied by the node's
+        ``build`` function, which the orchestrator runs too: a parameter file in other
+        units converts only what it gives.
+        """
+        entries = [(name, default, doc) for name, (default, doc) in schema.scalars.items()]
+        for prefix in schema.sections:
+            for field in schema.section_fields(prefix):
+                default = field.default
+                if default is dataclasses.MISSING:
+                    default = field.default_factory()
+                entries.append((prefix + field.name, default, field.name))
+        values = {}
+        for name, default, doc in entries:
+            try:
+                value = self.declare_parameter(
+                    name, _PARAMETER_TYPES[type(default)],
+                    ParameterDescriptor(description=f'{doc} (default {default!r})',
+                                        read_only=True)).value
+            except (InvalidParameterTypeException, TypeError) as exc:
+                raise ConfigError(f'{self.get_name()}.{name}: wrong type, expected '
+                                  f'{type(default).__name__} like {default!r} ({exc})') from None
+            if value is not None:
+                values[name] = tuple(value) if isinstance(default, tuple) else value
+        return values
+
+    def add_input(self, topic, msg_type, convert, stamp_rule='same', producer_rate_hz=None,
+                  stamp_of=_header_stamp):
+        """
+        Subscribe to an input of the tick.
+
+        ``convert(msg)`` returns the core value, or None to reject the message (counted).
+        """
+        producer = period_ns(producer_rate_hz) if producer_rate_hz else self.period_ns
+        item = _Input(topic, convert, stamp_rule, producer, stamp_of)
+        item.subscription = self.create_subscription(
+            msg_type, topic, lambda msg, item=item: self._on_message(item, msg), DATA_QOS)
+        self._inputs.append(item)
+
+    def add_output(self, topic, msg_type):
+        """Create a data publisher; the start-up handshake waits for its subscribers."""
+        pub = self.create_publisher(msg_type, topic, DATA_QOS)
+        self._outputs[topic] = pub
+        return pub
+
+    def start_schedule(self):
+        """Start the readiness handshake and, in realtime mode, the tick timer."""
+        self._ready_timer = self.create_timer(0.05, self._check_ready, clock=self._steady)
+        if self.time_mode == 'realtime':
+            self.create_timer(self.period_ns / NS_PER_S, self._on_realtime_timer)
+
+    # --- the tick -----------------------------------------------------------------------
+
+    def on_tick(self, t_ns, inputs):
+        """Compute and publish this node's outputs for tick ``t_ns`` (override)."""
+        raise NotImplementedError
+
+    def _on_message(self, item, msg):
+        value = item.convert(msg)
+        if value is None:
+            self.rejected[item.topic] += 1
+            self.get_logger().warn(
+                f'rejected a message on {item.topic} (non-finite or malformed); '
+                f'{self.rejected[item.topic]} so far', throttle_duration_sec=5.0)
+        if self.time_mode == 'realtime':
+            if value is not None:
+                item.latest, item.has_latest = value, True
+            return
+        item.inbox[item.stamp_of(msg)] = value
+        self._fire_ready_ticks()
+
+    def _fire_ready_ticks(self):
+        while True:
+            t = self._next_tick
+            needed = [(item, item.needed_stamp(t)) for item in self._inputs]
+            if any(s is not None and s not in item.inbox for item, s in needed):
+                return
+            inputs = {item.topic: (item.inbox[s] if s is not None else None)
+                      for item, s in needed}
+            for item, s in needed:
+                if s is not None:  # keep the used sample: a later tick may need it again
+                    for old in [k for k in item.inbox if k < s]:
+                        del item.inbox[old]
+            self._next_tick += self.period_ns
+            self.ticks += 1
+            if self.on_tick(t, inputs) is False:
+                return
+
+    def _on_realtime_timer(self):
+        if not all(item.has_latest for item in self._inputs):
+            self.get_logger().info('waiting for inputs', throttle_duration_sec=5.0)
+            return
+        t = self.get_clock().now().nanoseconds
+        t -= t % self.period_ns
+        self.ticks += 1
+        self.on_tick(t, {item.topic: item.latest for item in self._inputs})
+
+    # --- readiness ----------------------------------------------------------------------
+
+    def _check_ready(self):
+        for topic, pub in self._outputs.items():
+            if pub.get_subscription_count() < self._expected.get(topic, 1):
+                return
+        if any(item.subscription.get_publisher_count() < 1 for item in self._inputs):
+            return
+        self._ready_pub.publish(String(data=self.get_name()))
+        self._ready = True
+        self._ready_timer.cancel()
+
+    def report_counters(self, **extra):
+        """Print this node's counters as one JSON line on stderr (read by the orchestrator)."""
+        counters = {'node': self.get_name(), 'ticks': self.ticks,
+                    'rejected': dict(self.rejected), **extra}
+        print('AFF_COUNTERS ' + json.dumps(counters), file=sys.stderr, flush=True)
+
+
+def run_node(node_factory, args=None):
+    """
+    Run a node with the Jazzy main() pattern; a ConfigError exits 2 with one clear line.
+
+    Ctrl-C and SIGTERM end the spin; the node's counters are reported on the way out.
+    """
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = node_factory()
+        rclpy.spin(node)
+    except ConfigError as exc:
+        print(f'error: {exc}', file=sys.stderr, flush=True)
+        code = 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.report_counters()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code

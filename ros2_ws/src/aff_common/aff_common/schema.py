@@ -1,0 +1,75 @@
+"""
+Parameter schemas: one description of a node's parameters for the node and the orchestrator.
+
+A :class:`NodeSchema` lists a node's scalar parameters (name, default, description) and
+its parameter sections (a prefix and a frozen dataclass with ``from_config``). The node
+declares exactly these ROS parameters; the orchestrator validates a run's configuration
+against the same schema and the same ``build`` function before it starts anything, so
+a bad value is one clear line and exit code 2 rather than a crashed process.
+"""
+
+import dataclasses
+
+from .config import ConfigError, check_keys
+
+COMMON_KEYS = ('time_mode', 'rate_hz', 'expected_subscribers', 'use_sim_time')
+"""Parameters every simulation node has (declared by the SimNode base and by rclpy)."""
+
+
+class NodeSchema:
+    """
+    The parameters of one node.
+
+    Parameters
+    ----------
+    node : str
+        Node name (the key of the ROS 2 parameter file).
+    scalars : dict
+        ``{name: (default, description)}``; the default fixes the type.
+    sections : dict, optional
+        ``{prefix: dataclass}``; parameter ``prefix + field`` feeds ``dataclass.from_config``.
+    skip : tuple of str, optional
+        Dataclass fields that are not parameters of their own (set by the node, e.g. the
+        guidance ``rate_hz``, which is the node's common ``rate_hz``).
+
+    """
+
+    def __init__(self, node, scalars, sections=None, skip=()):
+        self.node = node
+        self.scalars = dict(scalars)
+        self.sections = dict(sections or {})
+        self.skip = tuple(skip)
+
+    def section_fields(self, prefix):
+        """Return the dataclass fields of section ``prefix`` that are parameters."""
+        return [f for f in dataclasses.fields(self.sections[prefix]) if f.name not in self.skip]
+
+    def keys(self):
+        """Return every parameter name this node accepts."""
+        names = set(COMMON_KEYS) | set(self.scalars)
+        for prefix in self.sections:
+            names |= {prefix + f.name for f in self.section_fields(prefix)}
+        return names
+
+    def check_keys(self, values):
+        """Raise ConfigError if ``values`` has a parameter this node does not know."""
+        check_keys(self.node, values, self.keys())
+
+    def scalar(self, values, name):
+        """Return scalar ``name`` from ``values`` (or its default), type-checked."""
+        default = self.scalars[name][0]
+        value = values.get(name, default)
+        if isinstance(default, bool) != isinstance(value, bool) or (
+                isinstance(default, str) and not isinstance(value, str)) or (
+                isinstance(default, (int, float)) and not isinstance(value, (int, float))):
+            raise ConfigError(f'{self.node}.{name}: expected a {type(default).__name__} '
+                              f'like {default!r}, got {value!r}')
+        if isinstance(default, float):
+            value = float(value)
+        return value
+
+    def section(self, values, prefix):
+        """Return the ``{field: value}`` mapping given for section ``prefix``."""
+        fields = {f.name for f in self.section_fields(prefix)}
+        return {k[len(prefix):]: v for k, v in values.items()
+                if k.startswith(prefix) and k[len(prefix):] in fields}

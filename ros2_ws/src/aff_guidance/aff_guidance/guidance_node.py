@@ -1,0 +1,117 @@
+"""
+The guidance node (the paper's secondary flight computer).
+
+Ticks at its rate (default 50 Hz) on ``/follower/los`` (the latest LOS sample) and
+``/follower/nav/odom`` (own ship), runs the guidance law of ``mode`` (adaptive,
+proportional or acceleration; :mod:`aff_guidance.velocity_law`,
+:mod:`aff_guidance.accel_law`) and publishes
+
+* ``/follower/guidance/command``: trajectory_msgs/MultiDOFJointTrajectory, one point:
+  integrated position command, velocity and acceleration feed-forward (map ENU), heading
+  lambda_A as the orientation (paper Eq. 23, REP 147 ``command_trajectory``);
+* ``/follower/guidance/state``: sensor_msgs/JointState whose ``name``/``position`` are the
+  law's internal signals in SI (R, R_c, R_com, e, V_ad, V_h, V_com, W_norm, ...).
+
+Parameters: the fields of :class:`aff_guidance.params.GuidanceParams`, in the units of
+``units`` (``si`` or the paper's ``ft``; converted once, here), and ``los_rate_hz``.
+"""
+
+import math
+
+from geometry_msgs.msg import PointStamped
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+from aff_common.config import check_choice
+from aff_common.ros.conversions import (TrajectoryCommand, joint_state_from_channels,
+                                        relative_position_from_point, state_from_odometry,
+                                        trajectory_from_command)
+from aff_common.ros.simnode import NS_PER_S, SimNode, run_node
+from aff_common.schema import NodeSchema
+
+from .interface import GuidanceMeasurement
+from .params import GuidanceParams, UNITS
+from .guidance import make_guidance
+
+_NO_LOS = (math.nan, math.nan)
+
+
+def _los_from_point(msg):
+    """Return (range [m], lambda_A [rad]) of a LOS sample; NaN pair = no measurement."""
+    rel = relative_position_from_point(msg)
+    if rel is None:
+        return _NO_LOS
+    return math.hypot(rel[0], rel[1]), math.atan2(rel[1], rel[0])
+
+
+SCHEMA = NodeSchema('guidance', {
+    'units': ('si', 'units of the length parameters: si or ft (the paper)'),
+    'los_rate_hz': (50.0, 'rate of the LOS sensor [Hz]'),
+}, {'': GuidanceParams}, skip=('rate_hz',))
+
+
+def build(values, rate_hz):
+    """Validate the guidance parameters; return GuidanceParams in SI (raises ConfigError)."""
+    units = check_choice('guidance', 'units', SCHEMA.scalar(values, 'units'), UNITS)
+    given = SCHEMA.section(values, '')
+    given['rate_hz'] = rate_hz  # the node's tick rate is the law's rate
+    return GuidanceParams.from_config(given, units)
+
+
+class GuidanceNode(SimNode):
+    """Runs the formation guidance law."""
+
+    def __init__(self, **kwargs):
+        super().__init__('guidance', 50.0, **kwargs)
+        values = self.declare_schema(SCHEMA)
+        self.params = build(values, self.rate_hz)
+        los_rate = SCHEMA.scalar(values, 'los_rate_hz')
+        self.law = make_guidance(self.params)
+        self.dt = self.period_ns / NS_PER_S
+        self.los_missing = 0
+        self._cmd_pub = self.add_output('/follower/guidance/command', MultiDOFJointTrajectory)
+        self._state_pub = self.add_output('/follower/guidance/state', JointState)
+        self.add_input('/follower/los', PointStamped, _los_from_point, 'latest', los_rate)
+        self.add_input('/follower/nav/odom', Odometry, state_from_odometry)
+        self.start_schedule()
+
+    def on_tick(self, t_ns, inputs):
+        """Run one guidance step and publish its command and signals."""
+        nav = inputs['/follower/nav/odom']
+        if nav is None:
+            nav = self._last_nav
+        self._last_nav = nav
+        if nav is None:
+            return
+        los = inputs['/follower/los'] or _NO_LOS
+        if not math.isfinite(los[0]):
+            self.los_missing += 1
+        meas = GuidanceMeasurement(range=los[0], los_angle=los[1],
+                                   position_ne=nav.position_ned[:2],
+                                   velocity_ne=nav.velocity_ned[:2], heading=nav.heading)
+        out = self.law.step(t_ns / NS_PER_S, self.dt, meas)
+        if self._down is None:  # hold the initial altitude (paper-notes 4.8)
+            self._down = float(nav.position_ned[2])
+        down = self._down
+        command = TrajectoryCommand([*out.position_cmd_ne, down], [*out.velocity_cmd_ne, 0.0],
+                                    [*out.accel_cmd_ne, 0.0], out.heading_cmd)
+        self._cmd_pub.publish(trajectory_from_command(t_ns, command))
+        signals = {**out.signals, 'los_missing': float(self.los_missing)}
+        self._state_pub.publish(joint_state_from_channels(t_ns, signals, 'map'))
+
+    _last_nav = None
+    _down = None
+
+    def report_counters(self, **extra):
+        """Add the count of ticks without a LOS measurement."""
+        super().report_counters(los_missing=self.los_missing, **extra)
+
+
+def main(args=None):
+    """Run the guidance node."""
+    raise SystemExit(run_node(lambda: GuidanceNode(), args))
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,67 @@
+"""
+The passive line-of-sight sensor node: range and angles of the leader, from the two truths.
+
+Ticks at its rate (default 50 Hz) on ``/leader/odom`` and ``/follower/odom`` and
+publishes ``/follower/los`` (geometry_msgs/PointStamped): the measured leader position
+relative to the follower in ``follower/level`` (follower-centred, axes of ``map`` ENU),
+built from the noisy range, azimuth and elevation. A dropped sample is published with NaN
+coordinates, an explicit "no measurement this tick" that keeps lockstep going.
+
+Parameters: ``seed``, ``preset`` (a name of :data:`aff_sensors.los_sensor.LOS_PRESETS`,
+default ``ideal`` = the paper's ideal measurement) and the fields of
+:class:`aff_sensors.los_sensor.LosSensorParams` (override the preset).
+"""
+
+from geometry_msgs.msg import PointStamped
+from nav_msgs.msg import Odometry
+
+from aff_common.config import check_choice
+from aff_common.ros.conversions import point_from_relative_position, state_from_odometry
+from aff_common.ros.simnode import SimNode, run_node
+from aff_common.schema import NodeSchema
+
+from .los_sensor import LOS_PRESETS, LosSensor, LosSensorParams, relative_position_ned
+
+
+SCHEMA = NodeSchema('los_sensor', {
+    'seed': (1, 'noise seed'),
+    'preset': ('ideal', 'noise preset: ' + ', '.join(LOS_PRESETS)),
+}, {'': LosSensorParams})
+
+
+def build(values):
+    """Validate the sensor's parameters; return (LosSensorParams, seed)."""
+    preset = check_choice('los_sensor', 'preset', SCHEMA.scalar(values, 'preset'),
+                          tuple(LOS_PRESETS))
+    params = LosSensorParams.from_config({**LOS_PRESETS[preset], **SCHEMA.section(values, '')})
+    return params, SCHEMA.scalar(values, 'seed')
+
+
+class LosSensorNode(SimNode):
+    """Measures the leader from the follower at each tick."""
+
+    def __init__(self, **kwargs):
+        super().__init__('los_sensor', 50.0, **kwargs)
+        self.sensor = LosSensor(*build(self.declare_schema(SCHEMA)))
+        self._pub = self.add_output('/follower/los', PointStamped)
+        self.add_input('/leader/odom', Odometry, state_from_odometry)
+        self.add_input('/follower/odom', Odometry, state_from_odometry)
+        self.start_schedule()
+
+    def on_tick(self, t_ns, inputs):
+        """Publish the measurement of tick t (NaN if dropped or if a truth was rejected)."""
+        leader, follower = inputs['/leader/odom'], inputs['/follower/odom']
+        relative = None
+        if leader is not None and follower is not None:
+            m = self.sensor.measure(leader.position_ned, follower.position_ned)
+            relative = relative_position_ned(m) if m.valid else None
+        self._pub.publish(point_from_relative_position(t_ns, relative))
+
+
+def main(args=None):
+    """Run the LOS sensor node."""
+    raise SystemExit(run_node(lambda: LosSensorNode(), args))
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,71 @@
+"""
+The leader node: the scripted ground vehicle's truth on ``/leader/odom``.
+
+Ticks on ``/clock`` at its own rate (default 50 Hz) and publishes the exact
+closed-form state of :class:`aff_sim.leader.LeaderTrajectory` (map ENU, twist in the
+``leader/base_link`` FLU frame).
+
+Parameters: ``scenario`` (a name from :data:`aff_sim.leader.SCENARIOS` or a YAML path),
+``initial_north``/``initial_east`` [m], ``initial_heading_deg`` [deg, from North].
+"""
+
+import math
+
+from nav_msgs.msg import Odometry
+from rosgraph_msgs.msg import Clock
+
+from aff_common.config import check_number
+from aff_common.frames import quat_from_euler
+from aff_common.ros.conversions import VehicleState, odometry_from_state, stamp_to_ns
+from aff_common.ros.simnode import NS_PER_S, SimNode, run_node
+from aff_common.schema import NodeSchema
+
+from .leader import LeaderTrajectory, load_scenario, SCENARIOS
+
+
+SCHEMA = NodeSchema('leader', {
+    'scenario': ('paper_box', 'scenario name (' + ', '.join(SCENARIOS)
+                 + ') or path to a segments YAML'),
+    'initial_north': (0.0, 'initial position North of the map origin [m]'),
+    'initial_east': (0.0, 'initial position East of the map origin [m]'),
+    'initial_heading_deg': (0.0, 'initial heading [deg, from North, clockwise]'),
+})
+
+
+def build(values):
+    """Validate the leader's parameters; return its trajectory (raises ConfigError)."""
+    scalar = SCHEMA.scalar
+    scenario = load_scenario(scalar(values, 'scenario'))
+    north = check_number('leader', 'initial_north', scalar(values, 'initial_north'))
+    east = check_number('leader', 'initial_east', scalar(values, 'initial_east'))
+    heading = math.radians(check_number('leader', 'initial_heading_deg',
+                                        scalar(values, 'initial_heading_deg')))
+    return LeaderTrajectory(scenario, (north, east, 0.0), heading)
+
+
+class LeaderNode(SimNode):
+    """Publishes the leader's truth at each of its ticks."""
+
+    def __init__(self, **kwargs):
+        super().__init__('leader', 50.0, **kwargs)
+        self.trajectory = build(self.declare_schema(SCHEMA))
+        self._pub = self.add_output('/leader/odom', Odometry)
+        self.add_input('/clock', Clock, lambda m: True, 'same',
+                       stamp_of=lambda m: stamp_to_ns(m.clock))
+        self.start_schedule()
+
+    def on_tick(self, t_ns, inputs):
+        """Publish the leader state at sim time t."""
+        s = self.trajectory.state(t_ns / NS_PER_S)
+        state = VehicleState(s.position_ned, s.velocity_ned,
+                             quat_from_euler(0.0, 0.0, s.heading), (0.0, 0.0, s.yaw_rate))
+        self._pub.publish(odometry_from_state(t_ns, 'leader/base_link', state))
+
+
+def main(args=None):
+    """Run the leader node."""
+    raise SystemExit(run_node(lambda: LeaderNode(), args))
+
+
+if __name__ == '__main__':
+    main()

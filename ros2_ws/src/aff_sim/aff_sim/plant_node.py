@@ -1,0 +1,170 @@
+"""
+The follower plant node: owns ``/clock`` and publishes the follower's truth.
+
+Fidelity ``point_mass`` (the paper's guidance-design model, a named simplification; see
+:mod:`aff_sim.point_mass`). The 6-DOF helicopter fidelity plugs in behind the same topics.
+
+Topics
+------
+out ``/clock`` (rosgraph_msgs/Clock), ``/follower/odom`` (nav_msgs/Odometry, map ENU,
+twist in ``follower/base_link`` FLU), ``/sim/status`` ('finished' at the end, latched);
+in ``/follower/actuators`` (sensor_msgs/JointState, channels of the fidelity, below),
+``/sim/start`` (the orchestrator's go).
+
+Point-mass actuator channels: ``velocity_north`` [m/s], ``velocity_east`` [m/s],
+``heading`` [rad, from North, clockwise].
+"""
+
+import math
+from types import SimpleNamespace
+import time
+
+from rosgraph_msgs.msg import Clock
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+
+from aff_common.config import ConfigError, check_choice, check_number
+from aff_common.frames import quat_from_euler
+from aff_common.ros.conversions import (VehicleState, channels_from_joint_state,
+                                        ns_to_stamp, odometry_from_state)
+from aff_common.ros.qos import LATCHED_QOS
+from aff_common.ros.simnode import NS_PER_S, period_ns, SimNode, run_node
+from aff_common.schema import NodeSchema
+
+from .point_mass import PointMassParams, PointMassPlant
+
+POINT_MASS_CHANNELS = ('velocity_north', 'velocity_east', 'heading')
+FIDELITIES = ('point_mass',)
+
+
+SCHEMA = NodeSchema('plant', {
+    'fidelity': ('point_mass', 'plant model: ' + ', '.join(FIDELITIES)),
+    'duration': (200.0, 'simulated time to run [s]'),
+    'initial_north': (-60.96, 'initial position North of the map origin [m]'),
+    'initial_east': (0.0, 'initial position East of the map origin [m]'),
+    'initial_heading_deg': (0.0, 'initial heading [deg, from North, clockwise]'),
+    'realtime_factor': (1.0, 'realtime mode: sim seconds per wall second'),
+}, {'point_mass.': PointMassParams})
+
+
+def build(values, rate_hz):
+    """Validate the plant's parameters; return them resolved (raises ConfigError)."""
+    schema = SCHEMA
+    cfg = SimpleNamespace(
+        fidelity=check_choice('plant', 'fidelity', schema.scalar(values, 'fidelity'),
+                              FIDELITIES),
+        duration=check_number('plant', 'duration', schema.scalar(values, 'duration'),
+                              0.0, None, True),
+        north=check_number('plant', 'initial_north', schema.scalar(values, 'initial_north')),
+        east=check_number('plant', 'initial_east', schema.scalar(values, 'initial_east')),
+        heading=math.radians(check_number(
+            'plant', 'initial_heading_deg', schema.scalar(values, 'initial_heading_deg'))),
+        realtime_factor=check_number('plant', 'realtime_factor',
+                                     schema.scalar(values, 'realtime_factor'), 0.0, 100.0, True),
+        point_mass=PointMassParams.from_config(schema.section(values, 'point_mass.')),
+        period_ns=period_ns(rate_hz),
+    )
+    try:
+        PointMassPlant(cfg.point_mass).substeps(cfg.period_ns / NS_PER_S)
+    except ValueError as exc:
+        raise ConfigError(f'plant.rate_hz: {exc}') from None
+    duration_ns = round(cfg.duration * NS_PER_S)
+    cfg.end_tick = duration_ns // cfg.period_ns
+    if cfg.end_tick * cfg.period_ns != duration_ns:
+        raise ConfigError(f'plant.duration: {cfg.duration} s is not a whole number of '
+                          f'exchange steps ({cfg.period_ns / NS_PER_S} s)')
+    return cfg
+
+
+class PlantNode(SimNode):
+    """Integrates the follower and drives sim time."""
+
+    def __init__(self, **kwargs):
+        super().__init__('plant', 100.0, **kwargs)
+        cfg = build(self.declare_schema(SCHEMA), self.rate_hz)
+        self.fidelity, self.duration = cfg.fidelity, cfg.duration
+        self.realtime_factor, self.end_tick = cfg.realtime_factor, cfg.end_tick
+        self.model = PointMassPlant(cfg.point_mass, (cfg.north, cfg.east, 0.0), cfg.heading)
+        self.dt = self.period_ns / NS_PER_S
+        self._command = None  # last valid actuator command
+        self._started = False
+        self._finished = False
+        self._t_ns = 0
+
+        self._clock_pub = self.add_output('/clock', Clock)
+        self._odom_pub = self.add_output('/follower/odom', Odometry)
+        self._status_pub = self.create_publisher(String, '/sim/status', LATCHED_QOS)
+        self.add_input('/follower/actuators', JointState,
+                       lambda m: channels_from_joint_state(m, POINT_MASS_CHANNELS))
+        self.create_subscription(String, '/sim/start', self._on_start, LATCHED_QOS)
+        self.start_schedule()
+
+    def start_schedule(self):
+        """Only the readiness handshake: the plant's own pace starts on /sim/start."""
+        realtime, self.time_mode = self.time_mode, 'lockstep'
+        super().start_schedule()
+        self.time_mode = realtime
+
+    def _on_start(self, _msg):
+        if self._started:
+            return
+        self._started = True
+        self.get_logger().info(f'start: {self.fidelity}, {self.time_mode}, {self.duration} s')
+        self._publish_state(0)
+        if self.time_mode == 'realtime':
+            # Only this node reads the wall clock: it paces /clock for all the others.
+            self._wall_start = time.monotonic()
+            self.create_timer(self.dt / self.realtime_factor / 4, self._on_wall_timer,
+                              clock=self._steady)
+
+    def _publish_state(self, t_ns):
+        self._t_ns = t_ns
+        m = self.model
+        state = VehicleState(m.position_ned, m.velocity_ned,
+                             quat_from_euler(0.0, 0.0, m.heading), (0.0, 0.0, m.yaw_rate))
+        self._odom_pub.publish(odometry_from_state(t_ns, 'follower/base_link', state))
+        self._clock_pub.publish(Clock(clock=ns_to_stamp(t_ns)))
+
+    def _advance(self, t_ns, command):
+        if command is not None:
+            self._command = command
+        if t_ns >= self.end_tick * self.period_ns:
+            self._finish()
+            return False
+        c = self._command
+        if c is None:  # nothing valid yet: hold position and heading
+            velocity, heading = (0.0, 0.0), self.model.heading
+        else:
+            velocity, heading = (c['velocity_north'], c['velocity_east']), c['heading']
+        self.model.step(velocity, heading, self.dt)
+        self._publish_state(t_ns + self.period_ns)
+        return True
+
+    def on_tick(self, t_ns, inputs):
+        """Lockstep: the actuator command of tick t arrived; integrate to t + dt."""
+        return self._advance(t_ns, inputs['/follower/actuators'])
+
+    def _on_wall_timer(self):
+        if self._finished:
+            return
+        sim_due = (time.monotonic() - self._wall_start) * self.realtime_factor
+        while not self._finished and (self._t_ns + self.period_ns) / NS_PER_S <= sim_due:
+            item = self._inputs[0]
+            self.ticks += 1
+            self._advance(self._t_ns, item.latest if item.has_latest else None)
+
+    def _finish(self):
+        if not self._finished:
+            self._finished = True
+            self._status_pub.publish(String(data='finished'))
+            self.get_logger().info(f'finished at t = {self._t_ns / NS_PER_S:.2f} s')
+
+
+def main(args=None):
+    """Run the plant node."""
+    raise SystemExit(run_node(lambda: PlantNode(), args))
+
+
+if __name__ == '__main__':
+    main()
