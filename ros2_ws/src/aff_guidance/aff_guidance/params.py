@@ -120,7 +120,7 @@ class GuidanceParams:
     velocity_direction: str = 'heading'
     position_leash: float = 50.0 * FT
     literal_eq12_sign: bool = False
-    accel_omega_c: float = 0.4
+    accel_omega_c: float = 0.25
     accel_zeta_c: float = 1.0
     accel_omega_n: float = 0.5
     accel_zeta: float = 0.8
