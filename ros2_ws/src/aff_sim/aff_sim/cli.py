@@ -1,0 +1,154 @@
+"""
+``aff-sitl``: the command line of the AFF SITL.
+
+``aff-sitl run``    one scenario as a ROS 2 node graph, recorded to MCAP and summarised;
+``aff-sitl demo``   the paper scenario in the three guidance modes (``make demo``);
+``aff-sitl trim``   helicopter trim and hover modes.
+
+Exit codes: 0 success, 1 the run failed (a node died, the graph stalled), 2 bad input
+(nothing was started), 130 interrupted (the bag is finalised all the same).
+"""
+
+import argparse
+import datetime
+import json
+import os
+import sys
+
+from aff_common.config import ConfigError
+
+EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 1, 2, 130
+
+
+def _version():
+    try:
+        import importlib.metadata
+        return importlib.metadata.version('aff_sim')
+    except Exception:  # noqa: BLE001 - the version is informative only
+        return 'unknown'
+
+
+def _add_run_flags(parser, demo=False):
+    if not demo:
+        parser.add_argument('--scenario', default='paper_box',
+                            help='leader scenario: paper_box (the paper, default) or a YAML '
+                                 'file with a segments: list')
+        parser.add_argument('--guidance', default='adaptive',
+                            choices=('adaptive', 'proportional', 'acceleration'),
+                            help='guidance law: adaptive (paper, NN + PCH; default), '
+                                 'proportional (no NN, Fig. 9), acceleration (Ref. [10], '
+                                 'Fig. 12)')
+    parser.add_argument('--plant', default='point_mass', choices=('point_mass',),
+                        help='follower fidelity: point_mass (the paper\'s guidance-design '
+                             'model; the 6-DOF helicopter is not yet available)')
+    parser.add_argument('--mode', default='lockstep', choices=('lockstep', 'realtime'),
+                        help='lockstep: deterministic, as fast as the graph goes (default); '
+                             'realtime: paced by the wall clock')
+    parser.add_argument('--realtime-factor', type=float, default=None, metavar='X',
+                        help='realtime mode: sim seconds per wall second (default 1)')
+    parser.add_argument('--duration', type=float, default=None, metavar='SEC',
+                        help='simulated time [s] (default: 200, the paper scenario)')
+    parser.add_argument('--seed', type=int, default=0, metavar='N',
+                        help='seed of every noise source (default 0)')
+    parser.add_argument('--config', metavar='FILE.yaml',
+                        help='ROS 2 parameter file of overrides: "<node>: ros__parameters: '
+                             '{...}" for nodes plant, leader, los_sensor, navigation, '
+                             'guidance, autopilot')
+    parser.add_argument('--out', metavar='DIR',
+                        help='output directory (default runs/<timestamp>)')
+    parser.add_argument('--domain-id', type=int, default=None, metavar='ID',
+                        help='force this ROS_DOMAIN_ID (default: a free one, 1-101)')
+
+
+def build_parser():
+    """Return the argument parser of aff-sitl."""
+    parser = argparse.ArgumentParser(
+        prog='aff-sitl', description=__doc__.split('\n\n')[0].strip('`'),
+        formatter_class=argparse.RawDescriptionHelpFormatter, epilog=(
+            'Each run is a rosbag2 directory: metadata.yaml + MCAP, plus summary.json, '
+            'params/ (the parameter file of each node) and logs/.'))
+    sub = parser.add_subparsers(dest='command', required=True)
+    run = sub.add_parser('run', help='run one scenario as a ROS 2 node graph',
+                         description='Run one scenario as a ROS 2 node graph (one process '
+                                     'per node), record every topic to MCAP, summarise.')
+    _add_run_flags(run)
+    demo = sub.add_parser('demo', help='the paper scenario in all three guidance modes',
+                          description='Run the paper scenario with the adaptive, '
+                                      'proportional and acceleration guidance laws.')
+    _add_run_flags(demo, demo=True)
+    sub.add_parser('trim', help='helicopter trim and hover modes', add_help=False)
+    return parser
+
+
+def _timestamp():
+    return datetime.datetime.now().strftime('%Y%m%d-%H%M%S')
+
+
+def run_one(args, scenario, guidance, out_dir, label):
+    """Resolve, run, summarise one graph; return (exit code, summary or None)."""
+    from . import orchestrator, runconfig, summary
+    try:
+        config = runconfig.resolve(
+            config_file=args.config, scenario=scenario, plant=args.plant, guidance=guidance,
+            time_mode=args.mode, duration=args.duration, seed=args.seed,
+            realtime_factor=args.realtime_factor)
+    except ConfigError as exc:
+        print(f'aff-sitl: error: {exc}', file=sys.stderr)
+        return EXIT_USAGE, None
+    if os.path.exists(os.path.join(out_dir, 'metadata.yaml')):
+        print(f'aff-sitl: error: {out_dir} already holds a bag; choose another --out',
+              file=sys.stderr)
+        return EXIT_USAGE, None
+    metadata = {
+        'aff_sitl': {'version': _version(), 'seed': str(args.seed), 'command': ' '.join(
+            sys.argv), 'scenario': scenario, 'guidance': guidance, 'plant': args.plant,
+            'time_mode': args.mode},
+        'config': {name: json.dumps(values) for name, values in config.params.items()},
+    }
+    code = 0
+    try:
+        result = orchestrator.run_graph(config, out_dir, label=label, metadata=metadata,
+                                        domain_id=args.domain_id)
+    except orchestrator.RunFailed as exc:
+        print(f'aff-sitl: run failed: {exc}', file=sys.stderr)
+        result, code = None, EXIT_FAILED
+    except KeyboardInterrupt:
+        print(f'\naff-sitl: interrupted; the bag in {out_dir} is finalised', file=sys.stderr)
+        result, code = None, EXIT_INTERRUPTED
+    if result is None:
+        return code, None
+    report = summary.summarize(out_dir, result)
+    summary.write(out_dir, report)
+    print(summary.format_table(report, label))
+    return 0, report
+
+
+def main(argv=None):
+    """Entry point of aff-sitl."""
+    argv = sys.argv[1:] if argv is None else argv
+    if argv and argv[0] == 'trim':
+        from .helicopter.cli import trim_main
+        return trim_main(argv[1:])
+    args = build_parser().parse_args(argv)
+    out = args.out or os.path.join('runs', _timestamp())
+    if args.command == 'run':
+        label = f'{os.path.basename(os.path.normpath(out))}'
+        code, _ = run_one(args, args.scenario, args.guidance, out, label)
+        if code == 0:
+            print(f'bag, summary and logs: {out}')
+        return code
+    reports = {}
+    for guidance in ('adaptive', 'proportional', 'acceleration'):
+        code, report = run_one(args, 'paper_box', guidance, os.path.join(out, guidance),
+                               guidance)
+        if code:
+            return code
+        reports[guidance] = report
+    from . import summary
+    print(summary.format_comparison(reports))
+    print(f'bags, summaries and logs: {out}/{{adaptive,proportional,acceleration}}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,322 @@
+"""
+The orchestrator of a run: starts the graph, watches it, stops it, and summarises.
+
+One run = one ROS domain of its own (a free ``ROS_DOMAIN_ID``, held by a lock file so
+that parallel runs never share one), DDS discovery on loopback unless the user set
+``ROS_AUTOMATIC_DISCOVERY_RANGE``, one OS process per node started with standard
+``--ros-args --params-file``, the recorder first. The clock starts when every node has
+reported its publishers matched (``/sim/ready``). The run ends when the recorder has
+drained the plant's 'finished' and closed the bag, on Ctrl-C, or when a node dies; in
+every case the nodes get SIGINT, then SIGTERM, then SIGKILL, the recorder last, so the
+bag is finalised, and no process is left behind.
+"""
+
+import ctypes
+import fcntl
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+
+import yaml
+
+from . import graph
+
+READY_TIMEOUT_S = 60.0
+STALL_TIMEOUT_S = 60.0
+GRACE_S = (5.0, 3.0)  # after SIGINT, after SIGTERM; then SIGKILL
+_PR_SET_PDEATHSIG = 1
+
+
+class RunFailed(Exception):
+    """The run could not complete (a node died, start-up timed out, the graph stalled)."""
+
+
+def _die_with_parent():
+    # In the child before exec: if the orchestrator is killed, the kernel ends us too.
+    try:
+        ctypes.CDLL('libc.so.6', use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+    except OSError:
+        pass
+
+
+class DomainLease:
+    """A ROS_DOMAIN_ID that no other run on this machine holds (flock on a lock file)."""
+
+    def __init__(self, requested=None):
+        self.domain_id = None
+        self._file = None
+        lock_dir = os.path.join(tempfile.gettempdir(), 'aff-sitl-domains')
+        os.makedirs(lock_dir, exist_ok=True)
+        candidates = [requested] if requested is not None else range(1, 102)
+        for domain in candidates:
+            f = open(os.path.join(lock_dir, f'{domain}.lock'), 'w')
+            try:
+                fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                f.close()
+                continue
+            self.domain_id, self._file = domain, f
+            return
+        raise RunFailed('no free ROS_DOMAIN_ID (1-101) on this machine'
+                        if requested is None else f'ROS_DOMAIN_ID {requested} is in use')
+
+    def release(self):
+        """Give the domain back."""
+        if self._file:
+            self._file.close()
+            self._file = None
+
+
+def run_environment(domain_id, log_dir):
+    """Return the environment of every process of a run (also used by tests)."""
+    env = dict(os.environ)
+    env['ROS_DOMAIN_ID'] = str(domain_id)
+    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    env['RMW_IMPLEMENTATION'] = 'rmw_fastrtps_cpp'
+    env['ROS_LOG_DIR'] = os.path.join(log_dir, 'ros')
+    env['PYTHONUNBUFFERED'] = '1'
+    env.pop('ROS_LOCALHOST_ONLY', None)
+    return env
+
+
+class Process:
+    """One node process, its log file, and how to stop it."""
+
+    def __init__(self, name, module, params_file, log_path, env):
+        self.name = name
+        self.log_path = log_path
+        self._log = open(log_path, 'w')
+        cmd = [sys.executable, '-m', module, '--ros-args', '-r', f'__node:={name}',
+               '--params-file', params_file]
+        self.popen = subprocess.Popen(cmd, env=env, stdin=subprocess.DEVNULL,
+                                      stdout=self._log, stderr=subprocess.STDOUT,
+                                      start_new_session=True, preexec_fn=_die_with_parent)
+
+    def poll(self):
+        """Return the exit code, or None while running."""
+        return self.popen.poll()
+
+    def stop(self):
+        """SIGINT, then SIGTERM, then SIGKILL (to the whole process group); return the code."""
+        for sig, grace in ((signal.SIGINT, GRACE_S[0]), (signal.SIGTERM, GRACE_S[1]),
+                           (signal.SIGKILL, 5.0)):
+            if self.popen.poll() is not None:
+                break
+            try:
+                os.killpg(self.popen.pid, sig)
+            except ProcessLookupError:
+                break
+            try:
+                self.popen.wait(grace)
+            except subprocess.TimeoutExpired:
+                continue
+        code = self.popen.wait()
+        self._log.close()
+        return code
+
+    def tail(self, lines=15):
+        """Return the last lines of the process's output."""
+        self._log.flush()
+        try:
+            with open(self.log_path, encoding='utf-8', errors='replace') as f:
+                return ''.join(f.readlines()[-lines:])
+        except OSError:
+            return ''
+
+    def counters(self):
+        """Return the AFF_COUNTERS record the node printed on exit, if any."""
+        try:
+            with open(self.log_path, encoding='utf-8', errors='replace') as f:
+                for line in f:
+                    if line.startswith('AFF_COUNTERS '):
+                        return json.loads(line.split(' ', 1)[1])
+        except (OSError, ValueError):
+            pass
+        return None
+
+
+class _Monitor:
+    """The orchestrator's own ROS node: readiness, the start signal and progress."""
+
+    def __init__(self):
+        import rclpy
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from rosgraph_msgs.msg import Clock
+        from std_msgs.msg import String
+
+        from aff_common.ros.qos import LATCHED_QOS
+        self._rclpy = rclpy
+        self.context = rclpy.context.Context()
+        rclpy.init(context=self.context, signal_handler_options=rclpy.SignalHandlerOptions.NO)
+        self.node = rclpy.create_node('aff_sitl_orchestrator', context=self.context)
+        self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.ready = set()
+        self.sim_time = 0.0
+        self._string = String
+        self.node.create_subscription(String, '/sim/ready',
+                                      lambda m: self.ready.add(m.data), LATCHED_QOS)
+        self.node.create_subscription(
+            Clock, '/clock', self._on_clock,
+            QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+        self._start_pub = self.node.create_publisher(String, '/sim/start', LATCHED_QOS)
+
+    def _on_clock(self, msg):
+        self.sim_time = msg.clock.sec + msg.clock.nanosec * 1e-9
+
+    def spin(self, seconds):
+        """Process callbacks for about ``seconds``."""
+        self.executor.spin_once(timeout_sec=seconds)
+
+    def start(self):
+        """Tell the plant to start the clock."""
+        self._start_pub.publish(self._string(data='start'))
+
+    def close(self):
+        """Shut the node and its context down."""
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self._rclpy.try_shutdown(context=self.context)
+
+
+class Progress:
+    """Sim time and real-time factor, on one line on a terminal, every 5 s in a log."""
+
+    def __init__(self, label, duration, stream=sys.stdout):
+        self.label = label
+        self.duration = duration
+        self.stream = stream
+        self.tty = stream.isatty()
+        self._last = 0.0
+
+    def update(self, sim_time, wall, force=False):
+        """Print the progress line if it is due."""
+        now = time.monotonic()
+        if not force and now - self._last < (0.5 if self.tty else 5.0):
+            return
+        self._last = now
+        rtf = sim_time / wall if wall > 0 else 0.0
+        line = (f'[{self.label}] t = {sim_time:6.1f} / {self.duration:.0f} s  '
+                f'real-time factor {rtf:4.1f}x')
+        self.stream.write(('\r' + line) if self.tty else line + '\n')
+        self.stream.flush()
+
+    def done(self):
+        """End the progress line."""
+        if self.tty:
+            self.stream.write('\n')
+            self.stream.flush()
+
+
+def run_graph(run_config, out_dir, label='run', metadata=None, domain_id=None,
+              stream=sys.stdout):
+    """
+    Run the node graph of ``run_config`` with the bag in ``out_dir``.
+
+    Returns a dict with ``wall_time``, ``sim_time``, ``domain_id``, ``exit_codes`` and
+    ``counters``. Raises RunFailed (after a clean shutdown, the bag finalised) when a
+    node dies or the graph does not start or stalls; KeyboardInterrupt likewise.
+    """
+    os.makedirs(out_dir, exist_ok=True)
+    param_dir = os.path.join(out_dir, 'params')
+    log_dir = os.path.join(out_dir, 'logs')
+    os.makedirs(param_dir, exist_ok=True)
+    os.makedirs(log_dir, exist_ok=True)
+    lease = DomainLease(domain_id)
+    env = run_environment(lease.domain_id, log_dir)
+    saved_env = {k: os.environ.get(k) for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')}
+    os.environ['ROS_DOMAIN_ID'] = env['ROS_DOMAIN_ID']
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = env['ROS_AUTOMATIC_DISCOVERY_RANGE']
+
+    def write_params(name, mapping):
+        path = os.path.join(param_dir, f'{name}.yaml')
+        with open(path, 'w', encoding='utf-8') as f:
+            yaml.safe_dump(mapping, f, sort_keys=False)
+        return path
+
+    recorder_params = {'recorder': {'ros__parameters': {
+        'output_dir': os.path.abspath(out_dir),
+        'topics': [f'{t}:{ty}' for t, ty in graph.TOPIC_TYPES.items()],
+        'discover_all': False,
+        'metadata_json': json.dumps(metadata or {}),
+    }}}
+    processes = {}
+    monitor = None
+    result = {'domain_id': lease.domain_id, 'exit_codes': {}, 'counters': {}}
+    failure = None
+    wall_start = time.monotonic()
+    try:
+        monitor = _Monitor()
+        processes['recorder'] = Process(
+            'recorder', graph.RECORDER.module, write_params('recorder', recorder_params),
+            os.path.join(log_dir, 'recorder.log'), env)
+        for node in graph.NODES:
+            params = {k: list(v) if isinstance(v, tuple) else v
+                      for k, v in run_config.params[node.name].items()}
+            processes[node.name] = Process(
+                node.name, node.module, write_params(node.name, {node.name: {
+                    'ros__parameters': params}}),
+                os.path.join(log_dir, f'{node.name}.log'), env)
+        names = ['recorder'] + graph.NODE_NAMES
+        deadline = time.monotonic() + READY_TIMEOUT_S
+        while not monitor.ready.issuperset(names):
+            _check_alive(processes)
+            if time.monotonic() > deadline:
+                missing = ', '.join(sorted(set(names) - monitor.ready))
+                raise RunFailed(f'the graph did not connect within {READY_TIMEOUT_S:.0f} s; '
+                                f'not ready: {missing}')
+            monitor.spin(0.05)
+        stream.write(f'[{label}] graph connected ({len(names)} processes, ROS_DOMAIN_ID '
+                     f'{lease.domain_id}); clock started\n')
+        monitor.start()
+        wall_start = time.monotonic()
+        progress = Progress(label, run_config.duration, stream)
+        last_time, last_change = -1.0, time.monotonic()
+        while processes['recorder'].poll() is None:
+            _check_alive(processes, exclude='recorder')
+            monitor.spin(0.05)
+            now = time.monotonic()
+            if monitor.sim_time != last_time:
+                last_time, last_change = monitor.sim_time, now
+            elif now - last_change > STALL_TIMEOUT_S:
+                raise RunFailed(f'the graph stalled at t = {monitor.sim_time:.2f} s '
+                                f'(no progress for {STALL_TIMEOUT_S:.0f} s); see {log_dir}')
+            progress.update(monitor.sim_time, now - wall_start)
+        progress.update(monitor.sim_time, time.monotonic() - wall_start, force=True)
+        progress.done()
+        if processes['recorder'].poll() != 0:
+            raise RunFailed('the recorder exited with code '
+                            f'{processes["recorder"].poll()}:\n{processes["recorder"].tail()}')
+    except RunFailed as exc:
+        failure = exc
+    finally:
+        result['wall_time'] = time.monotonic() - wall_start
+        result['sim_time'] = monitor.sim_time if monitor else 0.0
+        # Nodes first, the recorder last: it finalises the bag with everything sent.
+        for name in [n for n in processes if n != 'recorder'] + ['recorder']:
+            if name in processes:
+                result['exit_codes'][name] = processes[name].stop()
+                result['counters'][name] = processes[name].counters()
+        if monitor:
+            monitor.close()
+        for key, value in saved_env.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
+        lease.release()
+    if failure:
+        raise failure
+    return result
+
+
+def _check_alive(processes, exclude=None):
+    for name, proc in processes.items():
+        code = proc.poll()
+        if name != exclude and code is not None:
+            raise RunFailed(f'node {name!r} exited with code {code} before the end of the '
+                            f'run; last lines of its output:\n{proc.tail()}')

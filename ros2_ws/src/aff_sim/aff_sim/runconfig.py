@@ -1,0 +1,153 @@
+"""
+Resolve and validate the configuration of a run before anything starts.
+
+Layers, later ones winning: the schema defaults of each node, the user's ROS 2 parameter
+file (``--config``: ``node: ros__parameters: {...}``, nested keys flattened with dots),
+then the command-line flags. Every node's parameters are checked with the node's own
+schema and ``build`` function, the same code the node runs, so a bad value is reported
+here as one line naming the key, and the run never starts.
+"""
+
+import copy
+import os
+
+import yaml
+
+from aff_common.config import check_choice, ConfigError
+from aff_common.ros.simnode import period_ns
+
+from . import graph
+
+TIME_MODES = ('lockstep', 'realtime')
+PLANTS = ('point_mass',)
+GUIDANCE_MODES = ('adaptive', 'proportional', 'acceleration')
+
+
+def _schemas():
+    # Imported here: the node modules pull in rclpy and the message packages.
+    from aff_autopilot import autopilot_node
+    from aff_guidance import guidance_node
+    from aff_sensors import los_sensor_node, navigation_node
+    from . import leader_node, plant_node
+    return {
+        'plant': (plant_node.SCHEMA, lambda v, r: plant_node.build(v, r)),
+        'leader': (leader_node.SCHEMA, lambda v, r: leader_node.build(v)),
+        'los_sensor': (los_sensor_node.SCHEMA, lambda v, r: los_sensor_node.build(v)),
+        'navigation': (navigation_node.SCHEMA, lambda v, r: navigation_node.build(v)),
+        'guidance': (guidance_node.SCHEMA, lambda v, r: guidance_node.build(v, r)),
+        'autopilot': (autopilot_node.SCHEMA, lambda v, r: autopilot_node.build(v)),
+    }
+
+
+def _flatten(mapping, prefix=''):
+    flat = {}
+    for key, value in mapping.items():
+        if isinstance(value, dict):
+            flat.update(_flatten(value, f'{prefix}{key}.'))
+        else:
+            flat[f'{prefix}{key}'] = tuple(value) if isinstance(value, list) else value
+    return flat
+
+
+def load_parameter_file(path):
+    """
+    Read a ROS 2 parameter file of overrides; return ``{node: {param: value}}``.
+
+    Raises ConfigError for a missing or unreadable file, an unknown node name, or a node
+    entry without ``ros__parameters``.
+    """
+    if not os.path.isfile(path):
+        raise ConfigError(f'--config: no such file: {path}')
+    try:
+        with open(path, encoding='utf-8') as f:
+            content = yaml.safe_load(f) or {}
+    except (OSError, yaml.YAMLError) as exc:
+        raise ConfigError(f'--config {path}: not a readable YAML file ({exc})') from None
+    if not isinstance(content, dict):
+        raise ConfigError(f'--config {path}: expected a mapping of node names')
+    overrides = {}
+    for node, entry in content.items():
+        node = str(node).lstrip('/')
+        check_choice('--config', 'node name', node, graph.NODE_NAMES)
+        if not isinstance(entry, dict) or not isinstance(entry.get('ros__parameters'), dict):
+            raise ConfigError(f'--config {path}: {node}: expected "ros__parameters:" mapping')
+        if set(entry) != {'ros__parameters'}:
+            raise ConfigError(f'--config {path}: {node}: only "ros__parameters" is allowed')
+        overrides[node] = _flatten(entry['ros__parameters'])
+    return overrides
+
+
+class RunConfig:
+    """
+    The resolved parameters of every node of a run.
+
+    Attributes
+    ----------
+    params : dict
+        ``{node: {param: value}}``, exactly what goes into each node's parameter file.
+    rates : dict
+        ``{node: rate [Hz]}``.
+    duration : float
+        Simulated time [s].
+
+    """
+
+    def __init__(self, params, rates, time_mode, seed):
+        self.params = params
+        self.rates = rates
+        self.time_mode = time_mode
+        self.seed = seed
+        self.duration = params['plant'].get('duration', 200.0)
+
+    def parameter_file(self, node):
+        """Return the ROS 2 parameter-file mapping of ``node``."""
+        return {node: {'ros__parameters': self.params[node]}}
+
+
+def resolve(config_file=None, scenario=None, plant=None, guidance=None, time_mode='lockstep',
+            duration=None, seed=0, realtime_factor=None):
+    """Build and validate a RunConfig; raises ConfigError with a one-line message."""
+    check_choice('--mode', 'value', time_mode, TIME_MODES)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ConfigError(f'--seed: expected a whole number >= 0, got {seed!r}')
+    overrides = load_parameter_file(config_file) if config_file else {}
+    params = {name: copy.deepcopy(overrides.get(name, {})) for name in graph.NODE_NAMES}
+    if scenario is not None:
+        params['leader']['scenario'] = scenario
+    if plant is not None:
+        params['plant']['fidelity'] = check_choice('--plant', 'value', plant, PLANTS)
+    if guidance is not None:
+        params['guidance']['mode'] = check_choice('--guidance', 'value', guidance,
+                                                  GUIDANCE_MODES)
+    if duration is not None:
+        params['plant']['duration'] = float(duration)
+    if realtime_factor is not None:
+        params['plant']['realtime_factor'] = float(realtime_factor)
+    params['los_sensor'].setdefault('seed', 2 * seed + 1)
+    params['navigation'].setdefault('seed', 2 * seed + 2)
+
+    rates = {}
+    for node in graph.NODES:
+        rate = params[node.name].get('rate_hz', node.default_rate_hz)
+        if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not rate > 0:
+            raise ConfigError(f'{node.name}.rate_hz: must be a number > 0, got {rate!r}')
+        period_ns(rate)
+        rates[node.name] = float(rate)
+    for problem in graph.rate_conflicts(rates):
+        raise ConfigError(problem)
+
+    for node in graph.NODES:
+        p = params[node.name]
+        p['rate_hz'] = rates[node.name]
+        p['time_mode'] = time_mode
+        p['use_sim_time'] = time_mode == 'realtime'
+        p['expected_subscribers'] = graph.expected_subscribers(node)
+    params['guidance']['los_rate_hz'] = rates['los_sensor']
+    params['autopilot']['command_rate_hz'] = rates['guidance']
+
+    schemas = _schemas()
+    for name, values in params.items():
+        schema, build = schemas[name]
+        schema.check_keys(values)
+        build(values, rates[name])
+    return RunConfig(params, rates, time_mode, seed)

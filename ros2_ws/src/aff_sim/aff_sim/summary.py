@@ -1,0 +1,207 @@
+"""
+What a run achieved, read back from its bag: range error per phase, the paper's metrics.
+
+Everything is computed from the recorded topics (truth odometry of both vehicles and the
+guidance's internal signals), so a summary can be made again from any bag. The paper
+works in feet; the table shows feet and metres.
+"""
+
+import json
+import math
+import os
+
+import numpy as np
+
+from aff_common.frames import quat_to_euler, quat_enu_flu_to_ned_frd
+from aff_common.ros.conversions import stamp_to_ns
+from aff_common.units import FT
+
+from . import bag
+
+NN_WINDOW_S = (40.0, 140.0)
+"""Window of the NN-vs-leader-LOS-velocity comparison (paper Fig. 11)."""
+SETTLE_S = 30.0
+"""Range-tracking metrics start after the initial transient (paper-notes 6.3)."""
+FINAL_WINDOW_S = 20.0
+"""The last seconds of the run, with the leader at rest."""
+TURN_TAIL_S = 5.0
+"""A turn's error window extends this far past the end of the turn."""
+
+
+def _heading(msg):
+    o = msg.pose.pose.orientation
+    return quat_to_euler(quat_enu_flu_to_ned_frd(np.array([o.w, o.x, o.y, o.z])))[2]
+
+
+def load_series(bag_dir):
+    """
+    Return the run's time series on the guidance ticks, SI, NED.
+
+    Keys: ``t`` [s], ``leader_ne``, ``follower_ne`` (n, 2) [m], ``leader_speed`` [m/s],
+    ``leader_heading``, ``follower_heading`` [rad], ``R`` (truth) [m], ``lambda`` (truth)
+    [rad], and every guidance signal under ``sig_<name>``.
+    """
+    leader, follower, signals = {}, {}, {}
+    topics = ['/leader/odom', '/follower/odom', '/follower/guidance/state']
+    for topic, _, msg in bag.read_messages(bag_dir, topics):
+        t = stamp_to_ns(msg.header.stamp)
+        if topic == '/follower/guidance/state':
+            signals[t] = dict(zip(msg.name, msg.position))
+        else:
+            p, v = msg.pose.pose.position, msg.twist.twist.linear
+            record = (p.y, p.x, math.hypot(v.x, v.y), _heading(msg))  # ENU -> North, East
+            (leader if topic == '/leader/odom' else follower)[t] = record
+    stamps = sorted(set(signals) & set(leader) & set(follower))
+    if not stamps:
+        raise ValueError(f'{bag_dir}: no guidance ticks with both truths recorded')
+    lead = np.array([leader[t] for t in stamps])
+    foll = np.array([follower[t] for t in stamps])
+    d = lead[:, :2] - foll[:, :2]
+    series = {
+        't': np.array(stamps) * 1e-9,
+        'leader_ne': lead[:, :2], 'follower_ne': foll[:, :2],
+        'leader_speed': lead[:, 2], 'leader_heading': lead[:, 3],
+        'follower_heading': foll[:, 3],
+        'R': np.hypot(d[:, 0], d[:, 1]), 'lambda': np.arctan2(d[:, 1], d[:, 0]),
+    }
+    names = sorted({k for s in signals.values() for k in s})
+    for name in names:
+        series['sig_' + name] = np.array([signals[t].get(name, np.nan) for t in stamps])
+    return series
+
+
+def _stats(x):
+    if x.size == 0:
+        return None
+    return {'mean': float(np.mean(x)), 'rms': float(np.sqrt(np.mean(x * x))),
+            'max_abs': float(np.max(np.abs(x)))}
+
+
+def _both_units(stats):
+    if stats is None:
+        return None
+    return {'ft': {k: v / FT for k, v in stats.items()}, 'm': stats}
+
+
+def _leader_segments(bag_dir):
+    """Rebuild the leader's segment table from the configuration stored in the bag."""
+    from .leader_node import build
+    config = bag.read_metadata(bag_dir).get('config', {})
+    values = json.loads(config.get('leader', '{}'))
+    return build(values).segments_table()
+
+
+def summarize(bag_dir, run_result=None):
+    """Return the summary dict of a run (see :func:`format_table` for what it holds)."""
+    s = load_series(bag_dir)
+    t, err = s['t'], s['R'] - s['sig_R_com']
+    segments = _leader_segments(bag_dir)
+    phases = []
+    for start, end, kind in segments:
+        mask = (t >= start) & (t < end)
+        phases.append({'start': start, 'end': end, 'phase': kind,
+                       'range_error': _both_units(_stats(err[mask]))})
+    moving_legs = np.zeros_like(t, dtype=bool)
+    for start, end, kind in segments:
+        if kind == 'straight':
+            moving_legs |= (t >= start) & (t < end)
+    turns = []
+    for start, end, kind in segments:
+        mask = (t >= start) & (t < end + TURN_TAIL_S)
+        if kind == 'turn' and mask.any():
+            turns.append({'start': start, 'end': end,
+                          'peak_abs_range_error_ft': float(np.max(np.abs(err[mask]))) / FT})
+    los_velocity = s['leader_speed'] * np.cos(s['leader_heading'] - s['lambda'])
+    nn_mask = (t >= NN_WINDOW_S[0]) & (t <= NN_WINDOW_S[1])
+    settled = t > SETTLE_S
+    final = t >= t[-1] - FINAL_WINDOW_S
+    report = {
+        'duration_s': float(t[-1]),
+        'guidance_ticks': int(t.size),
+        'phases': phases,
+        'legs_mean_range_offset_ft': float(np.mean(err[moving_legs])) / FT
+        if moving_legs.any() else None,
+        'settled_range_error': _both_units(_stats(err[settled] if settled.any() else err)),
+        'final_window_max_abs_range_error_ft': float(np.max(np.abs(err[final]))) / FT,
+        'hedged_error_rms_ft': float(np.sqrt(np.mean(
+            (s['R'][settled] - s['sig_R_c'][settled]) ** 2))) / FT
+        if 'sig_R_c' in s else None,
+        'nn_vs_leader_los_velocity_rms_ftps': float(np.sqrt(np.mean(
+            (s['sig_V_ad'][nn_mask] - los_velocity[nn_mask]) ** 2))) / FT
+        if 'sig_V_ad' in s and nn_mask.any() else None,
+        'turn_peak_errors': turns,
+        'final_range_ft': float(s['R'][-1]) / FT,
+        'final_range_m': float(s['R'][-1]),
+        'max_weight_norm': float(np.nanmax(s['sig_W_norm'])) if 'sig_W_norm' in s else None,
+    }
+    if run_result:
+        wall = run_result.get('wall_time') or 0.0
+        report['wall_time_s'] = wall
+        report['real_time_factor'] = report['duration_s'] / wall if wall > 0 else None
+        report['domain_id'] = run_result.get('domain_id')
+        report['rejected_inputs'] = {
+            name: c.get('rejected', {}) for name, c in run_result.get('counters', {}).items()
+            if c and c.get('rejected')}
+    return report
+
+
+def write(out_dir, report):
+    """Write ``summary.json`` into the run directory."""
+    with open(os.path.join(out_dir, 'summary.json'), 'w', encoding='utf-8') as f:
+        json.dump(report, f, indent=2)
+
+
+def _fmt(x, spec='7.1f'):
+    return format(x, spec) if x is not None else '    n/a'
+
+
+def format_table(report, label):
+    """Return the short human-readable table of one run."""
+    lines = [f'--- {label}: range error R - R_com per phase (ft | m) ---',
+             f'{"phase":<11}{"t [s]":>13}{"mean ft":>9}{"rms ft":>8}{"max ft":>8}'
+             f'{"mean m":>8}{"max m":>7}']
+    for p in report['phases']:
+        e = p['range_error']
+        if e is None:
+            continue
+        lines.append(f'{p["phase"]:<11}{p["start"]:6.0f}-{p["end"]:<6.0f}'
+                     f'{e["ft"]["mean"]:9.1f}{e["ft"]["rms"]:8.1f}{e["ft"]["max_abs"]:8.1f}'
+                     f'{e["m"]["mean"]:8.2f}{e["m"]["max_abs"]:7.2f}')
+    settled = report['settled_range_error']['ft']
+    lines += [
+        f'mean offset on the straight legs   {_fmt(report["legs_mean_range_offset_ft"])} ft',
+        f't > {SETTLE_S:.0f} s: max |R - R_com|         {settled["max_abs"]:7.1f} ft, '
+        f'RMS {settled["rms"]:.1f} ft',
+        f'last {FINAL_WINDOW_S:.0f} s (leader at rest) max   '
+        f'{report["final_window_max_abs_range_error_ft"]:7.1f} ft',
+        f'NN vs leader LOS velocity RMS      '
+        f'{_fmt(report["nn_vs_leader_los_velocity_rms_ftps"])} ft/s '
+        f'({NN_WINDOW_S[0]:.0f}-{NN_WINDOW_S[1]:.0f} s)',
+        f'final range                        {report["final_range_ft"]:7.1f} ft '
+        f'({report["final_range_m"]:.2f} m)',
+    ]
+    if report.get('real_time_factor'):
+        lines.append(f'real-time factor achieved          {report["real_time_factor"]:7.1f}x '
+                     f'({report["wall_time_s"]:.1f} s wall)')
+    return '\n'.join(lines)
+
+
+def format_comparison(reports):
+    """Return the side-by-side table of the guidance modes (paper Figs. 9, 10, 12)."""
+    modes = list(reports)
+    lines = ['=== paper scenario: guidance modes compared (ft) ===',
+             f'{"metric":<34}' + ''.join(f'{m:>14}' for m in modes)]
+
+    def row(name, get):
+        lines.append(f'{name:<34}' + ''.join(f'{_fmt(get(reports[m]), "14.1f")}'
+                                             for m in modes))
+    row('mean offset, straight legs', lambda r: r['legs_mean_range_offset_ft'])
+    row('max |R-R_com|, t > 30 s', lambda r: r['settled_range_error']['ft']['max_abs'])
+    row('RMS |R-R_com|, t > 30 s', lambda r: r['settled_range_error']['ft']['rms'])
+    n_turns = len(reports[modes[0]]['turn_peak_errors'])
+    for i in range(n_turns):
+        row(f'turn {i + 1} peak |R-R_com|',
+            lambda r, i=i: r['turn_peak_errors'][i]['peak_abs_range_error_ft'])
+    row('final range', lambda r: r['final_range_ft'])
+    row('real-time factor', lambda r: r.get('real_time_factor'))
+    return '\n'.join(lines)
