@@ -3,8 +3,12 @@ Parameters of the formation guidance laws (SI), with validation and feet convers
 
 Defaults are the paper's gains (Moon et al. 2007, Eqs. 24-26, Sec. V) and the design table of
 ``paper-notes.md`` Sec. 2.10 / 3.2. The paper works in feet; the values below are the same
-numbers converted once to SI. Note ``gamma_v``: the V-update contains ``e * W`` (length^2), so the
-paper's ``Gamma_V = 0.5`` (feet) is ``0.5 / 0.3048**2`` in SI (paper-notes Sec. 2.9).
+numbers converted once to SI. Note ``gamma_v`` and ``k_v``: the V-update
+``Vdot = -Gamma_V [2 mu e~ P W^T sigma' + k_V V]`` has ``e~ W`` (length^2) in its first term while V
+is unit-free, so the paper's law is unit-invariant only if ``Gamma_V`` scales with 1/length^2
+(paper-notes Sec. 2.9: ``0.5 / 0.3048**2`` in SI) **and** ``k_V`` with length^2
+(``0.1 * 0.3048**2`` in SI), keeping the damping rate ``Gamma_V k_V`` of the paper. (The W-update
+is invariant: ``k_W`` is in seconds.)
 """
 
 import dataclasses
@@ -24,6 +28,7 @@ _LENGTH = ('range_cmd', 'norm_range', 'position_leash')
 _SPEED = ('v_min', 'v_max', 'norm_speed')
 _ACCEL = ('accel_limit', 'accel_norm')
 _INV_LENGTH2 = ('gamma_v',)
+_LENGTH2 = ('k_v',)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -50,8 +55,10 @@ class GuidanceParams:
         Gamma_W [1/s^2] (Eq. 25; length-invariant).
     gamma_v : float
         Gamma_V [1/(m^2 s)] (Eq. 25: 0.5 in feet -> 0.5 / 0.3048^2 in SI).
-    k_w, k_v : float
-        Sigma-modification gains [-] (Eq. 25).
+    k_w : float
+        Sigma-modification gain of W [s] (Eq. 25; length-invariant).
+    k_v : float
+        Sigma-modification gain of V [m^2] (Eq. 25: 0.1 in feet -> 0.1 * 0.3048^2 in SI).
     activation : tuple of float
         Sigmoid activation potentials a_i [-], one per hidden neuron (Eq. 24), distinct.
     n1 : int
@@ -103,7 +110,7 @@ class GuidanceParams:
     gamma_w: float = 0.5
     gamma_v: float = 0.5 / FT ** 2
     k_w: float = 0.2
-    k_v: float = 0.1
+    k_v: float = 0.1 * FT ** 2
     activation: tuple = tuple(float(a) for a in np.linspace(0.2, 1.6, 8))
     n1: int = 3
     delay: float = 0.5
@@ -186,7 +193,8 @@ class GuidanceParams:
             Overrides of the defaults; keys are the field names.
         units : str
             ``'si'`` or ``'ft'``. With ``'ft'`` the lengths [ft], speeds [ft/s],
-            accelerations [ft/s^2] and ``gamma_v`` [1/(ft^2 s)] are converted to SI here, once;
+            accelerations [ft/s^2], ``gamma_v`` [1/(ft^2 s)] and ``k_v`` [ft^2] are converted to SI
+            here, once;
             all other fields are unit-free or in seconds.
 
         Raises
@@ -226,5 +234,7 @@ class GuidanceParams:
                     values[key] = values[key] * FT
                 elif key in _INV_LENGTH2:
                     values[key] = values[key] / FT ** 2
+                elif key in _LENGTH2:
+                    values[key] = values[key] * FT ** 2
         return cls(**values)
 

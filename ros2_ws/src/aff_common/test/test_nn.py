@@ -1,0 +1,111 @@
+"""SHL network: Jacobians and update law against finite differences, Lyapunov helper."""
+
+import numpy as np
+import pytest
+
+from aff_common.nn import lyapunov_p, ShlNetwork, with_bias
+
+
+def _random_net(rng, n_in=6, n_h=8, n_out=3):
+    net = ShlNetwork(n_in, np.linspace(0.2, 1.6, n_h), n_out, gamma_w=0.7, gamma_v=1.3,
+                     w0=rng.normal(size=(n_h + 1, n_out)), v0=rng.normal(size=(n_in, n_h)))
+    mu = with_bias(rng.normal(size=n_in - 1))
+    return net, mu
+
+
+def test_with_bias_prepends_one():
+    np.testing.assert_array_equal(with_bias([2.0, 3.0]), [1.0, 2.0, 3.0])
+
+
+def test_zero_weights_give_zero_output():
+    net = ShlNetwork(6, np.linspace(0.2, 1.6, 8))
+    assert net.output(with_bias(np.ones(5))) == pytest.approx([0.0])
+
+
+def test_output_matches_definition():
+    rng = np.random.default_rng(1)
+    net, mu = _random_net(rng)
+    z = net.V.T @ mu
+    sb = np.concatenate(([1.0], 1.0 / (1.0 + np.exp(-net.a * z))))
+    np.testing.assert_allclose(net.output(mu), net.W.T @ sb, rtol=1e-14)
+
+
+def test_sigma_prime_matches_finite_differences():
+    rng = np.random.default_rng(2)
+    net, mu = _random_net(rng)
+    z = net.V.T @ mu
+    eps = 1e-6
+    fd = np.column_stack([(net.sigma_bar(z + eps * np.eye(net.n_h)[i])
+                           - net.sigma_bar(z - eps * np.eye(net.n_h)[i])) / (2 * eps)
+                          for i in range(net.n_h)])
+    sp = net.sigma_prime(z)
+    assert sp.shape == (net.n_h + 1, net.n_h)
+    np.testing.assert_array_equal(sp[0], 0.0)
+    np.testing.assert_allclose(sp, fd, atol=1e-9)
+
+
+def test_v_update_is_the_gradient_of_r_dot_y():
+    """The V term ``mu r^T W^T sigma'`` is d(r . y)/dV; the W term is sigma_bar r^T - ..."""
+    rng = np.random.default_rng(3)
+    net, mu = _random_net(rng)
+    r = rng.normal(size=net.n_out)
+    eps = 1e-6
+    grad_v = np.zeros_like(net.V)
+    v0 = net.V.copy()
+    for i in range(net.n_in):
+        for j in range(net.n_h):
+            net.V = v0.copy()
+            net.V[i, j] += eps
+            up = r @ net.output(mu)
+            net.V[i, j] -= 2 * eps
+            grad_v[i, j] = (up - r @ net.output(mu)) / (2 * eps)
+    net.V = v0
+    z = net.V.T @ mu
+    np.testing.assert_allclose(np.outer(mu, r @ net.W.T @ net.sigma_prime(z)), grad_v,
+                               atol=1e-8)
+
+
+def test_update_law_one_euler_step():
+    rng = np.random.default_rng(4)
+    net, mu = _random_net(rng)
+    r = rng.normal(size=net.n_out)
+    w0, v0 = net.W.copy(), net.V.copy()
+    dt, kw, kv = 0.02, 0.2, 0.1
+    z = v0.T @ mu
+    sb, sp = net.sigma_bar(z), net.sigma_prime(z)
+    w_exp = w0 - dt * 0.7 * (np.outer(sb - sp @ z, r) + kw * w0)
+    v_exp = v0 - dt * 1.3 * (np.outer(mu, r @ w0.T @ sp) + kv * v0)
+    net.update(mu, r, dt, kw, kv)
+    np.testing.assert_allclose(net.W, w_exp, rtol=1e-13)
+    np.testing.assert_allclose(net.V, v_exp, rtol=1e-13)
+
+
+def test_sigma_modification_alone_decays_weights_exponentially():
+    rng = np.random.default_rng(5)
+    net, mu = _random_net(rng)
+    w0 = net.W.copy()
+    for _ in range(100):
+        net.update(mu, np.zeros(net.n_out), 0.01, damping_w=0.2)
+    np.testing.assert_allclose(net.W, w0 * (1 - 0.01 * 0.7 * 0.2) ** 100, rtol=1e-12)
+
+
+def test_weight_norm_bound():
+    rng = np.random.default_rng(6)
+    net = ShlNetwork(6, np.linspace(0.2, 1.6, 8), 1, 10.0, 10.0, w_norm_max=2.0, v_norm_max=1.0)
+    mu = with_bias(rng.normal(size=5))
+    for _ in range(200):
+        net.update(mu, [5.0], 0.02)
+    assert net.w_norm == pytest.approx(2.0)
+    assert net.v_norm == pytest.approx(1.0)
+
+
+def test_lyapunov_scalar_is_q_over_two_alpha():
+    assert lyapunov_p(-0.25, 0.5)[0, 0] == pytest.approx(1.0, rel=1e-14)
+    assert lyapunov_p(-0.25, 1.0)[0, 0] == pytest.approx(2.0, rel=1e-14)
+
+
+def test_lyapunov_matrix_solves_equation():
+    a = np.array([[0.0, 1.0], [-0.25, -0.8]])
+    p = lyapunov_p(a, np.eye(2))
+    np.testing.assert_allclose(a.T @ p + p @ a, -np.eye(2), atol=1e-12)
+    assert np.all(np.linalg.eigvalsh(p) > 0)

@@ -1,0 +1,267 @@
+"""The paper's velocity-command guidance law against closed-form results (paper-notes Sec. 2)."""
+
+import math
+
+import numpy as np
+import pytest
+import yaml
+
+from aff_common.units import FT
+from aff_guidance.guidance import GuidanceMeasurement, GuidanceParams, make_guidance
+
+DT = 0.02
+
+
+def meas(r, lam, speed=0.0, psi=None, pos=(0.0, 0.0), lateral=0.0):
+    """Measurement with the own velocity ``speed`` along ``psi`` plus a lateral part."""
+    psi = lam if psi is None else psi
+    v = speed * np.array([math.cos(psi), math.sin(psi)])
+    v += lateral * np.array([-math.sin(psi), math.cos(psi)])
+    return GuidanceMeasurement(r, lam, np.array(pos, dtype=float), v, psi)
+
+
+def ideal_loop(params, n, delta, r0=200 * FT, unit=1.0, tau_v=2.0):
+    """
+    Follower on the LOS (c = 1) with a first-order speed lag, leader LOS speed ``delta(t)`` [m/s].
+
+    Everything is expressed in units of ``unit`` metres (1 for SI, FT for a law run in feet).
+    Returns the list of outputs.
+
+    """
+    law = make_guidance(params)
+    r, v_f, outs = r0 / unit, 0.0, []
+    for k in range(n):
+        out = law.step(k * DT, DT, meas(r, 0.0, v_f))
+        outs.append(out)
+        v_sat = out.signals['V_com_sat']
+        r += (-v_f + delta(k * DT) / unit) * DT
+        v_f += (v_sat - v_f) * DT / tau_v
+    return outs
+
+
+def test_first_call_initialises_filter_and_position():
+    law = make_guidance(GuidanceParams())
+    out = law.step(0.0, DT, meas(60.0, 0.3, pos=(5.0, -2.0)))
+    np.testing.assert_array_equal(out.position_cmd_ne, [5.0, -2.0])
+    assert out.signals['e'] == 0.0
+    assert out.heading_cmd == 0.3
+    assert out.signals['h'] == pytest.approx((30.48 - 60.0) / 3.0)
+
+
+@pytest.mark.parametrize('mode', ['adaptive', 'proportional'])
+def test_filter_alone_is_the_discrete_exponential(mode):
+    """With e = 0 and V_F c = -h the hedge is 0: R_c follows 1/(tau s + 1) (Euler) exactly."""
+    prm = GuidanceParams(mode=mode)
+    law = make_guidance(prm)
+    r0, rcom, a = 200 * FT, prm.range_cmd, 1.0 - DT / prm.tau
+    for k in range(500):
+        r_c = rcom + (r0 - rcom) * a ** k          # the law's R_c at tick k
+        out = law.step(k * DT, DT, meas(r_c, 0.0, speed=-(rcom - r_c) / prm.tau))
+        s = out.signals
+        assert s['V_h'] == pytest.approx(0.0, abs=1e-12)
+        assert s['V_ad'] == pytest.approx(0.0, abs=1e-12)
+        assert s['R_c'] == pytest.approx(rcom + (r0 - rcom) * a ** (k + 1), rel=1e-12)
+    t_end = 500 * DT
+    assert (s['R_c'] - rcom) / (r0 - rcom) == pytest.approx(math.exp(-t_end / prm.tau),
+                                                            rel=t_end * DT / prm.tau ** 2)
+
+
+def test_hedge_makes_error_follow_eq9_exactly():
+    """
+    Whatever the speed (lag, saturation, Remark 1 holds), e follows Eq. 9 (paper-notes 2.6).
+
+    The range is propagated with the exact Euler form of Eq. 5 from arbitrary follower
+    speeds and headings and an arbitrary leader LOS speed.
+    """
+    rng = np.random.default_rng(7)
+    prm = GuidanceParams()
+    law = make_guidance(prm)
+    r, lam, prev, remark = 60.0, 0.2, None, 0
+    for k in range(3000):
+        psi = lam + (rng.uniform(-0.5, 0.5) if rng.random() < 0.9 else rng.uniform(-3.1, 3.1))
+        v_f = rng.uniform(-8.0, 25.0)                  # beyond v_min/v_max on purpose
+        delta = 9.0 * math.sin(0.05 * k) + rng.normal()
+        out = law.step(k * DT, DT, meas(r, lam, v_f, psi, lateral=rng.normal()))
+        s = out.signals
+        remark += s['remark1']
+        if prev is not None:
+            e0, v_ad0, delta0 = prev
+            assert s['e'] == pytest.approx(
+                e0 + (delta0 - prm.alpha * e0 - v_ad0) * DT, abs=1e-9)
+        prev = (s['e'], s['V_ad'], delta)
+        r += (-v_f * math.cos(psi - lam) + delta) * DT
+        lam += rng.normal(scale=0.01)
+    assert remark > 100          # Remark 1 was exercised
+
+
+def test_proportional_offset_is_delta_over_alpha():
+    """Without the NN, Eq. 9 gives e_ss = V_L cos(.) / alpha = 120 ft (paper Fig. 9)."""
+    outs = ideal_loop(GuidanceParams(mode='proportional'), 4000, lambda t: 30 * FT)
+    assert outs[-1].signals['e'] / FT == pytest.approx(120.0, rel=1e-6)
+    assert outs[-1].signals['R'] - outs[-1].signals['R_com'] == pytest.approx(
+        120 * FT, rel=1e-3)
+
+
+def test_adaptive_nn_learns_leader_los_speed():
+    outs = ideal_loop(GuidanceParams(), 6000, lambda t: 30 * FT)
+    s = outs[-1].signals
+    assert s['V_ad'] / FT == pytest.approx(30.0, abs=0.5)
+    assert abs(s['R'] - s['R_com']) / FT < 2.0
+    assert max(abs(o.signals['e']) for o in outs[1000:]) / FT < 4.0
+
+
+def test_literal_eq12_sign_diverges_corrected_sign_converges():
+    """The sign trap (paper-notes 0.1): the printed sign with e = R - R_c makes W and e blow up."""
+    good = ideal_loop(GuidanceParams(), 1500, lambda t: 30 * FT)
+    bad = ideal_loop(GuidanceParams(literal_eq12_sign=True), 1500, lambda t: 30 * FT)
+    assert max(o.signals['W_norm'] for o in good) < 10.0
+    assert max(abs(o.signals['e']) for o in good[1000:]) / FT < 4.0
+    assert bad[-1].signals['W_norm'] > 1e3
+    assert abs(bad[-1].signals['e']) / FT > 1e3
+    first = next(k for k, o in enumerate(bad) if abs(o.signals['e']) > 100 * FT)
+    assert first * DT < 20.0        # within seconds
+
+
+def test_remark1_holds_speed_for_small_and_negative_cos():
+    prm = GuidanceParams(mode='proportional')
+    law = make_guidance(prm)
+    for k in range(50):
+        out = law.step(k * DT, DT, meas(60.0, 0.0, 5.0))
+    held = out.signals['V_com_sat']
+    assert out.signals['remark1'] == 0.0
+    for k, psi in enumerate([math.pi / 2, 1.4, -math.pi / 2, math.pi, 2.0]):
+        out = law.step((50 + k) * DT, DT, meas(60.0, 0.0, 5.0, psi))
+        assert out.signals['remark1'] == 1.0
+        assert out.signals['V_com_sat'] == held
+        assert out.signals['V_com'] == held
+        np.testing.assert_allclose(out.velocity_cmd_ne, held * np.array([math.cos(psi),
+                                                                           math.sin(psi)]))
+    out = law.step(60 * DT, DT, meas(60.0, 0.0, 5.0, 0.5))
+    assert out.signals['remark1'] == 0.0
+
+
+def test_rate_limit_and_saturation():
+    prm = GuidanceParams(mode='proportional')
+    law = make_guidance(prm)
+    prev = 0.0
+    hit_max = False
+    for k in range(600):
+        s = law.step(k * DT, DT, meas(300.0, 0.0, 0.0)).signals
+        assert abs(s['V_com_sat'] - prev) <= prm.accel_limit * DT * (1 + 1e-12)
+        assert prm.v_min <= s['V_com_sat'] <= prm.v_max
+        hit_max |= s['V_com_sat'] == prm.v_max
+        prev = s['V_com_sat']
+    assert hit_max and s['V_com'] > prm.v_max
+    for k in range(600, 1500):        # far too close: backs off, down to v_min
+        s = law.step(k * DT, DT, meas(1.0, 0.0, 0.0)).signals
+        assert prm.v_min <= s['V_com_sat']
+    assert s['V_com_sat'] == prm.v_min
+
+
+def test_position_command_integrates_velocity_and_is_leashed():
+    prm = GuidanceParams()
+    law = make_guidance(prm)
+    outs = [law.step(k * DT, DT, meas(60.0, 0.3, 3.0, 0.3)) for k in range(20)]
+    for a, b in zip(outs, outs[1:]):
+        np.testing.assert_allclose(b.position_cmd_ne, a.position_cmd_ne + a.velocity_cmd_ne * DT,
+                                   rtol=1e-14)
+    out = law.step(20 * DT, DT, meas(60.0, 0.3, 3.0, 0.3, pos=(100.0, 0.0)))
+    assert np.linalg.norm(out.position_cmd_ne - [100.0, 0.0]) == pytest.approx(prm.position_leash)
+
+
+def test_velocity_direction_los_variant():
+    law = make_guidance(GuidanceParams(velocity_direction='los'))
+    out = law.step(0.0, DT, meas(60.0, 0.4, 5.0, psi=0.1))
+    v = out.velocity_cmd_ne
+    assert math.atan2(v[1], v[0]) == pytest.approx(0.4)
+
+
+def test_los_angle_is_unwrapped():
+    law = make_guidance(GuidanceParams())
+    lams = np.linspace(3.0, 3.4, 41)
+    cmds = [law.step(k * DT, DT, meas(60.0, float(math.remainder(lam, 2 * math.pi)))).heading_cmd
+            for k, lam in enumerate(lams)]
+    np.testing.assert_allclose(cmds, lams, atol=1e-12)
+
+
+def test_dropped_sample_holds_and_freezes():
+    law = make_guidance(GuidanceParams())
+    for k in range(100):
+        out = law.step(k * DT, DT, meas(60.0 - 0.05 * k, 0.2, 4.0, 0.25))
+    w, v, r_c = law.nn.W.copy(), law.nn.V.copy(), law.r_c
+    held = law.step(100 * DT, DT, meas(math.nan, math.nan, 4.0, 0.3))
+    assert held.signals['hold'] == 1.0
+    np.testing.assert_allclose(held.position_cmd_ne, out.position_cmd_ne
+                               + out.velocity_cmd_ne * DT, rtol=1e-14)
+    np.testing.assert_allclose(held.velocity_cmd_ne,
+                               out.signals['V_com_sat'] * np.array([math.cos(0.3),
+                                                                    math.sin(0.3)]))
+    assert held.heading_cmd == out.heading_cmd
+    np.testing.assert_array_equal(law.nn.W, w)
+    np.testing.assert_array_equal(law.nn.V, v)
+    assert law.r_c == r_c
+    assert law.step(101 * DT, DT, meas(55.0, 0.2, 4.0, 0.25)).signals['hold'] == 0.0
+
+
+def test_dropped_first_sample_holds_own_position():
+    law = make_guidance(GuidanceParams())
+    out = law.step(0.0, DT, meas(math.nan, math.nan, 0.0, 0.7, pos=(1.0, 2.0)))
+    np.testing.assert_array_equal(out.position_cmd_ne, [1.0, 2.0])
+    np.testing.assert_array_equal(out.velocity_cmd_ne, [0.0, 0.0])
+    assert out.heading_cmd == 0.7
+
+
+def _yaml(text):
+    return yaml.safe_load(text)
+
+
+FEET = _yaml("""
+range_cmd: 100.0
+v_min: -15.0
+v_max: 60.0
+accel_limit: 9.0
+norm_range: 100.0
+norm_speed: 30.0
+position_leash: 50.0
+gamma_v: 0.5
+k_v: 0.1
+""")
+
+
+def _outputs_array(outs, scale=1.0):
+    keys = ('R', 'R_c', 'e', 'V_ad', 'V_h', 'V_com', 'V_com_sat')
+    return np.array([[o.signals[k] * scale for k in keys] + list(o.position_cmd_ne * scale)
+                     + [o.heading_cmd, o.signals['W_norm'] * scale, o.signals['V_norm']]
+                     for o in outs])
+
+
+def _delta(t):
+    return 30 * FT * (1 + 0.5 * math.sin(0.1 * t))
+
+
+def test_feet_yaml_and_si_yaml_give_identical_trajectories():
+    scale = {'gamma_v': FT ** -2, 'k_v': FT ** 2}
+    si = {k: v * scale.get(k, FT) for k, v in FEET.items()}
+    a = _outputs_array(ideal_loop(GuidanceParams.from_config(FEET, units='ft'), 3000, _delta))
+    b = _outputs_array(ideal_loop(GuidanceParams.from_config(si, units='si'), 3000, _delta))
+    np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12 * np.abs(b).max())
+
+
+def test_law_run_in_feet_equals_law_run_in_si():
+    """paper-notes 2.9: with Gamma_V scaled by 1/length^2 the law is unit-invariant."""
+    feet_law = GuidanceParams.from_config(FEET, units='si')     # the paper's numbers, in feet
+    si_law = GuidanceParams.from_config(FEET, units='ft')
+    a = _outputs_array(ideal_loop(feet_law, 3000, _delta, unit=FT), scale=FT)
+    b = _outputs_array(ideal_loop(si_law, 3000, _delta))
+    assert np.abs(b[:, 5]).max() > 1.0                          # the NN is working
+    np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-9 * np.abs(b).max())
+
+
+@pytest.mark.parametrize('key', ['gamma_v', 'k_v'])
+def test_unscaled_gamma_v_or_k_v_changes_the_result(key):
+    """Control for the test above: keeping the paper's Gamma_V or k_V unscaled in SI differs."""
+    unscaled = {'gamma_v': 0.5 * FT ** 2, 'k_v': 0.1 / FT ** 2}[key]   # from_config undoes FT
+    wrong = GuidanceParams.from_config({**FEET, key: unscaled}, units='ft')
+    a = _outputs_array(ideal_loop(wrong, 3000, _delta))
+    b = _outputs_array(ideal_loop(GuidanceParams.from_config(FEET, units='ft'), 3000, _delta))
+    assert np.abs(a[:, -1] - b[:, -1]).max() > 0.1
