@@ -68,7 +68,7 @@ MAX_FLAP = 1.0
 """Flapping angle beyond which the state is declared divergent [rad]."""
 
 _INFLOW_GUARD = 0.01   # lower bound of sqrt(mu^2 + (lambda - mu_z)^2): vortex-ring guard [-]
-_INFLOW_TOL = 1e-12
+_INFLOW_TOL = 1e-7    # stop once a Newton step is below this: the error left is ~1e-12
 _INFLOW_MAX_STEP = 0.05
 
 
@@ -162,7 +162,8 @@ def _inflow(theta_term, k, mu2, muz, eta, ct_max, lam):
 
     C_T = k (theta_term + (mu_z - lambda0)/2), clipped to +-ct_max, and
     lambda0 = C_T / (2 eta sqrt(mu^2 + (lambda0 - mu_z)^2)) (denominator kept >= a guard),
-    by Newton from the warm start ``lam``.
+    by Newton from the warm start ``lam``. Newton converges quadratically, so once a step is
+    below ``_INFLOW_TOL`` (1e-7) the error left after it is of order 1e-12.
     """
     two_eta = 2.0 * eta
     ct = 0.0
@@ -189,6 +190,12 @@ def _inflow(theta_term, k, mu2, muz, eta, ct_max, lam):
         lam -= step
         if -_INFLOW_TOL < step < _INFLOW_TOL:
             break
+    # Thrust consistent with the final inflow (not the one before the last Newton step).
+    ct = k * (theta_term + 0.5 * (muz - lam))
+    if ct > ct_max:
+        ct = ct_max
+    elif ct < -ct_max:
+        ct = -ct_max
     return ct, lam
 
 
@@ -272,8 +279,14 @@ class HelicopterModel:
         return self.wind.steady_ned if self.wind is not None else (0.0, 0.0, 0.0)
 
     # ------------------------------------------------------------------ physics
-    def _deriv(self, x, u, wind, aux=None):
-        """Return dx/dt as a list; ``x``, ``u``, ``wind`` are sequences of floats (hot path)."""
+    def _deriv(self, x, u, wind, rho, aux=None):
+        """
+        Return dx/dt as a list (the hot path: scalar math only, as the profile asks).
+
+        ``x``, ``u`` and ``wind`` [m/s; NED] are sequences of floats; ``rho`` is the air density
+        [kg/m^3] (``step`` evaluates it once per 2 ms step; the altitude change over a step
+        changes it by < 1e-7).
+        """
         (m, ixx, iyy, izz,
          omr, k_thrust, k_torque, k_ct, a_sigma, twist,
          eta, ct_max, kap, cq0, h_mr, x_hub, k_beta, inv_tau, a_lon, b_lat, k_mu, rot_dir,
@@ -283,7 +296,7 @@ class HelicopterModel:
          hs_vf, cla_vf, l_vf, h_vf, eps_vf,
          hs_ht, cla_ht, l_ht,
          inv_tau_s) = self._const
-        (_, _, down, ub, vb, wb, qw, qx, qy, qz, p, q, r, a1, b1,
+        (_, _, _, ub, vb, wb, qw, qx, qy, qz, p, q, r, a1, b1,
          d_col, d_lat, d_lon, d_ped) = x
 
         # Body -> NED rotation (scalar form of aff_common.frames.quat_to_dcm, for speed).
@@ -301,8 +314,6 @@ class HelicopterModel:
         da1 = -q - a1 * inv_tau
         db1 = -p - b1 * inv_tau
         if self.aerodynamics:
-            atm = self.params.atmosphere
-            rho = isa_density(atm.origin_altitude - down, atm.temperature_offset)
             wn, we, wd = wind
             # Air-relative velocity at the CG [m/s; FRD].
             ua = ub - (c00 * wn + c10 * we + c20 * wd)
@@ -368,7 +379,10 @@ class HelicopterModel:
                 v_inf_f2 = u_f * u_f + w_f * w_f
                 y_vf = -hs_vf * rho * (cla_vf * math.sqrt(v_inf_f2) + abs(v_f)) * v_f
                 cap = hs_vf * rho * (v_inf_f2 + v_f * v_f)
-                y_vf = max(-cap, min(cap, y_vf))
+                if y_vf > cap:  # stall: the fin force cannot exceed its flat-plate drag
+                    y_vf = cap
+                elif y_vf < -cap:
+                    y_vf = -cap
                 fy += y_vf
                 mx += h_vf * y_vf
                 mz -= l_vf * y_vf
@@ -378,7 +392,10 @@ class HelicopterModel:
                 w_h = wa + q * l_ht
                 z_ht = -hs_ht * rho * (cla_ht * abs(ua) + abs(w_h)) * w_h
                 cap = hs_ht * rho * (ua * ua + w_h * w_h)
-                z_ht = max(-cap, min(cap, z_ht))
+                if z_ht > cap:
+                    z_ht = cap
+                elif z_ht < -cap:
+                    z_ht = -cap
                 fz += z_ht
                 my += l_ht * z_ht
 
@@ -402,11 +419,16 @@ class HelicopterModel:
         dr = (mz - p * q * (iyy - ixx)) / izz
 
         # Servos: first-order lag with rate limits (commands are already within limits).
-        rates = self._rates
-        act = []
-        for cmd, pos, lim in zip(u, (d_col, d_lat, d_lon, d_ped), rates):
-            v = (cmd - pos) * inv_tau_s
-            act.append(lim if v > lim else (-lim if v < -lim else v))
+        u_col, u_lat, u_lon, u_ped = u
+        r_col, r_cyc, r_ped = self._rates[0], self._rates[1], self._rates[3]
+        s_col = (u_col - d_col) * inv_tau_s
+        s_col = r_col if s_col > r_col else (-r_col if s_col < -r_col else s_col)
+        s_lat = (u_lat - d_lat) * inv_tau_s
+        s_lat = r_cyc if s_lat > r_cyc else (-r_cyc if s_lat < -r_cyc else s_lat)
+        s_lon = (u_lon - d_lon) * inv_tau_s
+        s_lon = r_cyc if s_lon > r_cyc else (-r_cyc if s_lon < -r_cyc else s_lon)
+        s_ped = (u_ped - d_ped) * inv_tau_s
+        s_ped = r_ped if s_ped > r_ped else (-r_ped if s_ped < -r_ped else s_ped)
 
         return [
             c00 * ub + c01 * vb + c02 * wb,
@@ -418,7 +440,7 @@ class HelicopterModel:
             0.5 * (qw * q - qx * r + qz * p),
             0.5 * (qw * r + qx * q - qy * p),
             dp, dq, dr, da1, db1,
-            act[0], act[1], act[2], act[3],
+            s_col, s_lat, s_lon, s_ped,
         ]
 
     def derivatives(self, t, x, u):
@@ -441,8 +463,9 @@ class HelicopterModel:
 
         """
         del t
-        return np.array(self._deriv(np.asarray(x, dtype=float).tolist(),
-                                    np.asarray(u, dtype=float).tolist(), self.wind_ned()))
+        xs = np.asarray(x, dtype=float).tolist()
+        return np.array(self._deriv(xs, np.asarray(u, dtype=float).tolist(), self.wind_ned(),
+                                    self.density(xs[2])))
 
     def outputs(self, x, u=None, wind=None):
         """
@@ -460,7 +483,8 @@ class HelicopterModel:
         was = self.aerodynamics
         self.aerodynamics = True
         try:
-            self._deriv(x, u, self.wind_ned() if wind is None else tuple(wind), aux)
+            self._deriv(x, u, self.wind_ned() if wind is None else tuple(wind),
+                        self.density(x[2]), aux)
         finally:
             self.aerodynamics = was
         aux['power'] = aux['power_main'] + aux['power_tail']
@@ -527,22 +551,33 @@ class HelicopterModel:
         n = max(1, math.ceil(dt / STEP_MAX - 1e-9))
         h = dt / n
         deriv = self._deriv
+        h2, h6 = 0.5 * h, h / 6.0
         for _ in range(n):
             wind = self.wind_ned()
-            k1 = deriv(xs, u, wind)
-            k2 = deriv([a + 0.5 * h * b for a, b in zip(xs, k1)], u, wind)
-            k3 = deriv([a + 0.5 * h * b for a, b in zip(xs, k2)], u, wind)
-            k4 = deriv([a + h * b for a, b in zip(xs, k3)], u, wind)
-            h6 = h / 6.0
+            rho = self.density(xs[2])
+            k1 = deriv(xs, u, wind, rho)
+            k2 = deriv([a + h2 * b for a, b in zip(xs, k1)], u, wind, rho)
+            k3 = deriv([a + h2 * b for a, b in zip(xs, k2)], u, wind, rho)
+            k4 = deriv([a + h * b for a, b in zip(xs, k3)], u, wind, rho)
             xs = [a + h6 * (b + 2.0 * (c + d) + e) for a, b, c, d, e in zip(xs, k1, k2, k3, k4)]
+            total = sum(xs)
+            if total - total != 0.0:  # NaN or Inf somewhere
+                raise DivergenceError('non-finite state', xs)
             qw, qx, qy, qz = xs[6:10]
             norm = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
-            if not norm > 0.0 or not math.isfinite(norm):
-                raise DivergenceError('non-finite or zero quaternion', xs)
+            if norm < 1e-6:
+                raise DivergenceError('zero quaternion', xs)
             if qw < 0.0:
                 norm = -norm
             xs[6:10] = [qw / norm, qx / norm, qy / norm, qz / norm]
-            self._check(xs)
+            p, q, r = xs[10:13]
+            if not (-MAX_RATE < p < MAX_RATE and -MAX_RATE < q < MAX_RATE
+                    and -MAX_RATE < r < MAX_RATE and -MAX_FLAP < xs[A1] < MAX_FLAP
+                    and -MAX_FLAP < xs[B1] < MAX_FLAP):
+                self._check(xs)
+            u_, v_, w_ = xs[3:6]
+            if u_ * u_ + v_ * v_ + w_ * w_ > MAX_SPEED * MAX_SPEED:
+                self._check(xs)
             if self.wind is not None:
                 self.wind.advance(h)
         return np.array(xs)

@@ -153,12 +153,13 @@ def trim(model: HelicopterModel, speed=0.0, heading=0.0, tol=1e-9, max_iter=50):
         raise ValueError(f'trim: speed must be a finite number >= 0 [m/s], got {speed!r}')
     wind = model.steady_wind_ned()
     derivs = model._deriv
+    rho = model.density(0.0)
     idx = [3, 4, 5, 10, 11, 12, 13, 14]
 
     def residual(z):
         x = _trim_state(speed, heading, z)
         u = x[15:19].tolist()
-        return np.array(derivs(x.tolist(), u, wind))[idx]
+        return np.array(derivs(x.tolist(), u, wind, rho))[idx]
 
     # Start from momentum-theory-ish guesses: hover collective and pedal of a typical rotor.
     z = np.array([0.12, 0.15, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
@@ -213,7 +214,7 @@ def _reduced_derivatives(model, xr, ur, wind):
     x = pack_state(position_ned=xr[0:3], velocity_body=xr[3:6],
                    quaternion=quat_from_euler(roll, pitch, yaw), rates_body=xr[9:12],
                    a1=xr[12], b1=xr[13], actuators=ur)
-    d = model._deriv(x.tolist(), list(ur), wind)
+    d = model._deriv(x.tolist(), list(ur), wind, model.density(xr[2]))
     p, q, r = xr[9:12]
     sr, cr = math.sin(roll), math.cos(roll)
     tp, cp = math.tan(pitch), math.cos(pitch)
