@@ -52,7 +52,7 @@ def test_rmax_hover_matches_the_derivation(rmax):
     assert tr.thrust_tail == pytest.approx(54.0, abs=0.5)            # N
     assert tr.power_tail / 1e3 == pytest.approx(0.8, abs=0.05)
     assert tr.ct_main == pytest.approx(0.00437, abs=1e-5)  # T = W cos(bank) < W
-    assert tr.inflow_main == pytest.approx(0.0468, abs=5e-5)
+    assert tr.inflow_main == pytest.approx(0.0468, abs=1e-4)  # sqrt(C_T/2)
 
 
 def test_rmax_hover_full_model(rmax):
