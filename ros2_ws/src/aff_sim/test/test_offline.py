@@ -1,0 +1,173 @@
+"""
+Closed loop of the cores (aff_sim.offline): paper scenario, point mass, acceptance numbers.
+
+The thresholds are paper-notes Sec. 6.3 (feet, as in the paper). Each mode runs once per module.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from aff_autopilot.point_mass_tracker import PointMassTracker, TrackerParams
+from aff_common.frames import wrap_angle
+from aff_common.units import FT
+from aff_guidance.params import GuidanceParams
+from aff_sensors.los_sensor import LOS_PRESETS, LosSensorParams
+from aff_sim.offline import run_offline
+
+STRAIGHT_LEGS = ((20.0, 40.0), (49.0, 69.0), (78.0, 98.0), (107.0, 127.0))   # 30 ft/s, no turn
+TURNS = ((40.0, 49.0), (69.0, 78.0), (98.0, 107.0))
+
+
+@pytest.fixture(scope='module')
+def runs():
+    return {mode: run_offline(GuidanceParams(mode=mode))
+            for mode in ('adaptive', 'proportional', 'acceleration')}
+
+
+def _range_error_ft(res):
+    return (res.signals['R'] - res.signals['R_com']) / FT
+
+
+def _window(t, a, b):
+    return (t >= a) & (t < b)
+
+
+def test_leader_is_at_30_fts_on_the_straight_legs(runs):
+    res = runs['adaptive']
+    for a, b in STRAIGHT_LEGS:
+        w = _window(res.t, a, b)
+        np.testing.assert_allclose(res.leader_speed[w] / FT, 30.0, atol=1e-9)
+
+
+def test_proportional_offset_is_about_v_l_over_alpha(runs):
+    """Fig. 9: without the NN, R settles about V_L / alpha = 120 ft beyond R_com."""
+    res = runs['proportional']
+    err = _range_error_ft(res)
+    legs = np.zeros(res.t_guidance.size, bool)
+    for a, b in STRAIGHT_LEGS:
+        legs |= _window(res.t_guidance, a, b)
+    assert 100.0 <= err[legs].mean() <= 140.0
+    assert np.all(res.signals['V_ad'] == 0.0)
+
+
+def test_adaptive_tracks_the_commanded_range(runs):
+    """Fig. 10: max |R - R_com| <= 20 ft and RMS <= 6 ft for t > 30 s; <= 5 ft at rest."""
+    res = runs['adaptive']
+    t, err = res.t_guidance, _range_error_ft(res)
+    late = t > 30.0
+    assert np.abs(err[late]).max() <= 20.0
+    assert np.sqrt(np.mean(err[late] ** 2)) <= 6.0
+    assert np.abs(err[t > 180.0]).max() <= 5.0
+
+
+def test_adaptive_nn_cancels_the_leader_los_velocity(runs):
+    """Fig. 11: RMS(V_ad - V_L cos(psi_L - lambda_A)) <= 3 ft/s over 40-140 s."""
+    res = runs['adaptive']
+    w = _window(res.t_guidance, 40.0, 140.0)
+    miss = (res.signals['V_ad'] - res.true_los_velocity)[w] / FT
+    assert np.sqrt(np.mean(miss ** 2)) <= 3.0
+    assert np.abs(res.true_los_velocity[w]).max() / FT > 25.0     # the target is not trivial
+
+
+def test_adaptive_hedged_error_is_small(runs):
+    """PCH done right: RMS(R - R_c) <= 2 ft for t > 30 s (Eq. 9 with V_ad ~ Delta)."""
+    res = runs['adaptive']
+    late = res.t_guidance > 30.0
+    assert np.sqrt(np.mean(((res.signals['R'] - res.signals['R_c'])[late] / FT) ** 2)) <= 2.0
+
+
+def test_adaptive_weights_bounded_and_settled(runs):
+    res = runs['adaptive']
+    s, t = res.signals, res.t_guidance
+    assert np.all(np.isfinite(s['W_norm'])) and s['W_norm'].max() < 20.0
+    assert s['V_norm'].max() < 20.0
+    # Leader at rest: the target is 0 and sigma-modification leaks the weights towards 0.
+    rest = t > 190.0
+    assert s['W_norm'][rest].max() < 0.01 * s['W_norm'].max()
+    assert np.abs(np.diff(s['W_norm'][rest])).max() < 1e-4
+
+
+def test_heading_follows_the_los_outside_turn_starts(runs):
+    """paper-notes 6.3.5: |wrap(psi - lambda_A)| <= 10 deg except within 5 s of a turn start."""
+    res = runs['adaptive']
+    tg = res.t_guidance
+    psi = res.follower_heading[::2]
+    ok = np.ones(tg.size, bool)
+    for a, _ in TURNS:
+        ok &= ~_window(tg, a, a + 5.0)
+    ok &= tg > 5.0
+    off = np.degrees(np.abs(wrap_angle(psi - res.signals['lambda'])))
+    assert off[ok].max() <= 10.0
+
+
+def test_acceleration_mode_is_bounded_and_reports_turn_peaks(runs, capsys):
+    """Fig. 12 comparison (a report, not a ranking; paper-notes 6.4)."""
+    acc, ada = runs['acceleration'], runs['adaptive']
+    t = acc.t_guidance
+    err_acc, err_ada = _range_error_ft(acc), _range_error_ft(ada)
+    assert np.all(np.isfinite(err_acc))
+    assert np.abs(err_acc[t > 30.0]).max() <= 30.0
+    assert np.abs(err_acc[t > 180.0]).max() <= 5.0
+    peaks = []
+    for a, _ in TURNS:
+        w = _window(t, a, a + 15.0)
+        peaks.append((np.abs(err_acc[w]).max(), np.abs(err_ada[w]).max()))
+    with capsys.disabled():
+        print('\nturn-window (start + 15 s) peak |R - R_com| [ft], acceleration vs adaptive: '
+              + ', '.join(f'{p:.2f} vs {q:.2f}' for p, q in peaks))
+    assert all(p < 30.0 for p, _ in peaks)
+
+
+def test_schedule_one_sample_command_delay(runs):
+    """Autopilot at t_k uses the command stamped strictly before t_k; k = 0 holds position."""
+    res = runs['adaptive']
+    tracker = PointMassTracker(TrackerParams())
+    p0 = res.follower_position[0]
+    v, h = tracker.step(p0, np.zeros(2), res.follower_heading[0], p0, res.follower_velocity[0],
+                        res.follower_heading[0])
+    np.testing.assert_array_equal(res.plant_velocity_cmd[0], v)
+    assert res.plant_heading_cmd[0] == res.follower_heading[0]
+    for k in (1, 2, 3, 4, 777, 778, 19999):
+        j = (k - 1) // 2                         # latest guidance tick t_j < t_k
+        assert res.t_guidance[j] < res.t[k] <= res.t_guidance[j] + 0.02 + 1e-12
+        v, h = tracker.step(res.position_cmd[j], res.velocity_cmd[j], res.heading_cmd[j],
+                            res.follower_position[k], res.follower_velocity[k],
+                            res.follower_heading[k])
+        np.testing.assert_array_equal(res.plant_velocity_cmd[k], v)
+        assert res.plant_heading_cmd[k] == h
+
+
+def test_ticks_are_integer_multiples(runs):
+    res = runs['adaptive']
+    assert res.t.size == 20000 and res.t_guidance.size == 10000
+    assert res.t[12345] == 12345 / 100
+    np.testing.assert_array_equal(res.t_guidance, res.t[::2])
+
+
+def test_signals_present(runs):
+    need = {'R', 'R_c', 'R_com', 'e', 'V_ad', 'V_h', 'V_com', 'V_com_sat', 'cos_term',
+            'W_norm', 'V_norm', 'remark1'}
+    for res in runs.values():
+        assert need <= set(res.signals)
+
+
+def test_noisy_sensor_run_is_deterministic_and_seed_dependent():
+    los = LosSensorParams.from_config(LOS_PRESETS['noisy'])
+    a = run_offline(los=los, duration=20.0)
+    b = run_offline(los=los, duration=20.0)
+    c = run_offline(los=los, duration=20.0, los_seed=99)
+    np.testing.assert_array_equal(a.follower_position, b.follower_position)
+    np.testing.assert_array_equal(a.signals['V_ad'], b.signals['V_ad'])
+    assert np.abs(a.follower_position - c.follower_position).max() > 1e-6
+
+
+def test_adaptive_with_dropouts_still_meets_tracking():
+    res = run_offline(los=LosSensorParams.from_config({'dropout_probability': 0.2}))
+    held = res.signals['hold'] == 1.0
+    assert 0.15 < held.mean() < 0.25
+    t = res.t_guidance
+    err = (res.true_range - res.signals['R_com']) / FT
+    assert np.abs(err[t > 30.0]).max() <= 20.0
+    assert math.isfinite(res.signals['W_norm'].max())
