@@ -126,8 +126,9 @@ def _dryden_filter(kind, sigma, length, speed):
         b = np.array([[0.0], [1.0 / tau ** 2]])
         c = np.array([[1.0, lead]])
     p = scipy.linalg.solve_continuous_lyapunov(a, -b @ b.T)
-    var = float(c @ p @ c.T)
-    return a, b, c * (sigma / math.sqrt(var)) if sigma > 0.0 else c * 0.0, p
+    var = (c @ p @ c.T).item()
+    gain = sigma / math.sqrt(var)
+    return a, b, c * gain, p
 
 
 class DrydenTurbulence:
@@ -139,6 +140,8 @@ class DrydenTurbulence:
 
     """
 
+    _BLOCK = 4096  # normal deviates drawn per call to the generator (5 are used per step)
+
     def __init__(self, params: WindParams):
         speed = params.reference_airspeed
         self._filters = [
@@ -146,6 +149,9 @@ class DrydenTurbulence:
             _dryden_filter('v', params.sigma_v, params.length_v, speed),
             _dryden_filter('w', params.sigma_w, params.length_w, speed),
         ]
+        self._cu = float(self._filters[0][2][0, 0])
+        self._cv = tuple(float(c) for c in self._filters[1][2][0])
+        self._cw = tuple(float(c) for c in self._filters[2][2][0])
         self._seed = params.seed
         self._cache = {}
         self.reset()
@@ -153,12 +159,16 @@ class DrydenTurbulence:
     def reset(self):
         """Restart the sequence from the seed (stationary initial state)."""
         self._rng = np.random.default_rng(self._seed)
-        self._states = [self._rng.multivariate_normal(np.zeros(len(p)), p, method='cholesky')
-                        if len(p) > 1 else self._rng.normal(0.0, math.sqrt(p[0, 0]), 1)
-                        for _, _, _, p in self._filters]
+        states = []
+        for _, _, _, p in self._filters:
+            root = np.linalg.cholesky(p)
+            states.extend((root @ self._rng.standard_normal(len(p))).tolist())
+        self._x = states              # [u, v1, v2, w1, w2]
+        self._noise = []
         self._update_sample()
 
     def _discrete(self, dt):
+        """Return the exact discretisation for step ``dt`` as flat float tuples."""
         key = round(dt, 12)
         if key not in self._cache:
             mats = []
@@ -166,18 +176,32 @@ class DrydenTurbulence:
                 phi = scipy.linalg.expm(a * dt)
                 q = p - phi @ p @ phi.T
                 w, v = np.linalg.eigh(0.5 * (q + q.T))
-                mats.append((phi, v * np.sqrt(np.clip(w, 0.0, None))))
+                root = v * np.sqrt(np.clip(w, 0.0, None))
+                mats.append((tuple(phi.ravel().tolist()), tuple(root.ravel().tolist())))
             self._cache[key] = mats
         return self._cache[key]
 
     def _update_sample(self):
-        self.sample = tuple(float((c @ x)[0]) for (_, _, c, _), x in zip(self._filters,
-                                                                          self._states))
+        u, v1, v2, w1, w2 = self._x
+        self.sample = (self._cu * u, self._cv[0] * v1 + self._cv[1] * v2,
+                       self._cw[0] * w1 + self._cw[1] * w2)
 
     def advance(self, dt):
         """Advance the turbulence by ``dt`` [s] and return the new sample."""
-        for i, (phi, root) in enumerate(self._discrete(dt)):
-            self._states[i] = phi @ self._states[i] + root @ self._rng.standard_normal(len(phi))
+        if len(self._noise) < 5:
+            self._noise = self._rng.standard_normal(self._BLOCK).tolist()
+        noise = self._noise
+        n0, n1, n2, n3, n4 = noise[-5:]
+        del noise[-5:]
+        (pu, ru), (pv, rv), (pw, rw) = self._discrete(dt)
+        u, v1, v2, w1, w2 = self._x
+        self._x = [
+            pu[0] * u + ru[0] * n0,
+            pv[0] * v1 + pv[1] * v2 + rv[0] * n1 + rv[1] * n2,
+            pv[2] * v1 + pv[3] * v2 + rv[2] * n1 + rv[3] * n2,
+            pw[0] * w1 + pw[1] * w2 + rw[0] * n3 + rw[1] * n4,
+            pw[2] * w1 + pw[3] * w2 + rw[2] * n3 + rw[3] * n4,
+        ]
         self._update_sample()
         return self.sample
 
