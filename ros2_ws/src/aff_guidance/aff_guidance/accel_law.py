@@ -9,7 +9,8 @@ kinematics (exact, 2-D), with ``e_R = [cos l, sin l]``, ``e_l = [-sin l, cos l]`
 * Hedged second-order reference model on R_com:
   ``a_crm = w_c^2 (R_com - R_c) - 2 z_c w_c R_c_dot``, ``R_c_ddot = a_crm + a_h``.
 * Range channel (relative degree 2): ``a_R = R l_dot^2 - a_crm + K_p e + K_d e_dot + a_ad`` with
-  ``e = R - R_c``, so that ``e_ddot = -K_p e - K_d e_dot + (a_L . e_R - a_ad) + (a_R - a_F . e_R)``;
+  ``e = R - R_c``, so that
+  ``e_ddot = -K_p e - K_d e_dot + (a_L . e_R - a_ad) + (a_R - a_F . e_R)``;
   the last term is removed by the hedge ``a_h = a_R - a_F,meas . e_R`` (PCH: desired minus
   achieved, the pseudo-control being ``-a_F . e_R``).
 * ``R_dot``, ``l_dot`` and the achieved acceleration ``a_F`` come from first-order filtered
@@ -21,7 +22,8 @@ kinematics (exact, 2-D), with ``e_R = [cos l, sin l]``, ``e_l = [-sin l, cos l]`
   ``r = -E^T P B`` with ``E = [e, e_dot]``, ``B = [0, 1]^T``, ``A^T P + P A = -q I``,
   ``A = [[0, 1], [-K_p, -K_d]]``; the minus is the Eq. 12 sign correction (e = R - R_c).
 * Lateral channel (pure pursuit on the track): ``a_l = (v_F . e_R) l_dot - k_psi (v_F . e_l)``,
-  which makes ``v_F . e_l`` decay at the rate ``k_psi`` (``d/dt (v . e_l) = a . e_l - l_dot v . e_R``);
+  which makes ``v_F . e_l`` decay at the rate ``k_psi``
+  (``d/dt (v . e_l) = a . e_l - l_dot v . e_R``);
   for a velocity along the heading and small angles it is the notes'
   ``V_F (l_dot + k_psi (l - psi_F))``, but it stays correct for any speed sign.
 * ``a_com = a_R e_R + a_l e_l`` limited to ``|a_com| <= accel_limit``, integrated twice:

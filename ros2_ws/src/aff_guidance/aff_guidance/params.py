@@ -4,11 +4,11 @@ Parameters of the formation guidance laws (SI), with validation and feet convers
 Defaults are the paper's gains (Moon et al. 2007, Eqs. 24-26, Sec. V) and the design table of
 ``paper-notes.md`` Sec. 2.10 / 3.2. The paper works in feet; the values below are the same
 numbers converted once to SI. Note ``gamma_v`` and ``k_v``: the V-update
-``Vdot = -Gamma_V [2 mu e~ P W^T sigma' + k_V V]`` has ``e~ W`` (length^2) in its first term while V
-is unit-free, so the paper's law is unit-invariant only if ``Gamma_V`` scales with 1/length^2
-(paper-notes Sec. 2.9: ``0.5 / 0.3048**2`` in SI) **and** ``k_V`` with length^2
-(``0.1 * 0.3048**2`` in SI), keeping the damping rate ``Gamma_V k_V`` of the paper. (The W-update
-is invariant: ``k_W`` is in seconds.)
+``Vdot = -Gamma_V [2 mu e~ P W^T sigma' + k_V V]`` has ``e~ W`` (length^2) in its first term
+while V is unit-free, so the paper's law is unit-invariant only if ``Gamma_V`` scales with
+1/length^2 (paper-notes Sec. 2.9: ``0.5 / 0.3048**2`` in SI) **and** ``k_V`` with length^2
+(``0.1 * 0.3048**2`` in SI), keeping the damping rate ``Gamma_V k_V`` of the paper. (The
+W-update is invariant: ``k_W`` is in seconds.)
 """
 
 import dataclasses
