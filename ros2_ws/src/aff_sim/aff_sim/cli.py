@@ -30,15 +30,15 @@ def _version():
 
 def _add_run_flags(parser, demo=False):
     if not demo:
-        parser.add_argument('--scenario', default='paper_box',
+        parser.add_argument('--scenario', default=None,
                             help='leader scenario: paper_box (the paper, default) or a YAML '
                                  'file with a segments: list')
-        parser.add_argument('--guidance', default='adaptive',
+        parser.add_argument('--guidance', default=None,
                             choices=('adaptive', 'proportional', 'acceleration'),
                             help='guidance law: adaptive (paper, NN + PCH; default), '
                                  'proportional (no NN, Fig. 9), acceleration (Ref. [10], '
                                  'Fig. 12)')
-    parser.add_argument('--plant', default='point_mass', choices=('point_mass',),
+    parser.add_argument('--plant', default=None, choices=('point_mass',),
                         help='follower fidelity: point_mass (the paper\'s guidance-design '
                              'model; the 6-DOF helicopter is not yet available)')
     parser.add_argument('--mode', default='lockstep', choices=('lockstep', 'realtime'),
@@ -101,8 +101,7 @@ def run_one(args, scenario, guidance, out_dir, label):
         return EXIT_USAGE, None
     metadata = {
         'aff_sitl': {'version': _version(), 'seed': str(args.seed), 'command': ' '.join(
-            sys.argv), 'scenario': scenario, 'guidance': guidance, 'plant': args.plant,
-            'time_mode': args.mode},
+            sys.argv), 'time_mode': args.mode},
         'config': {name: json.dumps(values) for name, values in config.params.items()},
     }
     code = 0

@@ -82,8 +82,4 @@ def rate_conflicts(rates):
                     f'{node.name}.rate_hz = {rates[node.name]:g} Hz: it needs {topic} from '
                     f'{producer.name} at each of its ticks, so {producer.name}.rate_hz = '
                     f'{rates[producer.name]:g} Hz must be a whole multiple of it')
-    if rates['autopilot'] != rates['plant']:
-        problems.append(f'autopilot.rate_hz = {rates["autopilot"]:g} Hz must equal '
-                        f'plant.rate_hz = {rates["plant"]:g} Hz (the plant needs an '
-                        'actuator command at every exchange step)')
     return problems

@@ -144,8 +144,6 @@ class _Monitor:
 
     def __init__(self):
         import rclpy
-        from rclpy.qos import QoSProfile, ReliabilityPolicy
-        from rosgraph_msgs.msg import Clock
         from std_msgs.msg import String
 
         from aff_common.ros.qos import LATCHED_QOS
@@ -157,16 +155,20 @@ class _Monitor:
         self.executor.add_node(self.node)
         self.ready = set()
         self.sim_time = 0.0
+        self.finished_at = None  # wall time of the plant's 'finished' [monotonic s]
         self._string = String
         self.node.create_subscription(String, '/sim/ready',
                                       lambda m: self.ready.add(m.data), LATCHED_QOS)
-        self.node.create_subscription(
-            Clock, '/clock', self._on_clock,
-            QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+        # Progress from the plant's once-per-second status, not /clock: no 100 Hz load.
+        self.node.create_subscription(String, '/sim/status', self._on_status, LATCHED_QOS)
         self._start_pub = self.node.create_publisher(String, '/sim/start', LATCHED_QOS)
 
-    def _on_clock(self, msg):
-        self.sim_time = msg.clock.sec + msg.clock.nanosec * 1e-9
+    def _on_status(self, msg):
+        word, _, value = msg.data.partition(' ')
+        if word == 'running':
+            self.sim_time = max(self.sim_time, float(value))
+        elif word == 'finished' and self.finished_at is None:
+            self.finished_at = time.monotonic()
 
     def spin(self, seconds):
         """Process callbacks for about ``seconds``."""
@@ -286,7 +288,8 @@ def run_graph(run_config, out_dir, label='run', metadata=None, domain_id=None,
                 raise RunFailed(f'the graph stalled at t = {monitor.sim_time:.2f} s '
                                 f'(no progress for {STALL_TIMEOUT_S:.0f} s); see {log_dir}')
             progress.update(monitor.sim_time, now - wall_start)
-        progress.update(monitor.sim_time, time.monotonic() - wall_start, force=True)
+        progress.update(monitor.sim_time, (monitor.finished_at or time.monotonic()) - wall_start,
+                        force=True)
         progress.done()
         if processes['recorder'].poll() != 0:
             raise RunFailed('the recorder exited with code '
@@ -294,7 +297,8 @@ def run_graph(run_config, out_dir, label='run', metadata=None, domain_id=None,
     except RunFailed as exc:
         failure = exc
     finally:
-        result['wall_time'] = time.monotonic() - wall_start
+        end = monitor.finished_at if monitor and monitor.finished_at else time.monotonic()
+        result['wall_time'] = end - wall_start  # the simulation, without the bag drain
         result['sim_time'] = monitor.sim_time if monitor else 0.0
         # Nodes first, the recorder last: it finalises the bag with everything sent.
         for name in [n for n in processes if n != 'recorder'] + ['recorder']:

@@ -7,7 +7,7 @@ Fidelity ``point_mass`` (the paper's guidance-design model, a named simplificati
 Topics
 ------
 out ``/clock`` (rosgraph_msgs/Clock), ``/follower/odom`` (nav_msgs/Odometry, map ENU,
-twist in ``follower/base_link`` FLU), ``/sim/status`` ('finished' at the end, latched);
+twist in ``follower/base_link`` FLU), ``/sim/status`` ('running <t>' every sim second, 'finished' at the end; latched);
 in ``/follower/actuators`` (sensor_msgs/JointState, channels of the fidelity, below),
 ``/sim/start`` (the orchestrator's go).
 
@@ -125,6 +125,8 @@ class PlantNode(SimNode):
                              quat_from_euler(0.0, 0.0, m.heading), (0.0, 0.0, m.yaw_rate))
         self._odom_pub.publish(odometry_from_state(t_ns, 'follower/base_link', state))
         self._clock_pub.publish(Clock(clock=ns_to_stamp(t_ns)))
+        if t_ns % NS_PER_S == 0:  # progress for the orchestrator, once per sim second
+            self._status_pub.publish(String(data=f'running {t_ns / NS_PER_S:.0f}'))
 
     def _advance(self, t_ns, command):
         if command is not None:

@@ -139,6 +139,7 @@ def summarize(bag_dir, run_result=None):
         report['wall_time_s'] = wall
         report['real_time_factor'] = report['duration_s'] / wall if wall > 0 else None
         report['domain_id'] = run_result.get('domain_id')
+        report['exit_codes'] = run_result.get('exit_codes', {})
         report['rejected_inputs'] = {
             name: c.get('rejected', {}) for name, c in run_result.get('counters', {}).items()
             if c and c.get('rejected')}

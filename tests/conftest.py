@@ -1,0 +1,115 @@
+"""
+Fixtures in the launch_testing style, on top of the project's orchestrator.
+
+launch_testing itself is not installable here (ros2-environment.md), so these give the
+same shape: start the graph through ``aff-sitl``, wait for it to be ready and for topics
+to carry messages, assert on behaviour read back from the recorded MCAP, and after
+shutdown check the exit codes and that no process of the run is left.
+"""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+AFF_SITL = [sys.executable, '-m', 'aff_sim.cli']
+
+
+def aff_sitl(*args, timeout=900, **kwargs):
+    """Run ``aff-sitl ARGS`` to completion; return the CompletedProcess (text output)."""
+    return subprocess.run(AFF_SITL + [str(a) for a in args], capture_output=True, text=True,
+                          timeout=timeout, stdin=subprocess.DEVNULL, **kwargs)
+
+
+def processes_of(run_dir):
+    """Return the pids of live processes whose command line mentions ``run_dir``."""
+    pids = []
+    needle = os.path.abspath(run_dir).encode()
+    for pid in os.listdir('/proc'):
+        if not pid.isdigit() or int(pid) == os.getpid():
+            continue
+        try:
+            with open(f'/proc/{pid}/cmdline', 'rb') as f:
+                cmdline = f.read()
+            with open(f'/proc/{pid}/stat', 'rb') as f:
+                state = f.read().rsplit(b')', 1)[1].split()[0]
+        except OSError:
+            continue
+        if needle in cmdline and state != b'Z':
+            pids.append(int(pid))
+    return pids
+
+
+class LaunchedRun:
+    """``aff-sitl run`` started in the background, with ready/wait helpers."""
+
+    def __init__(self, out_dir, *args):
+        self.out_dir = str(out_dir)
+        self.proc = subprocess.Popen(
+            AFF_SITL + ['run', '--out', self.out_dir] + [str(a) for a in args],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL,
+            text=True)
+        self.stdout_lines = []
+        self.domain_id = None
+
+    def wait_until_started(self, timeout=90.0):
+        """ReadyToTest: block until the orchestrator reports the clock started."""
+        deadline = time.monotonic() + timeout
+        os.set_blocking(self.proc.stdout.fileno(), False)
+        buffer = ''
+        while time.monotonic() < deadline:
+            chunk = self.proc.stdout.read() or ''
+            buffer += chunk
+            if 'clock started' in buffer:
+                line = next(ln for ln in buffer.splitlines() if 'clock started' in ln)
+                self.domain_id = int(line.split('ROS_DOMAIN_ID ')[1].split(')')[0])
+                self.stdout_lines = buffer.splitlines()
+                os.set_blocking(self.proc.stdout.fileno(), True)
+                return
+            if self.proc.poll() is not None:
+                break
+            time.sleep(0.1)
+        raise AssertionError(f'the run did not start: {buffer}\n{self.proc.stderr.read()}')
+
+    def node_pid(self, node):
+        """Return the pid of the process running ``node`` (found by its parameter file)."""
+        needle = os.path.join(os.path.abspath(self.out_dir), 'params', f'{node}.yaml')
+        for pid in processes_of(self.out_dir):
+            with open(f'/proc/{pid}/cmdline', 'rb') as f:
+                if needle.encode() in f.read():
+                    return pid
+        raise AssertionError(f'no process for node {node}')
+
+    def interrupt(self):
+        """Ctrl-C, as a user at the terminal would."""
+        self.proc.send_signal(signal.SIGINT)
+
+    def finish(self, timeout=600):
+        """Wait for the orchestrator to exit; return (code, stdout, stderr)."""
+        out, err = self.proc.communicate(timeout=timeout)
+        return self.proc.returncode, '\n'.join(self.stdout_lines) + out, err
+
+    def kill(self):
+        """Clean up after a failed test."""
+        if self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait()
+
+
+@pytest.fixture
+def launch_run(tmp_path):
+    """Start ``aff-sitl run`` in the background; everything is cleaned up afterwards."""
+    runs = []
+
+    def start(*args, name='run'):
+        run = LaunchedRun(tmp_path / name, *args)
+        runs.append(run)
+        return run
+    yield start
+    for run in runs:
+        run.kill()
+        for pid in processes_of(run.out_dir):
+            os.kill(pid, signal.SIGKILL)

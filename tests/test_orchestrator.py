@@ -1,0 +1,130 @@
+"""
+The orchestrator's guarantees: determinism, isolation, clean shutdown, clear errors.
+
+Short runs (a few simulated seconds) of the full graph, each in its own ROS domain.
+"""
+
+import os
+import time
+
+import pytest
+from rosbags.rosbag2 import Reader
+
+from aff_sim.bag import open_bag
+from aff_sim.graph import TOPIC_TYPES
+
+from conftest import aff_sitl, processes_of
+
+DATA_TOPICS = [t for t in TOPIC_TYPES if t != '/sim/status']
+
+NOISY = """
+los_sensor:
+  ros__parameters:
+    preset: noisy
+navigation:
+  ros__parameters:
+    position_noise_std: 0.3
+    velocity_noise_std: 0.05
+"""
+
+
+def payloads(bag_dir):
+    """Return {topic: [raw CDR bytes, in stamp order]} of a bag's data topics."""
+    result = {t: [] for t in DATA_TOPICS}
+    for topic, _, data in open_bag(bag_dir).raw_messages(DATA_TOPICS):
+        result[topic].append(bytes(data))
+    return result
+
+
+def test_lockstep_is_deterministic_and_parallel_runs_do_not_cross_talk(tmp_path,
+                                                                       launch_run):
+    """Three runs at once: the same seed twice gives identical payloads, another seed not."""
+    config = tmp_path / 'noisy.yaml'
+    config.write_text(NOISY)
+    args = ('--duration', 12, '--config', config)
+    runs = [launch_run(*args, '--seed', 5, name='a'), launch_run(*args, '--seed', 5, name='b'),
+            launch_run(*args, '--seed', 6, name='c')]
+    for run in runs:
+        run.wait_until_started()
+    results = [run.finish() for run in runs]
+    assert [r[0] for r in results] == [0, 0, 0], [r[2][-2000:] for r in results]
+    assert len({run.domain_id for run in runs}) == 3
+    a, b, c = (payloads(run.out_dir) for run in runs)
+    assert len(a['/clock']) == 1201 and len(a['/follower/los']) == 601
+    for topic in DATA_TOPICS:
+        assert a[topic] == b[topic], f'{topic} differs between two runs with the same seed'
+    assert a['/follower/los'] != c['/follower/los']
+    assert a['/follower/actuators'] != c['/follower/actuators']
+
+
+def _bag_message_count(bag_dir):
+    with Reader(bag_dir) as reader:  # an independent reader: the bag is finalised
+        return reader.message_count
+
+
+def test_ctrl_c_finalises_the_bag_and_leaves_no_process(launch_run):
+    """SIGINT mid-run: exit 130, a readable bag with what was recorded, no orphans."""
+    run = launch_run('--duration', 200)
+    run.wait_until_started()
+    time.sleep(3.0)
+    run.interrupt()
+    code, _, err = run.finish(timeout=120)
+    assert code == 130, err
+    assert 'interrupted' in err and 'Traceback' not in err
+    assert _bag_message_count(run.out_dir) > 100
+    assert processes_of(run.out_dir) == []
+
+
+def test_a_node_crash_stops_the_run_naming_the_node(launch_run):
+    """A node killed mid-run: exit 1 naming it, the bag still finalised, no orphans."""
+    run = launch_run('--duration', 200)
+    run.wait_until_started()
+    time.sleep(2.0)
+    os.kill(run.node_pid('guidance'), 9)
+    code, _, err = run.finish(timeout=120)
+    assert code == 1, err
+    assert "node 'guidance' exited with code -9" in err
+    assert _bag_message_count(run.out_dir) > 50
+    assert processes_of(run.out_dir) == []
+
+
+BAD_CONFIGS = [
+    ('guidance:\n  ros__parameters:\n    alpah: 0.3\n', "unknown key 'alpah'"),
+    ('guidance:\n  ros__parameters:\n    alpha: fast\n', 'guidance.alpha'),
+    ('guidance:\n  ros__parameters:\n    gamma_w: -0.5\n', 'guidance.gamma_w: must be >= 0'),
+    ('guidance:\n  ros__parameters:\n    tau: 0.0\n', 'guidance.tau: must be > 0'),
+    ('los_sensor:\n  ros__parameters:\n    rate_hz: 30.0\n', 'los_sensor.rate_hz = 30 Hz'),
+    ('autopilot:\n  ros__parameters:\n    rate_hz: 50.0\n', 'autopilot.rate_hz = 50 Hz must be a whole multiple'),
+    ('plant:\n  ros__parameters:\n    point_mass:\n      max_accel: -1.0\n',
+     'max_accel: must be > 0'),
+    ('pilot:\n  ros__parameters:\n    gain: 1.0\n', "'pilot' is not allowed"),
+    ('leader:\n  ros__parameters:\n    scenario: /no/such/box.yaml\n', '/no/such/box.yaml'),
+]
+
+
+@pytest.mark.parametrize('content,message', BAD_CONFIGS)
+def test_bad_configuration_is_one_clear_line_and_starts_nothing(tmp_path, content, message):
+    """Exit 2, one line naming the key, no traceback, no output directory, no process."""
+    config = tmp_path / 'bad.yaml'
+    config.write_text(content)
+    out = tmp_path / 'never'
+    done = aff_sitl('run', '--config', config, '--out', out, timeout=120)
+    assert done.returncode == 2, done.stderr
+    assert message in done.stderr, done.stderr
+    assert 'Traceback' not in done.stderr
+    assert len(done.stderr.strip().splitlines()) == 1, done.stderr
+    assert not out.exists()
+
+
+@pytest.mark.parametrize('args,message', [
+    (('--config', '/no/such/file.yaml'), 'no such file'),
+    (('--duration', '-3'), 'plant.duration: must be > 0'),
+    (('--duration', '1.005'), 'not a whole number of exchange steps'),
+    (('--guidance', 'psychic'), "invalid choice: 'psychic'"),
+])
+def test_bad_flags_are_rejected(tmp_path, args, message):
+    """Flags are checked like the file: exit 2 and a message, nothing started."""
+    done = aff_sitl('run', '--out', tmp_path / 'never', *args, timeout=120)
+    assert done.returncode == 2 and message in done.stderr, done.stderr
+    assert 'Traceback' not in done.stderr
+    assert not (tmp_path / 'never').exists()

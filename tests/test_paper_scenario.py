@@ -1,0 +1,101 @@
+"""
+The paper's scenario on the point-mass follower, as a ROS 2 node graph, lockstep.
+
+One ``aff-sitl demo`` run (the three guidance modes, 200 s each) is made per session;
+every assertion reads the recorded bags or the summaries computed from them. Acceptance
+numbers: paper-notes 6.3 (Figs. 9-11) and the node-graph issue.
+"""
+
+import json
+import os
+
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+import pytest
+from rosbags.rosbag2 import Reader
+from rosbags.typesys import get_typestore, Stores
+
+from aff_sim.graph import TOPIC_TYPES
+
+from conftest import aff_sitl, processes_of
+
+MODES = ('adaptive', 'proportional', 'acceleration')
+
+
+@pytest.fixture(scope='module')
+def demo(tmp_path_factory):
+    """Run ``aff-sitl demo`` once; return (out dir, completed process, summaries)."""
+    out = tmp_path_factory.mktemp('demo')
+    done = aff_sitl('demo', '--out', out, timeout=1500)
+    assert done.returncode == 0, done.stderr[-3000:]
+    summaries = {}
+    for mode in MODES:
+        with open(os.path.join(out, mode, 'summary.json'), encoding='utf-8') as f:
+            summaries[mode] = json.load(f)
+    return out, done, summaries
+
+
+def test_proportional_guidance_keeps_the_paper_offset(demo):
+    """Fig. 9: without the NN the range settles V_L/alpha = 120 ft behind the command."""
+    offset = demo[2]['proportional']['legs_mean_range_offset_ft']
+    assert 100.0 <= offset <= 140.0, offset
+
+
+def test_adaptive_guidance_tracks_the_commanded_range(demo):
+    """Fig. 10: with the NN, R follows R_com within 20 ft (RMS 6 ft) after 30 s."""
+    s = demo[2]['adaptive']
+    assert s['settled_range_error']['ft']['max_abs'] <= 20.0, s['settled_range_error']
+    assert s['settled_range_error']['ft']['rms'] <= 6.0, s['settled_range_error']
+    assert s['final_window_max_abs_range_error_ft'] <= 5.0
+
+
+def test_nn_output_follows_the_leader_los_velocity(demo):
+    """Fig. 11: V_ad matches V_L cos(psi_L - lambda_A) to 3 ft/s RMS over 40-140 s."""
+    assert demo[2]['adaptive']['nn_vs_leader_los_velocity_rms_ftps'] <= 3.0
+    # Without the NN its output is zero, so the same metric is the leader speed itself.
+    assert demo[2]['proportional']['nn_vs_leader_los_velocity_rms_ftps'] > 15.0
+
+
+def test_acceleration_guidance_is_bounded_and_reported_beside_adaptive(demo):
+    """Fig. 12: the Ref. [10] baseline runs, stays bounded, and its turn errors are listed."""
+    accel, adaptive = demo[2]['acceleration'], demo[2]['adaptive']
+    assert accel['settled_range_error']['ft']['max_abs'] < 60.0
+    assert len(accel['turn_peak_errors']) == len(adaptive['turn_peak_errors']) == 3
+    table = demo[1].stdout
+    assert 'turn 3 peak |R-R_com|' in table and 'acceleration' in table
+
+
+def test_every_process_exited_cleanly_and_none_is_left(demo):
+    """Post-shutdown: all seven processes exited 0 and none of them survives."""
+    for mode in MODES:
+        codes = demo[2][mode]['exit_codes']
+        assert set(codes) == {'recorder', 'plant', 'leader', 'los_sensor', 'navigation',
+                              'guidance', 'autopilot'}
+        assert all(code == 0 for code in codes.values()), codes
+        assert processes_of(os.path.join(demo[0], mode)) == []
+
+
+def test_bags_are_read_by_independent_readers(demo):
+    """rosbags (with metadata.yaml) and mcap_ros2 decode every recorded topic."""
+    bag_dir = os.path.join(demo[0], 'adaptive')
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    with Reader(bag_dir) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        assert set(TOPIC_TYPES) <= set(counts)
+        assert counts['/clock'] == 20001 and counts['/follower/guidance/command'] == 10001
+        first = {}
+        for conn, _, raw in reader.messages():
+            first.setdefault(conn.topic, typestore.deserialize_cdr(raw, conn.msgtype))
+    assert first['/follower/odom'].child_frame_id == 'follower/base_link'
+    assert first['/leader/odom'].header.frame_id == 'map'
+    with open(next(os.path.join(bag_dir, f) for f in os.listdir(bag_dir)
+                   if f.endswith('.mcap')), 'rb') as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        decoded = {}
+        for _, channel, _, msg in reader.iter_decoded_messages():
+            decoded.setdefault(channel.topic, msg)
+        metadata = {m.name: m.metadata for m in reader.iter_metadata()}
+    assert set(TOPIC_TYPES) <= set(decoded)
+    assert decoded['/follower/guidance/command'].joint_names == ['follower']
+    assert json.loads(metadata['config']['guidance'])['mode'] == 'adaptive'
+    assert metadata['aff_sitl']['seed'] == '0'
