@@ -128,3 +128,33 @@ def test_forward_flight_trends(rmax):
 def test_trim_rejects_a_negative_speed(rmax):
     with pytest.raises(ValueError, match='speed'):
         trim(HelicopterModel(rmax), speed=-1.0)
+
+
+def test_rotation_direction_mirrors_the_lateral_trim(rmax):
+    cw = trim(HelicopterModel(rmax))
+    ccw_params = dataclasses.replace(rmax, main_rotor=dataclasses.replace(rmax.main_rotor,
+                                                                          rotation='ccw'))
+    ccw = trim(HelicopterModel(ccw_params))
+    # Same collective, pedal, power; lateral quantities change sign.
+    assert ccw.controls[0] == pytest.approx(cw.controls[0], abs=1e-9)
+    assert ccw.controls[3] == pytest.approx(cw.controls[3], abs=1e-9)
+    assert ccw.power == pytest.approx(cw.power, rel=1e-9)
+    assert ccw.controls[1] == pytest.approx(-cw.controls[1], abs=1e-9)
+    assert (ccw.roll, ccw.b1) == pytest.approx((-cw.roll, -cw.b1), abs=1e-9)
+    # The aerodynamic side force (tail thrust minus the disc tilt's share) flips with it.
+    side_cw = HelicopterModel(rmax).outputs(cw.state)['force_body'][1]
+    side_ccw = HelicopterModel(ccw_params).outputs(ccw.state)['force_body'][1]
+    assert side_cw < -40.0 and side_ccw == pytest.approx(-side_cw, rel=1e-9)
+
+
+def test_hub_ahead_of_the_cg_is_trimmed_by_a_forward_disc_tilt(rmax):
+    ahead = dataclasses.replace(rmax, main_rotor=dataclasses.replace(rmax.main_rotor,
+                                                                     hub_x=0.05))
+    tr = trim(HelicopterModel(ahead))
+    # Thrust ahead of the CG pitches the nose up; the disc tilts forward relative to the body
+    # (a1 < 0) so that thrust offset and hub spring cancel, and the body hangs nose up.
+    assert tr.a1 < 0.0 and tr.pitch > 0.0
+    mr = ahead.main_rotor
+    moment = (mr.hub_stiffness + tr.thrust_main * mr.hub_height) * tr.a1 \
+        + mr.hub_x * tr.thrust_main
+    assert abs(moment) < 1e-3 * mr.hub_x * tr.thrust_main

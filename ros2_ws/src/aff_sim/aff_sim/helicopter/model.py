@@ -279,13 +279,14 @@ class HelicopterModel:
         return self.wind.steady_ned if self.wind is not None else (0.0, 0.0, 0.0)
 
     # ------------------------------------------------------------------ physics
-    def _deriv(self, x, u, wind, rho, aux=None):
+    def _deriv(self, x, u, wind, rho, aux=None, k=None, c=0.0):
         """
         Return dx/dt as a list (the hot path: scalar math only, as the profile asks).
 
         ``x``, ``u`` and ``wind`` [m/s; NED] are sequences of floats; ``rho`` is the air density
         [kg/m^3] (``step`` evaluates it once per 2 ms step; the altitude change over a step
-        changes it by < 1e-7).
+        changes it by < 1e-7). With ``k`` given, the derivative is taken at ``x + c k`` (an RK4
+        stage; fusing it here saves building the stage list).
         """
         (m, ixx, iyy, izz,
          omr, k_thrust, k_torque, k_ct, a_sigma, twist,
@@ -298,6 +299,25 @@ class HelicopterModel:
          inv_tau_s) = self._const
         (_, _, _, ub, vb, wb, qw, qx, qy, qz, p, q, r, a1, b1,
          d_col, d_lat, d_lon, d_ped) = x
+        if k is not None:
+            (_, _, _, k_ub, k_vb, k_wb, k_qw, k_qx, k_qy, k_qz, k_p, k_q, k_r, k_a1, k_b1,
+             k_col, k_lat, k_lon, k_ped) = k
+            ub += c * k_ub
+            vb += c * k_vb
+            wb += c * k_wb
+            qw += c * k_qw
+            qx += c * k_qx
+            qy += c * k_qy
+            qz += c * k_qz
+            p += c * k_p
+            q += c * k_q
+            r += c * k_r
+            a1 += c * k_a1
+            b1 += c * k_b1
+            d_col += c * k_col
+            d_lat += c * k_lat
+            d_lon += c * k_lon
+            d_ped += c * k_ped
 
         # Body -> NED rotation (scalar form of aff_common.frames.quat_to_dcm, for speed).
         c00 = 1.0 - 2.0 * (qy * qy + qz * qz)
@@ -556,9 +576,9 @@ class HelicopterModel:
             wind = self.wind_ned()
             rho = self.density(xs[2])
             k1 = deriv(xs, u, wind, rho)
-            k2 = deriv([a + h2 * b for a, b in zip(xs, k1)], u, wind, rho)
-            k3 = deriv([a + h2 * b for a, b in zip(xs, k2)], u, wind, rho)
-            k4 = deriv([a + h * b for a, b in zip(xs, k3)], u, wind, rho)
+            k2 = deriv(xs, u, wind, rho, None, k1, h2)
+            k3 = deriv(xs, u, wind, rho, None, k2, h2)
+            k4 = deriv(xs, u, wind, rho, None, k3, h)
             xs = [a + h6 * (b + 2.0 * (c + d) + e) for a, b, c, d, e in zip(xs, k1, k2, k3, k4)]
             total = sum(xs)
             if total - total != 0.0:  # NaN or Inf somewhere

@@ -113,7 +113,7 @@ class TrimResult:
 
 
 def _trim_state(speed, heading, z):
-    """Return the full state for trim unknowns ``z`` = (col, ped, lat, lon, roll, pitch, a1, b1)."""
+    """Return the full state for trim unknowns ``z`` (col, ped, lat, lon, roll, pitch, a1, b1)."""
     col, ped, lat, lon, roll, pitch, a1, b1 = z
     quat = quat_from_euler(roll, pitch, heading)
     v_ned = np.array([speed * math.cos(heading), speed * math.sin(heading), 0.0])
