@@ -11,6 +11,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 import pytest
@@ -52,27 +53,32 @@ class LaunchedRun:
             AFF_SITL + ['run', '--out', self.out_dir] + [str(a) for a in args],
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL,
             text=True)
-        self.stdout_lines = []
+        self.stdout_lines, self.stderr_lines = [], []
+        self._readers = [threading.Thread(target=self._drain, args=(stream, lines), daemon=True)
+                         for stream, lines in ((self.proc.stdout, self.stdout_lines),
+                                               (self.proc.stderr, self.stderr_lines))]
+        for reader in self._readers:
+            reader.start()
         self.domain_id = None
+
+    @staticmethod
+    def _drain(stream, lines):
+        for line in stream:
+            lines.append(line.rstrip('\n'))
 
     def wait_until_started(self, timeout=90.0):
         """ReadyToTest: block until the orchestrator reports the clock started."""
         deadline = time.monotonic() + timeout
-        os.set_blocking(self.proc.stdout.fileno(), False)
-        buffer = ''
         while time.monotonic() < deadline:
-            chunk = self.proc.stdout.read() or ''
-            buffer += chunk
-            if 'clock started' in buffer:
-                line = next(ln for ln in buffer.splitlines() if 'clock started' in ln)
-                self.domain_id = int(line.split('ROS_DOMAIN_ID ')[1].split(')')[0])
-                self.stdout_lines = buffer.splitlines()
-                os.set_blocking(self.proc.stdout.fileno(), True)
+            started = [ln for ln in self.stdout_lines if 'clock started' in ln]
+            if started:
+                self.domain_id = int(started[0].split('ROS_DOMAIN_ID ')[1].split(')')[0])
                 return
             if self.proc.poll() is not None:
                 break
             time.sleep(0.1)
-        raise AssertionError(f'the run did not start: {buffer}\n{self.proc.stderr.read()}')
+        raise AssertionError('the run did not start:\n' + '\n'.join(
+            self.stdout_lines + self.stderr_lines))
 
     def node_pid(self, node):
         """Return the pid of the process running ``node`` (found by its parameter file)."""
@@ -89,8 +95,11 @@ class LaunchedRun:
 
     def finish(self, timeout=600):
         """Wait for the orchestrator to exit; return (code, stdout, stderr)."""
-        out, err = self.proc.communicate(timeout=timeout)
-        return self.proc.returncode, '\n'.join(self.stdout_lines) + out, err
+        self.proc.wait(timeout)
+        for reader in self._readers:
+            reader.join(10)
+        return (self.proc.returncode, '\n'.join(self.stdout_lines),
+                '\n'.join(self.stderr_lines))
 
     def kill(self):
         """Clean up after a failed test."""

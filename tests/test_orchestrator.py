@@ -31,7 +31,7 @@ navigation:
 def payloads(bag_dir):
     """Return {topic: [raw CDR bytes, in stamp order]} of a bag's data topics."""
     result = {t: [] for t in DATA_TOPICS}
-    for topic, _, data in open_bag(bag_dir).raw_messages(DATA_TOPICS):
+    for topic, _, _, _, data in open_bag(bag_dir).raw_messages(DATA_TOPICS):
         result[topic].append(bytes(data))
     return result
 
