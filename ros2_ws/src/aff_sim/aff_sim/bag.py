@@ -251,7 +251,8 @@ class BagWriter:
     Parameters
     ----------
     bag_dir : str or Path
-        The bag directory to create; it must not exist or be empty (as ``ros2 bag record -o``).
+        The bag directory; created if missing. It may already hold other files (a run
+        directory with params/, logs/), but not a ``metadata.yaml`` or ``.mcap``.
         The MCAP file is ``<bag_dir>/<basename>_0.mcap``.
     metadata : dict of str to dict of str to str, optional
         MCAP metadata records written at once (e.g. ``{'config': {...}, 'run': {...}}``).
@@ -265,8 +266,10 @@ class BagWriter:
 
     def __init__(self, bag_dir, metadata=None, *, chunk_size=1024 * 1024, compression='zstd'):
         self.bag_dir = Path(bag_dir)
-        if self.bag_dir.exists() and (not self.bag_dir.is_dir() or any(self.bag_dir.iterdir())):
-            raise FileExistsError(f'bag directory {str(self.bag_dir)!r} exists and is not empty')
+        # A run directory also holds params/, logs/, summary.json: refuse only an existing bag.
+        if self.bag_dir.exists() and (not self.bag_dir.is_dir() or any(
+                p.name == METADATA_FILE or p.suffix == '.mcap' for p in self.bag_dir.iterdir())):
+            raise FileExistsError(f'{str(self.bag_dir)!r} already holds a bag')
         modes = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4,
                  'none': CompressionType.NONE}
         if compression not in modes:

@@ -7,9 +7,9 @@ It replaces ``ros2 bag record`` (not installable here) and writes what that tool
 Time stamps
 -----------
 The bag's times are simulation time [ns]. ``log_time`` (= ``publish_time``) of a message is
-its own ``header.stamp`` when its type starts with a ``std_msgs/Header`` and the stamp is
-non-zero (the sim time of the data, independent of the order in which topics arrive),
-otherwise the latest ``/clock`` received (0 before the first one). A ``/clock`` message is
+its own ``header.stamp`` when its type starts with a ``std_msgs/Header`` (the sim time of
+the data, independent of the order in which topics arrive; 0 is a valid stamp), otherwise
+the latest ``/clock`` received (0 before the first one). A ``/clock`` message is
 logged at the time it carries. Stamps are read straight from the CDR bytes (Header and
 Clock begin with a ``builtin_interfaces/Time``); nothing else is deserialised except
 ``/sim/status``.
@@ -20,11 +20,15 @@ Protocol
   its name (std_msgs/String) on ``/sim/ready`` (RELIABLE, TRANSIENT_LOCAL, depth 50).
 - End of run: after 'finished' on ``/sim/status`` (recorded too, TRANSIENT_LOCAL) and
   ``drain_quiet_s`` of wall time with no message (at most ``drain_max_s`` after 'finished'),
-  the node closes the bag and exits 0. SIGINT/SIGTERM also close the bag cleanly, exit 0.
+  the node closes the bag and exits 0.
+- SIGINT/SIGTERM: the node's own handlers (rclpy's are off) request a stop; within one tick
+  (0.1 s) it stops taking messages, closes the bag (finalised, readable) and exits 0. A
+  signal never interrupts a bag write half-way.
 - A configuration error (e.g. empty ``output_dir``) exits 2 with one line on stderr.
 """
 
 import json
+import signal
 import sys
 import time
 
@@ -38,6 +42,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
+from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 from std_msgs.msg import String
@@ -118,8 +123,9 @@ class Recorder(Node):
 
     def __init__(self, **kwargs):
         super().__init__('recorder', **kwargs)
-        output_dir = self._declare('output_dir', '', 'bag directory to create (required; must '
-                                   'not exist or be empty), as ros2 bag record -o')
+        output_dir = self._declare('output_dir', '', 'bag directory (required); it may exist '
+                                   '(a run directory with params/, logs/) but must not hold '
+                                   'a bag yet')
         specs = self._declare('topics', Parameter.Type.STRING_ARRAY, "topics to record from "
                               "the start, each 'name:pkg/msg/Type' (e.g. "
                               "'/clock:rosgraph_msgs/msg/Clock')") or []
@@ -147,6 +153,7 @@ class Recorder(Node):
         self._writer = BagWriter(output_dir, metadata=metadata)
         self._subs = {}      # topic -> (type_name, Subscription)
         self._skipped = set()
+        self._registered = set()   # topics added to the bag (on their first message)
         self._declared = []
         self._clock_ns = 0
         self._last_message = time.monotonic()
@@ -154,6 +161,7 @@ class Recorder(Node):
         self._unflushed = 0
         self._finished_at = None
         self._ready_sent = False
+        self._stop_requested = False
         self.done = Future()
 
         self._ready_pub = self.create_publisher(String, READY_TOPIC, LATCHED_QOS)
@@ -205,15 +213,12 @@ class Recorder(Node):
     def _on_message(self, topic, data, stamp):
         if self._writer.closed:
             return
-        if stamp is not None:
-            t = cdr_leading_stamp_ns(data)
-            if stamp == 'clock' and t is not None and t >= 0:
-                self._clock_ns = t
-            elif not t or t < 0:
-                t = self._clock_ns
-        else:
+        t = cdr_leading_stamp_ns(data) if stamp is not None else None
+        if t is None or t < 0:
             t = self._clock_ns
-        if topic not in self._writer.topics():
+        elif stamp == 'clock':
+            self._clock_ns = t
+        if topic not in self._registered:
             self._add_topic(topic)
         self._writer.write(topic, data, t, t)
         self._unflushed += 1
@@ -225,6 +230,7 @@ class Recorder(Node):
     def _add_topic(self, topic):
         offered = [info.qos_profile for info in self.get_publishers_info_by_topic(topic)]
         self._writer.add_topic(topic, self._subs[topic][0], qos_profiles_yaml(offered))
+        self._registered.add(topic)
 
     def _discover(self):
         if self._writer.closed:
@@ -246,8 +252,15 @@ class Recorder(Node):
                                           'not recorded')
                 self._skipped.add(topic)
 
+    def request_stop(self):
+        """Ask the node to close the bag and end at its next tick (safe in a signal handler)."""
+        self._stop_requested = True
+
     def _on_tick(self):
         now = time.monotonic()
+        if self._stop_requested and not self.done.done():
+            self.done.set_result(True)
+            return
         if not self._ready_sent and all(
                 self._subs[t][1].get_publisher_count() > 0 for t in self._declared):
             self._ready_pub.publish(String(data=self.get_name()))
@@ -276,20 +289,27 @@ class Recorder(Node):
                     self._writer.add_topic(topic, self._subs[topic][0])
         self._writer.close()
         info = self._writer.bag_info()
-        self.get_logger().info(
-            f'recorded {info["message_count"]} messages on '
-            f'{len(info["topics_with_message_count"])} topics to {self._writer.bag_dir}')
+        line = (f'recorded {info["message_count"]} messages on '
+                f'{len(info["topics_with_message_count"])} topics to {self._writer.bag_dir}')
+        if self.context.ok():
+            self.get_logger().info(line)
+        else:  # shut down from outside: no /rosout any more, plain stderr
+            print(f'[recorder] {line}', file=sys.stderr)
 
 
 def main(args=None):
     """Run the recorder until 'finished' + quiet, SIGINT/SIGTERM or shutdown; return 0."""
-    rclpy.init(args=args)
+    # rclpy's own handlers shut the context down (or raise KeyboardInterrupt) at any point,
+    # even inside a bag write; ours only ask the node to stop at its next tick.
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     try:
         node = Recorder()
     except (ConfigError, FileExistsError) as exc:
         print(f'recorder: {exc}', file=sys.stderr)
         rclpy.try_shutdown()
         return 2
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: node.request_stop())
     try:
         rclpy.spin_until_future_complete(node, node.done)
     except (KeyboardInterrupt, ExternalShutdownException):

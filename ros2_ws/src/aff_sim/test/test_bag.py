@@ -348,10 +348,15 @@ def test_unclosed_writer_loses_only_the_chunk_being_filled(tmp_path):
 
 
 def test_writer_rejects_misuse(tmp_path):
-    (tmp_path / 'full').mkdir()
-    (tmp_path / 'full' / 'x').write_text('')
-    with pytest.raises(FileExistsError, match='not empty'):
-        bag.BagWriter(tmp_path / 'full')
+    # A run directory may already hold params/ and logs/, but not a bag.
+    (tmp_path / 'run' / 'logs').mkdir(parents=True)
+    bag.BagWriter(tmp_path / 'run').close()
+    with pytest.raises(FileExistsError, match='already holds a bag'):
+        bag.BagWriter(tmp_path / 'run')
+    (tmp_path / 'half').mkdir()
+    (tmp_path / 'half' / 'half_0.mcap').write_bytes(b'')
+    with pytest.raises(FileExistsError, match='already holds a bag'):
+        bag.BagWriter(tmp_path / 'half')
     with pytest.raises(ValueError, match='compression'):
         bag.BagWriter(tmp_path / 'c', compression='gzip')
     writer = bag.BagWriter(tmp_path / 'ok', compression='lz4')

@@ -3,12 +3,11 @@ The recorder node as a real process: readiness, end-of-run protocol, signals, ba
 
 The test process plays the plant: it publishes on two lockstep topics (RELIABLE, VOLATILE,
 KEEP_ALL) and 'finished' on /sim/status, in its own rclpy Context. DDS stays on loopback in a
-domain of its own (ROS_DOMAIN_ID from the pid, ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST), set
-for this process and inherited by the recorder. Waits are bounded by deadlines that only
+domain of its own (ROS_DOMAIN_ID leased machine-wide as the orchestrator does,
+ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST), set for this process and inherited by the recorder. Waits are bounded by deadlines that only
 turn a hang into a failure; nothing is asserted about timing.
 """
 
-import os
 import signal
 import subprocess
 import sys
@@ -27,6 +26,7 @@ from std_msgs.msg import String
 import yaml
 
 from aff_sim import bag
+from aff_sim.orchestrator import DomainLease
 
 DEADLINE_S = 60.0
 DT_NS = 10_000_000
@@ -36,17 +36,17 @@ LATCHED_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL,
                          history=HistoryPolicy.KEEP_LAST, depth=10)
 CHANNELS = ['collective', 'lateral_cyclic', 'longitudinal_cyclic', 'pedal', 'throttle']
-_domain_offset = iter(range(1000))
 
 
 @pytest.fixture
 def ros_env(monkeypatch):
     """Give the test its own DDS domain on loopback (this process and its children)."""
-    domain = 1 + (os.getpid() * 7 + next(_domain_offset)) % 100
-    monkeypatch.setenv('ROS_DOMAIN_ID', str(domain))
+    lease = DomainLease()   # the orchestrator's machine-wide lock: no other run shares it
+    monkeypatch.setenv('ROS_DOMAIN_ID', str(lease.domain_id))
     monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     monkeypatch.delenv('ROS_LOCALHOST_ONLY', raising=False)
-    return domain
+    yield lease.domain_id
+    lease.release()
 
 
 class FakePlant:
