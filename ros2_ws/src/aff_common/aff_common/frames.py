@@ -138,3 +138,26 @@ def wrap_angle(a):
 def unwrap_near(angle, reference):
     """Return ``angle`` shifted by a multiple of 2 pi to lie within pi of ``reference``."""
     return reference + wrap_angle(angle - reference)
+
+
+def euler_rates(roll, pitch, rates_body):
+    """
+    Return the ZYX Euler-angle rates of body rates (the attitude kinematics in Euler form).
+
+    Parameters
+    ----------
+    roll, pitch : float
+        Current roll and pitch [rad] (singular at pitch = +-pi/2).
+    rates_body : array_like, shape (3,)
+        Body rates p, q, r [rad/s; body FRD].
+
+    Returns
+    -------
+    tuple of float
+        (roll rate, pitch rate, yaw rate) [rad/s].
+
+    """
+    p, q, r = rates_body
+    sr, cr = np.sin(roll), np.cos(roll)
+    qr = q * sr + r * cr
+    return (p + qr * np.tan(pitch), q * cr - r * sr, qr / np.cos(pitch))

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from aff_common.frames import (
-    enu_to_ned, quat_enu_flu_to_ned_frd, quat_from_euler, quat_ned_frd_to_enu_flu,
+    enu_to_ned, euler_rates, quat_enu_flu_to_ned_frd, quat_from_euler, quat_ned_frd_to_enu_flu,
     quat_to_dcm, quat_to_euler,
 )
 from aff_common.units import G0
@@ -105,6 +105,20 @@ def test_frame_conversions_round_trip():
     np.testing.assert_array_equal(
         pack_state(s.position_ned, s.velocity_body, s.quaternion, s.rates_body, s.a1, s.b1,
                    s.actuators), x)
+
+
+def test_euler_rates_match_the_quaternion_kinematics(params):
+    # d/dt of quat_to_euler(q(t)) under q_dot = q * [0, omega] / 2 equals euler_rates().
+    model = HelicopterModel(params, aerodynamics=False, gravity=False)
+    roll, pitch, yaw = 0.4, -0.3, 1.2
+    omega = (0.7, -0.5, 0.9)
+    x = state_from_euler(roll, pitch, yaw, rates_body=omega)
+    qdot = model.derivatives(0.0, x, x[15:19])[6:10]
+    h = 1e-6
+    e_plus = np.array(quat_to_euler(x[6:10] + h * qdot))
+    e_minus = np.array(quat_to_euler(x[6:10] - h * qdot))
+    np.testing.assert_allclose((e_plus - e_minus) / (2 * h), euler_rates(roll, pitch, omega),
+                               atol=1e-8)
 
 
 def test_bad_commands_are_rejected_counted_and_never_integrated(params):

@@ -19,7 +19,7 @@ import math
 
 import numpy as np
 
-from aff_common.frames import quat_from_euler, quat_to_dcm
+from aff_common.frames import euler_rates, quat_from_euler, quat_to_dcm
 
 from .model import HelicopterModel, INPUT_NAMES, pack_state
 
@@ -215,11 +215,8 @@ def _reduced_derivatives(model, xr, ur, wind):
                    quaternion=quat_from_euler(roll, pitch, yaw), rates_body=xr[9:12],
                    a1=xr[12], b1=xr[13], actuators=ur)
     d = model._deriv(x.tolist(), list(ur), wind, model.density(xr[2]))
-    p, q, r = xr[9:12]
-    sr, cr = math.sin(roll), math.cos(roll)
-    tp, cp = math.tan(pitch), math.cos(pitch)
-    euler_rates = [p + (q * sr + r * cr) * tp, q * cr - r * sr, (q * sr + r * cr) / cp]
-    return np.array(d[0:6] + euler_rates + d[10:15])
+    return np.array(d[0:6] + [float(v) for v in euler_rates(roll, pitch, xr[9:12])]
+                    + d[10:15])
 
 
 def linearize(model: HelicopterModel, trim_result: TrimResult):
