@@ -86,6 +86,10 @@ class GuidanceParams:
         Max distance of the integrated position command from the own position [m]; 0 disables.
     literal_eq12_sign : bool
         Use the printed Eq. 12 sign (e = R - R_c); diverges. Only for the sign-trap test.
+    literal_hedged_derivative : bool
+        Use the hedged ``R_c_dot = h - V_h`` (previous V_h) as the Eq. 8 feed-forward instead
+        of the unhedged h; the loop V_h -> R_c_dot -> V_com -> V_h has gain -1 and rings at
+        period 2 (paper-notes 0.2). Only for the PCH-trap test.
     accel_omega_c, accel_zeta_c : float
         Second-order range reference model [rad/s], [-] (acceleration mode).
     accel_omega_n, accel_zeta : float
@@ -127,6 +131,7 @@ class GuidanceParams:
     velocity_direction: str = 'heading'
     position_leash: float = 50.0 * FT
     literal_eq12_sign: bool = False
+    literal_hedged_derivative: bool = False
     accel_omega_c: float = 0.25
     accel_zeta_c: float = 1.0
     accel_omega_n: float = 0.5

@@ -27,6 +27,8 @@ One :meth:`VelocityGuidance.step` per guidance tick (paper-notes Sec. 2.8):
   kept within ``position_leash`` of the own position.
 
 Mode ``'proportional'`` is the same law with the NN off (V_ad = 0; paper Fig. 9).
+``literal_eq12_sign`` and ``literal_hedged_derivative`` reproduce the two traps of the printed
+paper (paper-notes 0.1, 0.2) for the tests only.
 
 Dropped LOS sample: :meth:`VelocityGuidance.hold` (also called by :meth:`step` when ``range``
 or ``los_angle`` is NaN) keeps the last speed and heading commands, integrates P_com, and freezes
@@ -79,6 +81,7 @@ class VelocityGuidance:
         self.lam = float(meas.los_angle)
         self.p_com = np.array(meas.position_ne, dtype=float)
         self.v_sat = meas.speed
+        self.v_h = 0.0
         self._u_hist = DelayLine(self._u_taps[-1] + 1 if self._u_taps else 1, self.v_sat * c)
         self._r_hist = DelayLine(self._r_taps[-1] + 1, meas.range)
         self._initialised = True
@@ -141,7 +144,8 @@ class VelocityGuidance:
         e = big_r - self.r_c
         mu = self._mu(self.lam)
         v_ad = float(self.nn.output(mu)[0]) if self.nn is not None else 0.0
-        nu = -h + prm.alpha * e + v_ad
+        feed_forward = h - self.v_h if prm.literal_hedged_derivative else h
+        nu = -feed_forward + prm.alpha * e + v_ad
         remark1 = c < prm.c_min
         v_com = self.v_sat if remark1 else nu / c
 
@@ -155,6 +159,7 @@ class VelocityGuidance:
             self.nn.update(mu, 2.0 * e_tilde * self.p_lyap, dt, prm.k_w, prm.k_v)
 
         v_h = v_f * c - nu
+        self.v_h = v_h
         self.r_c += (h - v_h) * dt
         self._u_hist.push(self.v_sat * c)
 

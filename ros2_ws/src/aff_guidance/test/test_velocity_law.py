@@ -265,3 +265,16 @@ def test_unscaled_gamma_v_or_k_v_changes_the_result(key):
     a = _outputs_array(ideal_loop(wrong, 3000, _delta))
     b = _outputs_array(ideal_loop(GuidanceParams.from_config(FEET, units='ft'), 3000, _delta))
     assert np.abs(a[:, -1] - b[:, -1]).max() > 0.1
+
+
+def test_hedged_derivative_in_eq8_rings_at_period_two():
+    """The PCH trap (paper-notes 0.2): feeding h - V_h into Eq. 8 makes V_h alternate."""
+    good = ideal_loop(GuidanceParams(), 250, lambda t: 30 * FT)
+    bad = ideal_loop(GuidanceParams(literal_hedged_derivative=True), 250, lambda t: 30 * FT)
+
+    def ringing(outs):     # RMS period-2 component of V_h over the first 5 s [ft/s]
+        v_h = np.array([o.signals['V_h'] for o in outs]) / FT
+        return np.sqrt(np.mean(((v_h[2:] - 2 * v_h[1:-1] + v_h[:-2]) / 4) ** 2))
+
+    assert ringing(good) < 0.05
+    assert ringing(bad) > 5.0
