@@ -116,6 +116,7 @@ def test_cli_json_forward_flight(capsys):
     (['--speed', '-3'], '--speed must be in'),
     (['--plant', 'point_mass'], "invalid choice: 'point_mass'"),
     (['--bogus'], 'unrecognized arguments'),
+    (['--speed', '60'], 'trim: no convergence at speed 60.0 m/s'),   # beyond the R-Max's power
 ])
 def test_cli_errors_are_one_line_and_return_2(capsys, argv, match):
     assert trim_main(argv) == 2

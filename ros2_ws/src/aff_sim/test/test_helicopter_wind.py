@@ -58,6 +58,9 @@ def test_wind_is_off_by_default(params):
     assert model.wind is None and model.wind_ned() == (0.0, 0.0, 0.0)
     wind = Wind()
     assert wind.turbulence is None and wind.velocity_ned() == (0.0, 0.0, 0.0)
+    # WindParams are accepted directly.
+    steady = HelicopterModel(params, wind=WindParams(steady_ned=(1.0, 2.0, 0.0)))
+    assert steady.wind_ned() == (1.0, 2.0, 0.0)
     wind.advance(0.1)
     assert wind.velocity_ned() == (0.0, 0.0, 0.0)
 

@@ -40,7 +40,7 @@ import numpy as np
 from aff_common.frames import quat_from_euler, quat_to_euler
 from aff_common.units import G0
 
-from .atmosphere import isa_density, Wind
+from .atmosphere import isa_density, Wind, WindParams
 from .params import HelicopterParams
 
 N_STATES = 19
@@ -207,8 +207,8 @@ class HelicopterModel:
     ----------
     params : HelicopterParams
         Parameter set (``load_params``).
-    wind : Wind, optional
-        Wind field; ``None`` is calm air.
+    wind : Wind or WindParams, optional
+        Wind field (a ``WindParams`` is wrapped in a ``Wind``); ``None`` is calm air.
     aerodynamics : bool
         Keyword only. ``False`` switches off every rotor, fuselage and fin force and moment
         (pure rigid body plus gravity), for invariant tests.
@@ -227,7 +227,7 @@ class HelicopterModel:
     def __init__(self, params: HelicopterParams, wind: Wind = None, *, aerodynamics=True,
                  gravity=True):
         self.params = params
-        self.wind = wind
+        self.wind = Wind(wind) if isinstance(wind, WindParams) else wind
         self.aerodynamics = bool(aerodynamics)
         self.gravity = G0 if gravity else 0.0
         self.command_faults = collections.Counter()

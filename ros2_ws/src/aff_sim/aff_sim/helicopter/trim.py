@@ -175,7 +175,11 @@ def trim(model: HelicopterModel, speed=0.0, heading=0.0, tol=1e-9, max_iter=50):
         try:
             step = np.linalg.solve(jac, -f)
         except np.linalg.LinAlgError:
-            raise TrimError('trim: singular Jacobian (is the rotor producing thrust?)') from None
+            # A saturated quantity (thrust clip, stall cap) flattens a direction: least squares.
+            step = np.linalg.lstsq(jac, -f, rcond=None)[0]
+        if not np.all(np.isfinite(step)):
+            raise TrimError(f'trim: no convergence at speed {speed} m/s (non-finite Newton '
+                            'step; is the thrust saturated?)')
         # Backtracking line search on the residual norm; limit big attitude/control moves.
         step *= min(1.0, 0.3 / max(np.max(np.abs(step)), 1e-300))
         alpha, norm0 = 1.0, np.linalg.norm(f)
