@@ -1,0 +1,129 @@
+"""
+The guidance node in-process, with its own rclpy context and domain: lockstep behaviour,
+the command equals the core law's, and NaN inputs are rejected and counted.
+"""
+
+import math
+
+from geometry_msgs.msg import PointStamped
+from nav_msgs.msg import Odometry
+import numpy as np
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+from aff_common.frames import quat_from_euler
+from aff_common.ros.conversions import (command_from_trajectory, odometry_from_state,
+                                        point_from_relative_position, VehicleState)
+from aff_common.ros.qos import DATA_QOS
+from aff_guidance.guidance import make_guidance
+from aff_guidance.guidance_node import GuidanceNode
+from aff_guidance.interface import GuidanceMeasurement
+from aff_guidance.params import GuidanceParams
+from aff_sim.orchestrator import DomainLease
+
+TICK = 20_000_000  # 50 Hz [ns]
+
+
+class Harness:
+    """A GuidanceNode and a test node sharing one private context."""
+
+    def __init__(self):
+        self.lease = DomainLease()
+        self.context = rclpy.context.Context()
+        rclpy.init(context=self.context, domain_id=self.lease.domain_id)
+        self.node = GuidanceNode(context=self.context)
+        self.peer = rclpy.create_node('guidance_test_peer', context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.executor.add_node(self.peer)
+        self.los_pub = self.peer.create_publisher(PointStamped, '/follower/los', DATA_QOS)
+        self.nav_pub = self.peer.create_publisher(Odometry, '/follower/nav/odom', DATA_QOS)
+        self.commands, self.states = [], []
+        self.peer.create_subscription(MultiDOFJointTrajectory, '/follower/guidance/command',
+                                      self.commands.append, DATA_QOS)
+        self.peer.create_subscription(JointState, '/follower/guidance/state',
+                                      self.states.append, DATA_QOS)
+        self.spin_until(lambda: self.los_pub.get_subscription_count() == 1
+                        and self.nav_pub.get_subscription_count() == 1
+                        and self.node._cmd_pub.get_subscription_count() == 1)
+
+    def spin_until(self, condition, timeout=10.0):
+        """Spin both nodes until ``condition()`` holds."""
+        deadline = self.peer.get_clock().now().nanoseconds + timeout * 1e9
+        while not condition():
+            assert self.peer.get_clock().now().nanoseconds < deadline, 'timed out'
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def spin_for(self, seconds):
+        """Spin for a while (to show that something does NOT happen)."""
+        end = self.peer.get_clock().now().nanoseconds + seconds * 1e9
+        while self.peer.get_clock().now().nanoseconds < end:
+            self.executor.spin_once(timeout_sec=0.02)
+
+    def publish_nav(self, t_ns, north, east, heading, position=None):
+        state = VehicleState(position if position is not None else [north, east, -20.0],
+                             [0.0, 0.0, 0.0], quat_from_euler(0.0, 0.0, heading), [0.0] * 3)
+        self.nav_pub.publish(odometry_from_state(t_ns, 'follower/base_link', state))
+
+    def publish_los(self, t_ns, relative_ned):
+        self.los_pub.publish(point_from_relative_position(t_ns, relative_ned))
+
+    def close(self):
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.peer.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+        self.lease.release()
+
+
+@pytest.fixture
+def harness():
+    h = Harness()
+    yield h
+    h.close()
+
+
+def test_a_tick_waits_for_every_input_and_matches_the_core_law(harness):
+    """Lockstep: no command until both inputs of the tick arrived; then the law's output."""
+    law = make_guidance(GuidanceParams())
+    relative = np.array([60.96, 0.0, 20.0])  # leader 200 ft North, 20 m below
+    harness.publish_los(0, relative)
+    harness.spin_for(0.3)
+    assert harness.commands == []
+    harness.publish_nav(0, -60.96, 0.0, 0.0)
+    harness.spin_until(lambda: len(harness.commands) == 1)
+    # Tick 1 arrives in the other order: the stamp, not the arrival, pairs the inputs.
+    harness.publish_nav(TICK, -60.9, 0.0, 0.0)
+    harness.publish_los(TICK, relative - [0.06, 0.0, 0.0])
+    harness.spin_until(lambda: len(harness.commands) == len(harness.states) == 2)
+
+    for k, (north, rel) in enumerate([(-60.96, relative), (-60.9, relative - [0.06, 0, 0])]):
+        expected = law.step(k * 0.02, 0.02, GuidanceMeasurement(
+            range=math.hypot(rel[0], rel[1]), los_angle=math.atan2(rel[1], rel[0]),
+            position_ne=np.array([north, 0.0]), velocity_ne=np.zeros(2), heading=0.0))
+        got = command_from_trajectory(harness.commands[k])
+        np.testing.assert_allclose(got.position_ned[:2], expected.position_cmd_ne, atol=1e-9)
+        np.testing.assert_allclose(got.velocity_ned[:2], expected.velocity_cmd_ne, atol=1e-9)
+        assert got.heading == pytest.approx(expected.heading_cmd, abs=1e-9)
+    signals = dict(zip(harness.states[1].name, harness.states[1].position))
+    assert signals['R_com'] == pytest.approx(30.48)
+    assert signals['R'] == pytest.approx(60.9)
+
+
+def test_nan_inputs_are_rejected_counted_and_never_propagated(harness):
+    """A NaN nav sample and a NaN (dropped) LOS sample: counted, finite commands go on."""
+    harness.publish_nav(0, -60.96, 0.0, 0.0)
+    harness.publish_los(0, [60.96, 0.0, 20.0])
+    harness.publish_nav(TICK, -60.9, 0.0, 0.0, position=[math.nan, 0.0, -20.0])
+    harness.publish_los(TICK, [60.9, 0.0, 20.0])
+    harness.publish_nav(2 * TICK, -60.8, 0.0, 0.0)
+    harness.publish_los(2 * TICK, None)  # dropout: NaN point
+    harness.spin_until(lambda: len(harness.commands) == 3)
+    assert harness.node.rejected['/follower/nav/odom'] == 1
+    assert harness.node.los_missing == 1
+    for msg in harness.commands:
+        c = command_from_trajectory(msg)
+        assert c is not None and np.all(np.isfinite(c.position_ned))
