@@ -168,6 +168,9 @@ class GuidanceParams:
                 f'{SECTION}.delay: must be a whole number of guidance steps '
                 f'(1/rate_hz = {1.0 / self.rate_hz!r} s), got {self.delay!r} s')
         act = self.activation
+        if isinstance(act, (list, np.ndarray)):
+            act = tuple(float(a) for a in act)
+            object.__setattr__(self, 'activation', act)
         if not isinstance(act, tuple) or not act:
             raise ConfigError(f'{SECTION}.activation: expected a non-empty list of numbers, '
                               f'got {act!r}')

@@ -102,3 +102,7 @@ def test_config_errors_name_key_value_and_range(mapping, units, words):
 def test_direct_construction_is_validated_too():
     with pytest.raises(ConfigError, match='guidance.tau'):
         GuidanceParams(tau=0.0)
+
+
+def test_direct_construction_accepts_a_list_of_activations():
+    assert GuidanceParams(activation=[0.5, 1.0]).activation == (0.5, 1.0)

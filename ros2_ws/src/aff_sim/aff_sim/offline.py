@@ -144,7 +144,7 @@ def run_offline(guidance=None, plant=None, tracker=None, los=None, navigation=No
     tick = 1.0 / TICK_RATE_HZ
     dt_g = ticks_per_guidance * tick
     law = make_guidance(guidance)
-    ftrack = PointMassPlant(plant or PointMassParams(), follower_position_ned, follower_heading)
+    follower = PointMassPlant(plant or PointMassParams(), follower_position_ned, follower_heading)
     leader = LeaderTrajectory(scenario or paper_box(), leader_position_ned, leader_heading)
     autopilot = PointMassTracker(tracker or TrackerParams())
     sensor = LosSensor(los or LosSensorParams(), los_seed)
@@ -163,7 +163,7 @@ def run_offline(guidance=None, plant=None, tracker=None, los=None, navigation=No
         t = k * tick
         # (1) truth at t_k
         lead = leader.state(t)
-        fp, fv, fh = ftrack.position_ned.copy(), ftrack.velocity_ned.copy(), ftrack.heading
+        fp, fv, fh = follower.position_ned.copy(), follower.velocity_ned.copy(), follower.heading
         # (2) navigation at t_k
         est = nav.estimate(fp, fv, fh)
         # (3) LOS and guidance at t_k
@@ -193,7 +193,7 @@ def run_offline(guidance=None, plant=None, tracker=None, los=None, navigation=No
                                           active.heading_cmd, est.position_ned,
                                           est.velocity_ned, est.heading)
         # (5) plant from t_k to t_k+1
-        ftrack.step(v_cmd, h_cmd, tick)
+        follower.step(v_cmd, h_cmd, tick)
         if new is not None:
             active = new
         rec['lp'][k], rec['lv'][k], rec['ls'][k], rec['lh'][k] = (
