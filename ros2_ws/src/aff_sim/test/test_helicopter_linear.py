@@ -252,3 +252,17 @@ def test_lateral_cyclic_and_pedal_signs(hover):
     assert run[0.5][12] > 0.0                           # nose right (cw rotor)
     # Cyclic acts through the disc: lateral stick tilts it right, forward stick forward.
     assert b[IDX['b1'], 1] > 0 and b[IDX['a1'], 2] < 0 and b[IDX['r'], 3] > 0
+
+
+def test_fin_and_tail_rotor_give_weathercock_stability():
+    params = load_params('rmax')
+    no_fin = dataclasses.replace(params, vertical_fin=dataclasses.replace(
+        params.vertical_fin, area=0.0))
+    n_v = {}
+    for label, p in (('fin', params), ('no_fin', no_fin)):
+        model = HelicopterModel(p)
+        a = linearize(model, trim(model, speed=10.0))[0]
+        n_v[label] = a[IDX['r'], IDX['v']]
+    # Sideslip from the right (v > 0) yaws the nose right, into the wind (N_v > 0) ...
+    assert n_v['no_fin'] > 0.0                # tail rotor alone (its thrust grows)
+    assert n_v['fin'] > n_v['no_fin']         # ... and the fin adds to it in forward flight
