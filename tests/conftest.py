@@ -122,3 +122,50 @@ def launch_run(tmp_path):
         run.kill()
         for pid in processes_of(run.out_dir):
             os.kill(pid, signal.SIGKILL)
+
+
+class WaitForTopics:
+    """
+    launch_testing_ros.WaitForTopics in spirit: a private node that waits for messages.
+
+    ``with WaitForTopics(domain_id, [(topic, type), ...]) as w: assert w.wait(20.0)``;
+    ``w.received[topic]`` holds the first messages of each topic.
+    """
+
+    def __init__(self, domain_id, topics, keep=10):
+        self.domain_id, self.topics, self.keep = domain_id, topics, keep
+        self.received = {topic: [] for topic, _ in topics}
+
+    def __enter__(self):
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        self._rclpy = rclpy
+        self.context = rclpy.context.Context()
+        rclpy.init(context=self.context, domain_id=self.domain_id)
+        self.node = rclpy.create_node('wait_for_topics', context=self.context)
+        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+        for topic, msg_type in self.topics:
+            self.node.create_subscription(
+                msg_type, topic, lambda m, t=topic: self._store(t, m), qos)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        return self
+
+    def _store(self, topic, msg):
+        if len(self.received[topic]) < self.keep:
+            self.received[topic].append(msg)
+
+    def wait(self, timeout):
+        """Spin until every topic has at least one message; return True if they all did."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if all(self.received.values()):
+                return True
+            self.executor.spin_once(timeout_sec=0.05)
+        return False
+
+    def __exit__(self, *exc):
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self._rclpy.try_shutdown(context=self.context)
