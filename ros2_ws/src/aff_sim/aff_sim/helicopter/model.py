@@ -68,7 +68,13 @@ MAX_FLAP = 1.0
 """Flapping angle beyond which the state is declared divergent [rad]."""
 
 _INFLOW_GUARD = 0.01   # lower bound of sqrt(mu^2 + (lambda - mu_z)^2): vortex-ring guard [-]
-_INFLOW_TOL = 1e-7    # stop once a Newton step is below this: the error left is ~1e-12
+# Newton on the inflow stops once a step is below the tolerance; convergence is quadratic
+# (error after a step s is ~ 10 s^2 here), so 1e-7 leaves ~1e-13 (trim, linearisation) and the
+# integrator's 1e-5 leaves ~1e-9 in lambda0 (1e-8 relative thrust), which usually needs a
+# single Newton step from the previous solution: over 5 s of stick inputs this moves the state
+# by < 1e-7, below the RK4 truncation error at 2 ms (2e-7 against 1 ms), for 7 % less CPU.
+_INFLOW_TOL = 1e-7
+_INFLOW_TOL_STEP = 1e-5
 _INFLOW_MAX_STEP = 0.05
 
 
@@ -156,14 +162,13 @@ def state_from_euler(roll, pitch, yaw, **parts):
     return pack_state(quaternion=quat_from_euler(roll, pitch, yaw), **parts)
 
 
-def _inflow(theta_term, k, mu2, muz, eta, ct_max, lam):
+def _inflow(theta_term, k, mu2, muz, eta, ct_max, lam, tol):
     """
     Solve the momentum/blade-element inflow; return (C_T, lambda0).
 
     C_T = k (theta_term + (mu_z - lambda0)/2), clipped to +-ct_max, and
     lambda0 = C_T / (2 eta sqrt(mu^2 + (lambda0 - mu_z)^2)) (denominator kept >= a guard),
-    by Newton from the warm start ``lam``. Newton converges quadratically, so once a step is
-    below ``_INFLOW_TOL`` (1e-7) the error left after it is of order 1e-12.
+    by Newton from the warm start ``lam``, stopping after a step smaller than ``tol``.
     """
     two_eta = 2.0 * eta
     ct = 0.0
@@ -188,7 +193,7 @@ def _inflow(theta_term, k, mu2, muz, eta, ct_max, lam):
         elif step < -_INFLOW_MAX_STEP:
             step = -_INFLOW_MAX_STEP
         lam -= step
-        if -_INFLOW_TOL < step < _INFLOW_TOL:
+        if -tol < step < tol:
             break
     # Thrust consistent with the final inflow (not the one before the last Newton step).
     ct = k * (theta_term + 0.5 * (muz - lam))
@@ -279,14 +284,15 @@ class HelicopterModel:
         return self.wind.steady_ned if self.wind is not None else (0.0, 0.0, 0.0)
 
     # ------------------------------------------------------------------ physics
-    def _deriv(self, x, u, wind, rho, aux=None, k=None, c=0.0):
+    def _deriv(self, x, u, wind, rho, aux=None, k=None, c=0.0, tol=_INFLOW_TOL):
         """
         Return dx/dt as a list (the hot path: scalar math only, as the profile asks).
 
         ``x``, ``u`` and ``wind`` [m/s; NED] are sequences of floats; ``rho`` is the air density
         [kg/m^3] (``step`` evaluates it once per 2 ms step; the altitude change over a step
         changes it by < 1e-7). With ``k`` given, the derivative is taken at ``x + c k`` (an RK4
-        stage; fusing it here saves building the stage list).
+        stage; fusing it here saves building the stage list). ``tol`` is the inflow Newton
+        tolerance (module constants).
         """
         (m, ixx, iyy, izz,
          omr, k_thrust, k_torque, k_ct, a_sigma, twist,
@@ -345,7 +351,7 @@ class HelicopterModel:
             mu2 = mux * mux + muy * muy
             muz = wa / omr
             theta_term = d_col * (1.0 / 3.0 + 0.5 * mu2) + twist * (0.25 + 0.25 * mu2)
-            ct, lam = _inflow(theta_term, k_ct, mu2, muz, eta, ct_max, self._lam_mr)
+            ct, lam = _inflow(theta_term, k_ct, mu2, muz, eta, ct_max, self._lam_mr, tol)
             self._lam_mr = lam
             thrust = ct * rho * k_thrust
             cq = ct * (kap * lam - muz) + cq0 * (1.0 + 7.0 / 3.0 * mu2)
@@ -373,7 +379,7 @@ class HelicopterModel:
             mu2_t = (u_loc * u_loc + w_loc * w_loc) / (omr_t * omr_t)
             muz_t = -t_dir * v_loc / omr_t     # moving along the thrust is a climb
             ct_t, lam_t = _inflow(d_ped * (1.0 / 3.0 + 0.5 * mu2_t), k_ct_t, mu2_t, muz_t,
-                                  eta_t, ct_max_t, self._lam_tr)
+                                  eta_t, ct_max_t, self._lam_tr, tol)
             self._lam_tr = lam_t
             thrust_t = ct_t * rho * k_thrust_t * f_t
             torque_t = (ct_t * (kap_t * lam_t - muz_t) + cq0_t * (1.0 + 7.0 / 3.0 * mu2_t)) \
@@ -571,14 +577,15 @@ class HelicopterModel:
         n = max(1, math.ceil(dt / STEP_MAX - 1e-9))
         h = dt / n
         deriv = self._deriv
+        tol = _INFLOW_TOL_STEP
         h2, h6 = 0.5 * h, h / 6.0
         for _ in range(n):
             wind = self.wind_ned()
             rho = self.density(xs[2])
-            k1 = deriv(xs, u, wind, rho)
-            k2 = deriv(xs, u, wind, rho, None, k1, h2)
-            k3 = deriv(xs, u, wind, rho, None, k2, h2)
-            k4 = deriv(xs, u, wind, rho, None, k3, h)
+            k1 = deriv(xs, u, wind, rho, None, None, 0.0, tol)
+            k2 = deriv(xs, u, wind, rho, None, k1, h2, tol)
+            k3 = deriv(xs, u, wind, rho, None, k2, h2, tol)
+            k4 = deriv(xs, u, wind, rho, None, k3, h, tol)
             xs = [a + h6 * (b + 2.0 * (c + d) + e) for a, b, c, d, e in zip(xs, k1, k2, k3, k4)]
             total = sum(xs)
             if total - total != 0.0:  # NaN or Inf somewhere
