@@ -219,3 +219,31 @@ def test_bad_configuration_exits_2_with_one_line(ros_env, tmp_path):
     assert proc.returncode == 2
     assert "topics: bad entry '/clock'" in err
     assert not (tmp_path / 'y').exists()
+
+
+def test_discovered_topics_get_a_qos_compatible_with_every_offer():
+    from aff_sim.recorder_node import adapted_qos
+    best_effort = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT,
+                             durability=DurabilityPolicy.VOLATILE, depth=5)
+    latched = adapted_qos([LATCHED_QOS, LATCHED_QOS])
+    assert (latched.reliability, latched.durability) == (
+        ReliabilityPolicy.RELIABLE, DurabilityPolicy.TRANSIENT_LOCAL)
+    mixed = adapted_qos([LATCHED_QOS, DATA_QOS, best_effort])
+    assert (mixed.reliability, mixed.durability) == (
+        ReliabilityPolicy.BEST_EFFORT, DurabilityPolicy.VOLATILE)
+    assert mixed.history == HistoryPolicy.KEEP_ALL
+
+
+def test_topic_and_metadata_parameters_are_validated():
+    from aff_common.config import ConfigError
+    from aff_sim.recorder_node import parse_metadata_json, parse_topic_spec
+    assert parse_topic_spec('/clock:rosgraph_msgs/Clock') == ('/clock',
+                                                              'rosgraph_msgs/msg/Clock')
+    for bad in ['/clock', ':std_msgs/msg/String', '/x:String']:
+        with pytest.raises(ConfigError, match='topics: bad entry'):
+            parse_topic_spec(bad)
+    assert parse_metadata_json('') == {}
+    assert parse_metadata_json('{"run": {"seed": "1"}}') == {'run': {'seed': '1'}}
+    for bad in ['{', '[1]', '{"run": {"seed": 1}}', '{"run": "x"}']:
+        with pytest.raises(ConfigError, match='metadata_json'):
+            parse_metadata_json(bad)
