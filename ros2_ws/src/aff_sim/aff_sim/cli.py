@@ -3,7 +3,8 @@
 
 ``aff-sitl run``    one scenario as a ROS 2 node graph, recorded to MCAP and summarised;
 ``aff-sitl demo``   the paper scenario in the three guidance modes (``make demo``);
-``aff-sitl trim``   helicopter trim and hover modes.
+``aff-sitl trim``   helicopter trim and hover modes;
+``aff-sitl plot``   the paper's figures from one or several bags.
 
 Exit codes: 0 success, 1 the run failed (a node died, the graph stalled), 2 bad input
 (nothing was started), 130 interrupted (the bag is finalised all the same).
@@ -77,7 +78,42 @@ def build_parser():
                                       'proportional and acceleration guidance laws.')
     _add_run_flags(demo, demo=True)
     sub.add_parser('trim', help='helicopter trim and hover modes', add_help=False)
+    plot = sub.add_parser('plot', help="the paper's figures (Figs. 8-12) from bags",
+                          description="Draw the paper's figures (Fig. 8 trajectories, "
+                                      'Figs. 9/10/12 panels, Fig. 11 NN output; several '
+                                      'bags overlaid) as PNG and SVG.')
+    plot.add_argument('bags', nargs='+', metavar='BAG',
+                      help='bag directory or .mcap file (several: overlaid)')
+    plot.add_argument('--out', metavar='DIR',
+                      help='figure directory (default: <first BAG>/figures)')
+    plot.add_argument('--units', default='ft', choices=('ft', 'si'),
+                      help='ft: feet, as the paper (default); si: metres')
+    plot.add_argument('--labels', metavar='A,B,...',
+                      help='legend labels, one per bag (default: the bag names)')
     return parser
+
+
+def plot_main(args):
+    """``aff-sitl plot``: draw the figures; exit 2 (nothing written) on bad input."""
+    from . import baginput, plot
+    labels = args.labels.split(',') if args.labels else None
+    if labels and len(labels) != len(args.bags):
+        print(f'aff-sitl: error: --labels: {len(labels)} labels for {len(args.bags)} bags',
+              file=sys.stderr)
+        return EXIT_USAGE
+    first = os.path.normpath(args.bags[0])
+    out = args.out or os.path.join(first if os.path.isdir(first) else os.path.dirname(first),
+                                   'figures')
+    try:
+        drawn = plot.make_figures(args.bags, out, units=args.units, labels=labels)
+    except baginput.BadInput as exc:
+        print(f'aff-sitl: error: {exc}', file=sys.stderr)
+        return EXIT_USAGE
+    print(f'figures ({args.units}) in {out}:')
+    for path in drawn['files']:
+        if path.endswith('.png'):
+            print(f'  {os.path.basename(path)}')
+    return 0
 
 
 def _timestamp():
@@ -129,6 +165,8 @@ def main(argv=None):
         from .helicopter.cli import trim_main
         return trim_main(argv[1:])
     args = build_parser().parse_args(argv)
+    if args.command == 'plot':
+        return plot_main(args)
     out = args.out or os.path.join('runs', _timestamp())
     if args.command == 'run':
         label = f'{os.path.basename(os.path.normpath(out))}'

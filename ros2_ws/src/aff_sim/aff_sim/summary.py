@@ -28,28 +28,34 @@ TURN_TAIL_S = 5.0
 """A turn's error window extends this far past the end of the turn."""
 
 
-def _heading(msg):
+def _euler(msg):
+    """Return ``(roll, pitch, heading)`` [rad; NED/FRD, ZYX] of an ENU/FLU odometry."""
     o = msg.pose.pose.orientation
-    return quat_to_euler(quat_enu_flu_to_ned_frd(np.array([o.w, o.x, o.y, o.z])))[2]
+    return quat_to_euler(quat_enu_flu_to_ned_frd(np.array([o.w, o.x, o.y, o.z])))
 
 
 def load_series(bag_dir):
     """
     Return the run's time series on the guidance ticks, SI, NED.
 
+    ``bag_dir`` is a bag directory, a .mcap file or an open :class:`aff_sim.bag.Bag`.
     Keys: ``t`` [s], ``leader_ne``, ``follower_ne`` (n, 2) [m], ``leader_speed`` [m/s],
-    ``leader_heading``, ``follower_heading`` [rad], ``R`` (truth) [m], ``lambda`` (truth)
-    [rad], and every guidance signal under ``sig_<name>``.
+    ``leader_heading``, ``follower_heading``, ``follower_roll``, ``follower_pitch`` [rad],
+    ``R`` (truth) [m], ``lambda`` (truth) [rad, from North, clockwise],
+    ``leader_los_velocity`` (the leader's velocity along the LOS, V_L cos(psi_L - lambda),
+    paper Fig. 11) [m/s], and every guidance signal under ``sig_<name>``.
     """
     leader, follower, signals = {}, {}, {}
     topics = ['/leader/odom', '/follower/odom', '/follower/guidance/state']
-    for topic, _, msg in bag.read_messages(bag_dir, topics):
+    source = bag_dir if isinstance(bag_dir, bag.Bag) else bag.open_bag(bag_dir)
+    for topic, _, msg in source.messages(topics):
         t = stamp_to_ns(msg.header.stamp)
         if topic == '/follower/guidance/state':
             signals[t] = dict(zip(msg.name, msg.position))
         else:
             p, v = msg.pose.pose.position, msg.twist.twist.linear
-            record = (p.y, p.x, math.hypot(v.x, v.y), _heading(msg))  # ENU -> North, East
+            roll, pitch, heading = _euler(msg)
+            record = (p.y, p.x, math.hypot(v.x, v.y), heading, roll, pitch)  # ENU -> N, E
             (leader if topic == '/leader/odom' else follower)[t] = record
     stamps = sorted(set(signals) & set(leader) & set(follower))
     if not stamps:
@@ -61,9 +67,12 @@ def load_series(bag_dir):
         't': np.array(stamps) * 1e-9,
         'leader_ne': lead[:, :2], 'follower_ne': foll[:, :2],
         'leader_speed': lead[:, 2], 'leader_heading': lead[:, 3],
-        'follower_heading': foll[:, 3],
+        'follower_heading': foll[:, 3], 'follower_roll': foll[:, 4],
+        'follower_pitch': foll[:, 5],
         'R': np.hypot(d[:, 0], d[:, 1]), 'lambda': np.arctan2(d[:, 1], d[:, 0]),
     }
+    series['leader_los_velocity'] = series['leader_speed'] * np.cos(
+        series['leader_heading'] - series['lambda'])
     names = sorted({k for s in signals.values() for k in s})
     for name in names:
         series['sig_' + name] = np.array([signals[t].get(name, np.nan) for t in stamps])
@@ -111,7 +120,7 @@ def summarize(bag_dir, run_result=None):
         if kind == 'turn' and mask.any():
             turns.append({'start': start, 'end': end,
                           'peak_abs_range_error_ft': float(np.max(np.abs(err[mask]))) / FT})
-    los_velocity = s['leader_speed'] * np.cos(s['leader_heading'] - s['lambda'])
+    los_velocity = s['leader_los_velocity']
     nn_mask = (t >= NN_WINDOW_S[0]) & (t <= NN_WINDOW_S[1])
     settled = t > SETTLE_S
     final = t >= t[-1] - FINAL_WINDOW_S
