@@ -18,8 +18,9 @@ Typical use::
 
 from .atmosphere import DrydenTurbulence, isa_density, Wind, WindParams
 from .model import (
-    DivergenceError, HelicopterModel, HelicopterState, INPUT_NAMES, N_INPUTS, N_STATES,
-    pack_state, STATE_NAMES, state_from_euler, state_summary, STEP_MAX, unpack_state,
+    A1, ACT, B1, DivergenceError, HelicopterModel, HelicopterState, INPUT_NAMES, N_INPUTS,
+    N_STATES, pack_state, POS, QUAT, RATES, STATE_NAMES, state_from_euler, state_summary,
+    STEP_MAX, unpack_state, VEL,
 )
 from .params import available_params, DEFAULT_PARAMS, HelicopterParams, load_params
 from .trim import (
@@ -28,6 +29,7 @@ from .trim import (
 )
 
 __all__ = [
+    'A1', 'ACT', 'B1', 'POS', 'QUAT', 'RATES', 'VEL',
     'available_params', 'DEFAULT_PARAMS', 'DivergenceError', 'DrydenTurbulence',
     'HelicopterModel', 'HelicopterParams', 'HelicopterState', 'INPUT_NAMES', 'InversionModel',
     'inversion_model', 'isa_density', 'LINEAR_INPUT_NAMES', 'LINEAR_STATE_NAMES', 'linearize',
