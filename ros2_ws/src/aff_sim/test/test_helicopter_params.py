@@ -100,7 +100,9 @@ def test_cli_text(capsys):
 
 def test_cli_json_forward_flight(capsys):
     assert trim_main(['--params', 'xcell', '--speed', '5', '--heading', '90', '--json']) == 0
-    out = json.loads(capsys.readouterr().out)
+    text = capsys.readouterr().out
+    assert 'NaN' not in text and 'Infinity' not in text       # strict JSON
+    out = json.loads(text)
     assert out['params'] == 'xcell' and out['speed'] == 5.0
     assert out['heading'] == pytest.approx(math.pi / 2)
     assert set(out['controls']) == {'collective', 'lateral_cyclic', 'longitudinal_cyclic',

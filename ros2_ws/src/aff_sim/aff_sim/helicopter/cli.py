@@ -128,7 +128,7 @@ def trim_main(argv=None) -> int:
         out['hover_modes'] = [m.as_dict() for m in hover_modes]
         if trim_modes is not None:
             out['modes'] = [m.as_dict() for m in trim_modes]
-        print(json.dumps(out, indent=2, default=lambda v: None if v != v else v))
+        print(json.dumps(out, indent=2, allow_nan=False))
     else:
         print(_text(model.params.name, tr, trim_modes, hover_modes))
     return 0

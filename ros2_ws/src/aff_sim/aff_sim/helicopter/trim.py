@@ -281,9 +281,10 @@ class Mode:
     dominant: tuple
 
     def as_dict(self):
-        """Return a JSON-friendly dict."""
+        """Return a JSON-friendly dict (``damping`` None where it is undefined)."""
         return {'real': self.eigenvalue.real, 'imag': self.eigenvalue.imag,
-                'frequency': self.frequency, 'damping': self.damping,
+                'frequency': self.frequency,
+                'damping': None if math.isnan(self.damping) else self.damping,
                 'dominant': list(self.dominant)}
 
 
