@@ -342,9 +342,12 @@ class HelicopterModel:
         if self.aerodynamics:
             wn, we, wd = wind
             # Air-relative velocity at the CG [m/s; FRD].
-            ua = ub - (c00 * wn + c10 * we + c20 * wd)
-            va = vb - (c01 * wn + c11 * we + c21 * wd)
-            wa = wb - (c02 * wn + c12 * we + c22 * wd)
+            if wn or we or wd:
+                ua = ub - (c00 * wn + c10 * we + c20 * wd)
+                va = vb - (c01 * wn + c11 * we + c21 * wd)
+                wa = wb - (c02 * wn + c12 * we + c22 * wd)
+            else:
+                ua, va, wa = ub, vb, wb
 
             # Main rotor: thrust and inflow.
             mux, muy = ua / omr, va / omr
