@@ -158,3 +158,15 @@ def test_hub_ahead_of_the_cg_is_trimmed_by_a_forward_disc_tilt(rmax):
     moment = (mr.hub_stiffness + tr.thrust_main * mr.hub_height) * tr.a1 \
         + mr.hub_x * tr.thrust_main
     assert abs(moment) < 1e-3 * mr.hub_x * tr.thrust_main
+
+
+def test_trim_at_altitude_uses_the_local_density(rmax):
+    model = HelicopterModel(rmax)
+    low = trim(model)
+    high = trim(model, altitude=2000.0)
+    assert high.state[2] == -2000.0
+    d = model.derivatives(0.0, high.state, high.controls)
+    assert np.max(np.abs(d[3:])) < 1e-8
+    # Thinner air (ISA 2 km: 0.82 of sea level): more collective and more power.
+    assert high.controls[0] > low.controls[0] + math.radians(1.0)
+    assert high.power > 1.05 * low.power

@@ -112,17 +112,19 @@ class TrimResult:
         return out
 
 
-def _trim_state(speed, heading, z):
+def _trim_state(speed, heading, altitude, z):
     """Return the full state for trim unknowns ``z`` (col, ped, lat, lon, roll, pitch, a1, b1)."""
     col, ped, lat, lon, roll, pitch, a1, b1 = z
     quat = quat_from_euler(roll, pitch, heading)
     v_ned = np.array([speed * math.cos(heading), speed * math.sin(heading), 0.0])
     v_body = quat_to_dcm(quat).T @ v_ned
-    return pack_state(velocity_body=v_body, quaternion=quat, a1=a1, b1=b1,
+    return pack_state(position_ned=(0.0, 0.0, -altitude), velocity_body=v_body,
+                      quaternion=quat, a1=a1, b1=b1,
                       actuators=[col, lat, lon, ped])
 
 
-def trim(model: HelicopterModel, speed=0.0, heading=0.0, tol=1e-9, max_iter=50):
+def trim(model: HelicopterModel, speed=0.0, heading=0.0, tol=1e-9, max_iter=50, *,
+         altitude=0.0):
     """
     Trim for straight and level flight (hover at ``speed = 0``).
 
@@ -138,6 +140,9 @@ def trim(model: HelicopterModel, speed=0.0, heading=0.0, tol=1e-9, max_iter=50):
         Convergence bound on the accelerations [m/s^2, rad/s^2, rad/s].
     max_iter : int
         Newton iteration limit.
+    altitude : float
+        Keyword only. Height above the NED origin [m] (sets the density; the trim state is at
+        north = east = 0, down = -altitude).
 
     Returns
     -------
@@ -153,11 +158,13 @@ def trim(model: HelicopterModel, speed=0.0, heading=0.0, tol=1e-9, max_iter=50):
         raise ValueError(f'trim: speed must be a finite number >= 0 [m/s], got {speed!r}')
     wind = model.steady_wind_ned()
     derivs = model._deriv
-    rho = model.density(0.0)
+    if not math.isfinite(altitude):
+        raise ValueError(f'trim: altitude must be finite [m], got {altitude!r}')
+    rho = model.density(-altitude)
     idx = [3, 4, 5, 10, 11, 12, 13, 14]
 
     def residual(z):
-        x = _trim_state(speed, heading, z)
+        x = _trim_state(speed, heading, altitude, z)
         u = x[15:19].tolist()
         return np.array(derivs(x.tolist(), u, wind, rho))[idx]
 
@@ -195,7 +202,7 @@ def trim(model: HelicopterModel, speed=0.0, heading=0.0, tol=1e-9, max_iter=50):
     else:
         raise TrimError(f'trim: no convergence at speed {speed} m/s after {max_iter} '
                         f'iterations (max residual {np.max(np.abs(f)):.3g})')
-    x = _trim_state(speed, heading, z)
+    x = _trim_state(speed, heading, altitude, z)
     out = model.outputs(x, wind=wind)
     controls = x[15:19].copy()
     act = model.params.actuators
