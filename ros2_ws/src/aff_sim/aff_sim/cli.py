@@ -4,6 +4,7 @@
 ``aff-sitl run``    one scenario as a ROS 2 node graph, recorded to MCAP and summarised;
 ``aff-sitl demo``   the paper scenario in the three guidance modes (``make demo``);
 ``aff-sitl trim``   helicopter trim and hover modes;
+``aff-sitl replay`` republish a bag on its original topics (as ``ros2 bag play``);
 ``aff-sitl plot``   the paper's figures from one or several bags.
 
 Exit codes: 0 success, 1 the run failed (a node died, the graph stalled), 2 bad input
@@ -90,7 +91,48 @@ def build_parser():
                       help='ft: feet, as the paper (default); si: metres')
     plot.add_argument('--labels', metavar='A,B,...',
                       help='legend labels, one per bag (default: the bag names)')
+    replay = sub.add_parser('replay', help='republish a bag on its original topics',
+                            description='Republish a recorded bag on its original topics '
+                                        'and QoS, paced by the recorded times (as ros2 bag '
+                                        'play), in the ROS_DOMAIN_ID of the environment.')
+    replay.add_argument('bag', metavar='BAG', help='bag directory or .mcap file')
+    replay.add_argument('--rate', type=float, default=1.0, metavar='X',
+                        help='playback speed: recorded time / X (default 1)')
+    replay.add_argument('--topics', nargs='+', metavar='TOPIC',
+                        help='play only these topics (default: all)')
+    replay.add_argument('--exclude', nargs='+', metavar='TOPIC',
+                        help='do not play these topics')
+    replay.add_argument('--start', type=float, metavar='SEC',
+                        help='skip messages before this bag time [s]')
+    replay.add_argument('--end', type=float, metavar='SEC',
+                        help='stop after this bag time [s]')
+    replay.add_argument('--loop', action='store_true', help='play again and again (Ctrl-C)')
+    replay.add_argument('--clock', type=float, default=100.0, metavar='HZ',
+                        help='if /clock is not played from the bag, publish the bag time '
+                             'on /clock at this rate (default 100; 0: off)')
+    replay.add_argument('--domain-id', type=int, metavar='ID',
+                        help='ROS_DOMAIN_ID (default: the environment\'s, else 0)')
+    replay.add_argument('--wait-for-subscribers', action='store_true',
+                        help='start once every played topic has a subscriber')
     return parser
+
+
+def replay_main(args):
+    """``aff-sitl replay``: exit 0, 2 on bad input (nothing published), 130 on Ctrl-C."""
+    from . import baginput, replay
+    try:
+        sent = replay.play(args.bag, rate=args.rate, topics=args.topics, exclude=args.exclude,
+                           start=args.start, end=args.end, loop=args.loop,
+                           domain_id=args.domain_id, clock_hz=args.clock,
+                           wait_for_subscribers=args.wait_for_subscribers)
+    except baginput.BadInput as exc:
+        print(f'aff-sitl: error: {exc}', file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print('\naff-sitl: replay interrupted', file=sys.stderr)
+        return EXIT_INTERRUPTED
+    print(f'[replay] done: {sent} messages published')
+    return 0
 
 
 def plot_main(args):
@@ -165,8 +207,8 @@ def main(argv=None):
         from .helicopter.cli import trim_main
         return trim_main(argv[1:])
     args = build_parser().parse_args(argv)
-    if args.command == 'plot':
-        return plot_main(args)
+    if args.command in ('plot', 'replay'):
+        return {'plot': plot_main, 'replay': replay_main}[args.command](args)
     out = args.out or os.path.join('runs', _timestamp())
     if args.command == 'run':
         label = f'{os.path.basename(os.path.normpath(out))}'
