@@ -167,6 +167,8 @@ def test_trim_at_altitude_uses_the_local_density(rmax):
     assert high.state[2] == -2000.0
     d = model.derivatives(0.0, high.state, high.controls)
     assert np.max(np.abs(d[3:])) < 1e-8
-    # Thinner air (ISA 2 km: 0.82 of sea level): more collective and more power.
+    # Thinner air (ISA 2 km: 0.82 of sea level) needs more collective. Induced power grows as
+    # 1/sqrt(rho) (+10 %, two thirds of the hover power) while profile power falls as rho
+    # (-18 %, one third): net +1-2 %.
     assert high.controls[0] > low.controls[0] + math.radians(1.0)
-    assert high.power > 1.05 * low.power
+    assert 1.0 < high.power_main / low.power_main < 1.04
