@@ -135,6 +135,9 @@ def test_bad_commands_are_rejected_counted_and_never_integrated(params):
     assert model.command_faults['nonfinite'] == 2
     assert model.command_faults['nonfinite:collective'] == 1
     assert model.command_faults['nonfinite:pedal'] == 1
+    x = model.step(tr.state, [None, 'x', tr.controls[2], tr.controls[3]], 0.01)
+    np.testing.assert_allclose(x, good, atol=1e-12)
+    assert model.command_faults['nonfinite'] == 4
     # Out of range: clipped to the limit, counted.
     x = tr.state
     for _ in range(300):

@@ -527,7 +527,10 @@ class HelicopterModel:
         """
         out = []
         for i, value in enumerate(u_cmd):
-            value = float(value)
+            try:
+                value = float(value)
+            except (TypeError, ValueError):
+                value = math.nan  # not a number at all: treated like NaN
             name = INPUT_NAMES[i]
             if not math.isfinite(value):
                 self.command_faults['nonfinite'] += 1
