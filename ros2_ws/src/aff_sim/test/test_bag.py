@@ -401,3 +401,13 @@ def test_qos_yaml_matches_rosbag2_infinite_durations():
     assert entry['lifespan'] == {'sec': 9223372036, 'nsec': 854775807}
     assert bag.qos_profiles_yaml([]) == ''
     assert json.loads(json.dumps(entry)) == entry
+
+
+def test_definition_falls_back_to_rosbags_when_no_msg_file(monkeypatch):
+    monkeypatch.setattr(bag, '_interface_file', lambda type_name, suffix: None)
+    text = bag.message_definition('nav_msgs/msg/Odometry')
+    assert 'MSG: std_msgs/Header' in text and 'MSG: geometry_msgs/Quaternion' in text
+    store = get_typestore(Stores.EMPTY)
+    store.register(get_types_from_msg(text, 'nav_msgs/msg/Odometry'))
+    assert 'geometry_msgs/msg/TwistWithCovariance' in store.fielddefs
+    assert bag.type_description_hash('nav_msgs/msg/Odometry') == ''

@@ -4,8 +4,9 @@ The recorder node as a real process: readiness, end-of-run protocol, signals, ba
 The test process plays the plant: it publishes on two lockstep topics (RELIABLE, VOLATILE,
 KEEP_ALL) and 'finished' on /sim/status, in its own rclpy Context. DDS stays on loopback in a
 domain of its own (ROS_DOMAIN_ID leased machine-wide as the orchestrator does,
-ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST), set for this process and inherited by the recorder. Waits are bounded by deadlines that only
-turn a hang into a failure; nothing is asserted about timing.
+ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST), set for this process and inherited by the
+recorder. Waits are bounded by deadlines that only turn a hang into a failure; nothing is
+asserted about timing.
 """
 
 import signal
@@ -16,6 +17,7 @@ import time
 from builtin_interfaces.msg import Time
 import pytest
 import rclpy
+from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.rosbag2 import Reader
@@ -146,6 +148,10 @@ def test_records_exactly_what_was_published_and_exits_by_itself(ros_env, tmp_pat
         plant.wait_ready(proc)
         for k in range(n):
             plant.publish_tick(k)
+        # The end-of-run rule for the plant: every sample acknowledged, then 'finished' (a
+        # lost sample is repaired only at the next DDS heartbeat, ~3 s, after the drain).
+        for pub in (plant.clock_pub, plant.act_pub):
+            assert pub.wait_for_all_acked(Duration(seconds=DEADLINE_S))
         plant.status_pub.publish(String(data='finished'))
         plant.spin_until(lambda: proc.poll() is not None, 'recorder exit')
     finally:
