@@ -1,0 +1,645 @@
+"""
+Johnson-Kannan adaptive trajectory-tracking autopilot for the helicopter (ROS-free).
+
+Reconstruction of the GUST autopilot the paper uses (Moon et al. 2007 §IV, Eqs 16-23; Johnson
+and Kannan, JGCD 2005), following paper-notes §4.3-4.8. One :meth:`JkAutopilot.step` at the
+autopilot rate (100 Hz) does:
+
+Outer loop (translational, NED):
+    a_crm from the acceleration-limited reference model (:mod:`.reference_model`),
+    a_pd = R_p (p_rm - p) + R_d (v_rm - v),  a_des = a_crm + a_pd - a_ad            [Eq 16]
+    f_des = a_des - [0, 0, g], expressed in the heading frame q_c = q(0, 0, psi_c)  [Eq 17]
+    tilt:  roll = asin(f_2 / |f|), pitch = atan2(-f_1, -f_3) (to first order the
+           paper's d_phi = f_2 / f_sf, d_theta = -f_1 / f_sf), clipped to +-tilt_max [Eq 19]
+    q_des = q_c (x) q(roll, pitch, 0) (x) q_trim, q_trim the hover-trim roll/pitch
+           (so that the hover thrust axis, tilted by the tail-rotor side force, is level) [Eq 20]
+    collective = delta_c,trim + (f_des . n + g) / Z_dc, n the actual thrust axis     [Eq 18]
+
+Inner loop (attitude, body FRD):
+    alpha_crm from the rate-limited quaternion reference model towards q_des, with
+    w_c = C(q_des)^T [0, 0, psi_c'] (the commanded heading rate),
+    alpha_pd = K_q q~(q_rm, q) + K_w (w_rm - w),  alpha_des = alpha_crm + alpha_pd - alpha_ad
+    delta_m = delta_m,trim + B_hat^-1 (alpha_des - A_hat w)                          [Eqs 21-22]
+
+Hedges (PCH, paper-notes §4.6), from a model of the servos (first-order lag, rate and
+position limits) driven by the limited commands:
+    alpha_h = B_hat (delta_m,des - delta_m_hat)
+    a_h = a_des - a_hat,  a_hat = [0, 0, g] - (g - Z_dc (delta_c_hat - delta_c,trim)) n
+so the outer model is hedged by the *actual* attitude and the estimated collective.
+
+NN (paper-notes §4.7): one 18-5-7 SHL network (:class:`aff_common.nn.ShlNetwork`), input
+[1, v_B/v_s (3), w/w_s (3), q (4), a_des/a_s (3), alpha_des/alpha_s (3), 0 (RPM channel)]
+with the previous step's pseudo-controls; output [a_ad (3, NED), alpha_ad (3, body), RPM (1,
+unused: ideal governor)]; training signal r = (e^T P B)^T per second-order block with
+e = reference model minus vehicle; e-modification kappa |e|; Frobenius-norm weight bounds.
+
+Wind-up guard (paper-notes §4.8): the position command is slid towards the vehicle so that
+|p_c - p| <= max_position_error (50 ft).
+
+Units: SI, NED world, FRD body, quaternions [w, x, y, z] body -> NED.
+"""
+
+import dataclasses
+import math
+import typing
+
+import numpy as np
+
+from aff_common.config import ConfigError, dataclass_from_config
+from aff_common.frames import quat_from_euler, quat_multiply, quat_to_dcm, quat_to_euler
+from aff_common.nn import lyapunov_p, ShlNetwork
+from aff_common.units import G0
+
+from .reference_model import (AttitudeReferenceModel, quat_error, TranslationalReferenceModel)
+
+CHANNELS = ('collective', 'lateral_cyclic', 'longitudinal_cyclic', 'pedal')
+"""Actuator channels, in the order of the command vector (the helicopter model's inputs)."""
+
+NN_INPUTS = 18
+NN_HIDDEN = 5
+NN_OUTPUTS = 7
+
+DEFAULT_SCHEDULE = (0.0, 2.5, 5.0, 7.5, 10.0, 12.5, 15.0, 20.0)
+"""Forward speeds of the default trim schedule [m/s]."""
+
+
+@dataclasses.dataclass(frozen=True)
+class JkParams:
+    """
+    Gains and switches of the Johnson-Kannan autopilot (paper-notes §4.4, §4.7 values).
+
+    Attributes
+    ----------
+    outer_wn_horizontal, outer_zeta_horizontal : float
+        Outer reference model, North and East: natural frequency [rad/s], damping [-].
+    outer_wn_vertical, outer_zeta_vertical : float
+        Outer reference model, Down: [rad/s], [-].
+    inner_wn_roll_pitch, inner_zeta_roll_pitch : float
+        Attitude reference model, roll and pitch: [rad/s], [-].
+    inner_wn_yaw, inner_zeta_yaw : float
+        Attitude reference model, yaw: [rad/s], [-].
+    inner_pd_zeta_roll_pitch : float
+        Damping of the roll and pitch PD compensator [-]; 0 uses ``inner_zeta_roll_pitch``.
+    pd_scale : float
+        PD compensator frequency as a multiple of the reference-model frequency [-] (same
+        damping); 1 shares the gains, as PCH allows.
+    accel_max_horizontal, accel_max_vertical : float
+        Reference-model acceleration limits [m/s^2] (horizontal norm; down component).
+    rate_max_roll_pitch, rate_max_yaw : float
+        Reference-model body-rate limits [rad/s].
+    tilt_max : float
+        Limit of the commanded roll and pitch corrections [rad].
+    max_position_error : float
+        Wind-up guard: largest |p_c - p| passed on [m] (15.24 m = 50 ft).
+    hedge : bool
+        Pseudo-control hedging on (both loops).
+    nn_enabled : bool
+        Adaptive NN output and update on.
+    nn_gamma_w, nn_gamma_v : float
+        NN learning rates [-].
+    nn_kappa : float
+        e-modification gain [-].
+    nn_w_max, nn_v_max : float
+        Frobenius-norm bounds of W and V [-].
+    nn_activation_min, nn_activation_max : float
+        Activation potentials of the 5 hidden sigmoids, spread linearly [-].
+    nn_q_outer, nn_q_inner : float
+        Q = q I of the Lyapunov equations of the outer and inner error blocks [-]; they set
+        the weight of each block in the training signal.
+    nn_velocity_scale [m/s], nn_rate_scale [rad/s], nn_accel_scale [m/s^2],
+    nn_alpha_scale [rad/s^2] : float
+        Input normalisation of the NN.
+
+    """
+
+    outer_wn_horizontal: float = 1.0
+    outer_zeta_horizontal: float = 1.0
+    outer_wn_vertical: float = 1.5
+    outer_zeta_vertical: float = 1.0
+    inner_wn_roll_pitch: float = 5.0
+    inner_zeta_roll_pitch: float = 0.9
+    inner_pd_zeta_roll_pitch: float = 1.4
+    inner_wn_yaw: float = 2.5
+    inner_zeta_yaw: float = 0.9
+    pd_scale: float = 1.0
+    accel_max_horizontal: float = 2.94
+    accel_max_vertical: float = 2.0
+    rate_max_roll_pitch: float = 1.05
+    rate_max_yaw: float = 1.05
+    tilt_max: float = 0.436
+    max_position_error: float = 15.24
+    hedge: bool = True
+    nn_enabled: bool = True
+    nn_gamma_w: float = 10.0
+    nn_gamma_v: float = 5.0
+    nn_kappa: float = 0.1
+    nn_w_max: float = 20.0
+    nn_v_max: float = 20.0
+    nn_activation_min: float = 0.5
+    nn_activation_max: float = 2.0
+    nn_q_outer: float = 1.0
+    nn_q_inner: float = 10.0
+    nn_velocity_scale: float = 10.0
+    nn_rate_scale: float = 1.0
+    nn_accel_scale: float = 5.0
+    nn_alpha_scale: float = 5.0
+
+    @classmethod
+    def from_config(cls, mapping, section='autopilot.jk'):
+        """Build from a mapping; raises ConfigError naming the key, value and allowed range."""
+        pos = (0.0, None, True)
+        nonneg = (0.0, None, False)
+        ranges = {f.name: pos for f in dataclasses.fields(cls)}
+        ranges.update({
+            'outer_zeta_horizontal': (0.3, 3.0, False), 'outer_zeta_vertical': (0.3, 3.0, False),
+            'inner_zeta_roll_pitch': (0.3, 3.0, False), 'inner_zeta_yaw': (0.3, 3.0, False),
+            'pd_scale': (0.0, 5.0, False), 'tilt_max': (0.0, 1.0, True),
+            'inner_pd_zeta_roll_pitch': (0.0, 3.0, False),
+            'nn_gamma_w': nonneg, 'nn_gamma_v': nonneg, 'nn_kappa': nonneg,
+        })
+        params = dataclass_from_config(cls, section, mapping, ranges)
+        if params.nn_activation_max <= params.nn_activation_min:
+            raise ConfigError(f'{section}.nn_activation_max: must be > nn_activation_min '
+                              f'({params.nn_activation_min}), got {params.nn_activation_max}'
+                              ' (the hidden neurons need distinct potentials)')
+        return params
+
+
+@dataclasses.dataclass(frozen=True)
+class JkPlantModel:
+    """
+    What the autopilot knows about the plant: the hover inversion model and the servos.
+
+    Attributes
+    ----------
+    a_hat : ndarray, shape (3, 3)
+        Rate damping A_hat [1/s] (diag(L_p, M_q, N_r) of the hover linearisation).
+    b_hat : ndarray, shape (3, 3)
+        Control power B_hat [rad/s^2 per unit of lateral, longitudinal cyclic and per rad of
+        pedal]; invertible.
+    z_dc : float
+        Z_delta_c = d(w dot)/d(collective) [m/s^2 per rad], < 0.
+    trim_controls : ndarray, shape (4,)
+        Hover trim: collective [rad], lateral, longitudinal cyclic [-1, 1], pedal [rad].
+    trim_roll, trim_pitch : float
+        Hover-trim attitude [rad] (the roll that balances the tail-rotor side force).
+    lower, upper : ndarray, shape (4,)
+        Actuator position limits (channel units).
+    rates : ndarray, shape (4,)
+        Actuator rate limits (channel units per second).
+    time_constant : float
+        Servo lag [s].
+    schedule_speed : ndarray, shape (n,), optional
+        Forward speeds of a trim schedule [m/s], increasing, starting at 0. With it the trim
+        controls and attitude (not A_hat, B_hat, Z_dc, which stay the hover values) are
+        interpolated in the reference model's forward speed: a feed-forward of the
+        fin/stabiliser trim changes and of the drag, which a hover-only trim leaves to the
+        integrating action of the NN. ``None``: hover trim everywhere.
+    schedule_controls : ndarray, shape (n, 4), optional
+        Trim controls at ``schedule_speed`` (``CHANNELS`` order).
+    schedule_roll, schedule_pitch : ndarray, shape (n,), optional
+        Trim attitude at ``schedule_speed`` [rad].
+
+    """
+
+    a_hat: np.ndarray
+    b_hat: np.ndarray
+    z_dc: float
+    trim_controls: np.ndarray
+    trim_roll: float
+    trim_pitch: float
+    lower: np.ndarray
+    upper: np.ndarray
+    rates: np.ndarray
+    time_constant: float
+    schedule_speed: typing.Optional[np.ndarray] = None
+    schedule_controls: typing.Optional[np.ndarray] = None
+    schedule_roll: typing.Optional[np.ndarray] = None
+    schedule_pitch: typing.Optional[np.ndarray] = None
+
+    def __post_init__(self):
+        for name, shape in (('a_hat', (3, 3)), ('b_hat', (3, 3)), ('trim_controls', (4,)),
+                            ('lower', (4,)), ('upper', (4,)), ('rates', (4,))):
+            value = np.array(getattr(self, name), dtype=float)
+            if value.shape != shape or not np.all(np.isfinite(value)):
+                raise ValueError(f'JkPlantModel.{name}: expected finite values of shape '
+                                 f'{shape}, got {value.tolist()!r}')
+            object.__setattr__(self, name, value)
+        if not (self.z_dc < 0.0 and math.isfinite(self.z_dc)):
+            raise ValueError(f'JkPlantModel.z_dc: must be < 0 (more collective climbs), '
+                             f'got {self.z_dc!r}')
+        if abs(np.linalg.det(self.b_hat)) < 1e-9:
+            raise ValueError(f'JkPlantModel.b_hat: must be invertible, got {self.b_hat.tolist()}')
+        if not self.time_constant > 0.0:
+            raise ValueError(f'JkPlantModel.time_constant: must be > 0 s, '
+                             f'got {self.time_constant!r}')
+        if self.schedule_speed is None:
+            speed = np.array([0.0])
+            controls = self.trim_controls[None, :]
+            roll, pitch = np.array([self.trim_roll]), np.array([self.trim_pitch])
+        else:
+            speed = np.array(self.schedule_speed, dtype=float).reshape(-1)
+            n = speed.size
+            controls = np.array(self.schedule_controls, dtype=float)
+            roll = np.array(self.schedule_roll, dtype=float).reshape(-1)
+            pitch = np.array(self.schedule_pitch, dtype=float).reshape(-1)
+            if (speed[0] != 0.0 or np.any(np.diff(speed) <= 0.0) or controls.shape != (n, 4)
+                    or roll.shape != (n,) or pitch.shape != (n,)
+                    or not np.all(np.isfinite(controls))):
+                raise ValueError('JkPlantModel.schedule_*: expected increasing speeds from 0 '
+                                 'and one finite trim (4 controls, roll, pitch) per speed, got '
+                                 f'speeds {speed.tolist()}, controls shape {controls.shape}')
+        for name, value in (('schedule_speed', speed), ('schedule_controls', controls),
+                            ('schedule_roll', roll), ('schedule_pitch', pitch)):
+            object.__setattr__(self, name, value)
+
+    def trim_at(self, speed):
+        """
+        Return (controls (4,), roll, pitch) of the trim schedule at forward ``speed`` [m/s].
+
+        Clamped to the schedule's range (hover for backward flight).
+        """
+        s = self.schedule_speed
+        if s.size == 1:
+            return self.trim_controls, self.trim_roll, self.trim_pitch
+        speed = min(max(speed, 0.0), s[-1])
+        k = min(int(np.searchsorted(s, speed, side='right')) - 1, s.size - 2)
+        f = (speed - s[k]) / (s[k + 1] - s[k])
+        c = self.schedule_controls
+        return ((1.0 - f) * c[k] + f * c[k + 1],
+                (1.0 - f) * self.schedule_roll[k] + f * self.schedule_roll[k + 1],
+                (1.0 - f) * self.schedule_pitch[k] + f * self.schedule_pitch[k + 1])
+
+    @classmethod
+    def from_inversion(cls, inversion, actuators, trim_result):
+        """
+        Build from ``aff_sim.helicopter`` objects (duck-typed, so no import of aff_sim here).
+
+        Parameters
+        ----------
+        inversion : aff_sim.helicopter.InversionModel
+            ``a_hat``, ``b_hat``, ``z_dc``, ``trim_controls``.
+        actuators : aff_sim.helicopter.params.ActuatorParams
+            ``lower``, ``upper``, ``rates``, ``time_constant``.
+        trim_result : aff_sim.helicopter.TrimResult
+            The hover trim the inversion was taken at (``roll``, ``pitch``).
+
+        """
+        return cls(a_hat=inversion.a_hat, b_hat=inversion.b_hat, z_dc=float(inversion.z_dc),
+                   trim_controls=inversion.trim_controls, trim_roll=float(trim_result.roll),
+                   trim_pitch=float(trim_result.pitch), lower=actuators.lower,
+                   upper=actuators.upper, rates=actuators.rates,
+                   time_constant=float(actuators.time_constant))
+
+    @classmethod
+    def from_helicopter(cls, model, schedule_speeds=DEFAULT_SCHEDULE):
+        """
+        Build from an ``aff_sim.helicopter.HelicopterModel``: hover trim and linearisation.
+
+        The model's parameters are trimmed in still air (the wind is the plant's business).
+        ``schedule_speeds`` [m/s] (increasing from 0) adds a trim schedule (straight and level
+        flight at each speed); ``None`` or ``(0,)`` uses the hover trim everywhere.
+        """
+        # The plant package, at call time: aff_autopilot does not depend on aff_sim otherwise.
+        from aff_sim.helicopter import HelicopterModel, inversion_model, trim
+        calm = HelicopterModel(model.params)
+        tr = trim(calm, speed=0.0)
+        base = cls.from_inversion(inversion_model(calm, tr), model.params.actuators, tr)
+        if schedule_speeds is None or len(schedule_speeds) < 2:
+            return base
+        trims = [trim(calm, speed=float(v)) for v in schedule_speeds]
+        return base.replace(schedule_speed=np.array(schedule_speeds, dtype=float),
+                            schedule_controls=np.array([t.controls for t in trims]),
+                            schedule_roll=np.array([t.roll for t in trims]),
+                            schedule_pitch=np.array([t.pitch for t in trims]))
+
+    def replace(self, **changes):
+        """Return a copy with fields replaced (e.g. a scaled ``b_hat`` for robustness tests)."""
+        return dataclasses.replace(self, **changes)
+
+
+@dataclasses.dataclass(frozen=True)
+class TrajectoryCommand:
+    """
+    Trajectory command of paper Eq. 23.
+
+    Attributes
+    ----------
+    position_ned : array_like, shape (3,)
+        P_com [m; NED].
+    velocity_ned : array_like, shape (3,)
+        V_com [m/s; NED].
+    accel_ned : array_like, shape (3,)
+        Feed-forward acceleration [m/s^2; NED] (zeros for the guidance law).
+    heading : float
+        psi_com = lambda_A [rad, from North, clockwise] (theta_com = phi_com = 0).
+    heading_rate : float
+        Feed-forward heading rate [rad/s] (0 in Eq. 23).
+
+    """
+
+    position_ned: typing.Sequence[float]
+    velocity_ned: typing.Sequence[float]
+    accel_ned: typing.Sequence[float] = (0.0, 0.0, 0.0)
+    heading: float = 0.0
+    heading_rate: float = 0.0
+
+
+@dataclasses.dataclass(frozen=True)
+class NavState:
+    """
+    Navigation solution the autopilot works from.
+
+    Attributes
+    ----------
+    position_ned : array_like, shape (3,)
+        [m; NED].
+    velocity_ned : array_like, shape (3,)
+        [m/s; NED].
+    quaternion : array_like, shape (4,)
+        [w, x, y, z], body FRD -> NED.
+    rates_frd : array_like, shape (3,)
+        p, q, r [rad/s; body FRD].
+
+    """
+
+    position_ned: typing.Sequence[float]
+    velocity_ned: typing.Sequence[float]
+    quaternion: typing.Sequence[float]
+    rates_frd: typing.Sequence[float]
+
+
+def _vector(name, value, n):
+    v = np.asarray(value, dtype=float).reshape(-1)
+    if v.shape[0] != n or not np.all(np.isfinite(v)):
+        raise ValueError(f'{name}: expected {n} finite numbers, got {v.tolist()!r}')
+    return v
+
+
+def _second_order_p(kp, kd, q):
+    """Return P of A^T P + P A = -q I for A = [[0, 1], [-kp, -kd]]."""
+    return lyapunov_p(np.array([[0.0, 1.0], [-kp, -kd]]), q * np.eye(2))
+
+
+class JkAutopilot:
+    """
+    The adaptive autopilot (module docstring). Call :meth:`step` at a fixed rate.
+
+    Parameters
+    ----------
+    params : JkParams
+        Gains and switches.
+    plant : JkPlantModel
+        Inversion model and servo model (``JkPlantModel.from_helicopter(model)``).
+
+    Attributes
+    ----------
+    nn : aff_common.nn.ShlNetwork
+        The 18-5-7 network.
+    signals : dict
+        Internal signals of the last step (SI; NED for a_*, body FRD for alpha_*): ``a_crm``,
+        ``a_pd``, ``a_ad``, ``a_des``, ``a_hat``, ``a_h``, ``alpha_crm``, ``alpha_pd``,
+        ``alpha_ad``, ``alpha_des``, ``alpha_h``, ``p_rm``, ``v_rm``, ``q_rm``, ``w_rm``,
+        ``q_des``, ``roll_des``, ``pitch_des`` [rad], ``u_des`` (before limits), ``u``,
+        ``u_hat`` (servo-model positions), ``nn_w_norm``, ``nn_v_norm``, ``guard_active``.
+    initialised : bool
+        False until the first :meth:`step` or :meth:`reset`.
+
+    """
+
+    channels = CHANNELS
+
+    def __init__(self, params: JkParams, plant: JkPlantModel):
+        self.params = params
+        self.plant = plant
+        p = params
+        wn_o = np.array([p.outer_wn_horizontal, p.outer_wn_horizontal, p.outer_wn_vertical])
+        ze_o = np.array([p.outer_zeta_horizontal, p.outer_zeta_horizontal,
+                         p.outer_zeta_vertical])
+        wn_i = np.array([p.inner_wn_roll_pitch, p.inner_wn_roll_pitch, p.inner_wn_yaw])
+        ze_i = np.array([p.inner_zeta_roll_pitch, p.inner_zeta_roll_pitch, p.inner_zeta_yaw])
+        self.outer_rm = TranslationalReferenceModel(wn_o ** 2, 2.0 * ze_o * wn_o,
+                                                    p.accel_max_horizontal,
+                                                    p.accel_max_vertical)
+        self.inner_rm = AttitudeReferenceModel(
+            wn_i ** 2, 2.0 * ze_i * wn_i,
+            [p.rate_max_roll_pitch, p.rate_max_roll_pitch, p.rate_max_yaw])
+        s = p.pd_scale
+        self.r_p, self.r_d = (s * wn_o) ** 2, 2.0 * ze_o * s * wn_o
+        ze_pd = ze_i.copy()
+        if p.inner_pd_zeta_roll_pitch > 0.0:
+            ze_pd[:2] = p.inner_pd_zeta_roll_pitch
+        self.k_q, self.k_w = (s * wn_i) ** 2, 2.0 * ze_pd * s * wn_i
+        # Training-signal weights: r_i = e_i^T P_i B = P_i[0, 1] e_pos + P_i[1, 1] e_vel.
+        pb = [_second_order_p(kp, kd, p.nn_q_outer)[:, 1] for kp, kd in zip(self.r_p, self.r_d)]
+        pb += [_second_order_p(kp, kd, p.nn_q_inner)[:, 1] for kp, kd in zip(self.k_q, self.k_w)]
+        self._pb = np.array(pb)        # (6, 2)
+        self.nn = ShlNetwork(NN_INPUTS, np.linspace(p.nn_activation_min, p.nn_activation_max,
+                                                    NN_HIDDEN),
+                             NN_OUTPUTS, p.nn_gamma_w, p.nn_gamma_v, p.nn_w_max, p.nn_v_max)
+        self._b_inv = np.linalg.inv(plant.b_hat)
+        self._decay = None
+        self.initialised = False
+        self.signals = {}
+        self.u_hat = plant.trim_controls.copy()
+        self._nu_prev = np.zeros(7)
+
+    # ---------------------------------------------------------------- state
+    def reset(self, nav_state, actuators=None):
+        """
+        Start the reference models at ``nav_state`` and the servo model at ``actuators``.
+
+        Parameters
+        ----------
+        nav_state : NavState (or any object with its attributes)
+            The vehicle state the reference models start from.
+        actuators : array_like, shape (4,), optional
+            Servo positions (``CHANNELS`` order); hover trim by default.
+
+        The NN weights are kept (call ``nn_reset`` to zero them).
+
+        """
+        p, v, q, w = self._nav(nav_state)
+        self.outer_rm.reset(p, v)
+        self.inner_rm.reset(q, w)
+        self.u_hat = (self.plant.trim_controls.copy() if actuators is None
+                      else _vector('actuators', actuators, 4))
+        self._nu_prev = np.zeros(7)
+        self.initialised = True
+
+    def nn_reset(self):
+        """Zero the NN weights."""
+        self.nn.W[:] = 0.0
+        self.nn.V[:] = 0.0
+
+    @staticmethod
+    def _nav(nav):
+        p = _vector('nav_state.position_ned', nav.position_ned, 3)
+        v = _vector('nav_state.velocity_ned', nav.velocity_ned, 3)
+        q = _vector('nav_state.quaternion', nav.quaternion, 4)
+        w = _vector('nav_state.rates_frd', nav.rates_frd, 3)
+        n = float(np.linalg.norm(q))
+        if not 0.5 < n < 1.5:
+            raise ValueError(f'nav_state.quaternion: not a unit quaternion (norm {n:.3g})')
+        return p, v, q / n, w
+
+    def _servo_model(self, u, dt):
+        """Advance the modelled servo positions over ``dt`` with command ``u``; return them."""
+        plant = self.plant
+        if self._decay is None or self._decay[0] != dt:
+            self._decay = (dt, 1.0 - math.exp(-dt / plant.time_constant))
+        move = (u - self.u_hat) * self._decay[1]
+        move = np.clip(move, -plant.rates * dt, plant.rates * dt)
+        self.u_hat = np.clip(self.u_hat + move, plant.lower, plant.upper)
+        return self.u_hat
+
+    def _nn_input(self, v_body, w):
+        p = self.params
+        nu = self._nu_prev
+        return np.concatenate((
+            [1.0], v_body / p.nn_velocity_scale, w / p.nn_rate_scale, self._q_input,
+            nu[0:3] / p.nn_accel_scale, nu[3:6] / p.nn_alpha_scale, nu[6:7]))
+
+    # ---------------------------------------------------------------- step
+    def step(self, t, dt, command, nav_state):
+        """
+        Run one autopilot tick; return the actuator commands.
+
+        Parameters
+        ----------
+        t : float
+            Time [s] (kept in ``signals``; the law is time-invariant).
+        dt : float
+            Tick period [s] (0.01 at 100 Hz), > 0.
+        command : TrajectoryCommand (or any object with its attributes)
+            Trajectory command (paper Eq. 23), NED SI.
+        nav_state : NavState (or any object with its attributes)
+            Navigation state, NED / FRD SI.
+
+        Returns
+        -------
+        ndarray, shape (4,)
+            Commands in ``CHANNELS`` order and the helicopter model's units (collective
+            [rad], lateral and longitudinal cyclic [-1, 1], pedal [rad]), within the limits.
+
+        Raises
+        ------
+        ValueError
+            If ``dt`` is not positive or a command or state value is not finite.
+
+        """
+        if not (dt > 0.0 and math.isfinite(dt)):
+            raise ValueError(f'step: dt must be a positive finite time [s], got {dt!r}')
+        prm, plant = self.params, self.plant
+        p, v, q, w = self._nav(nav_state)
+        p_c = _vector('command.position_ned', command.position_ned, 3)
+        v_c = _vector('command.velocity_ned', command.velocity_ned, 3)
+        a_c = _vector('command.accel_ned', command.accel_ned, 3)
+        psi_c = float(command.heading)
+        psi_rate_c = float(getattr(command, 'heading_rate', 0.0))
+        if not (math.isfinite(psi_c) and math.isfinite(psi_rate_c)):
+            raise ValueError(f'command.heading / heading_rate: not finite: {psi_c!r}, '
+                             f'{psi_rate_c!r}')
+        if not self.initialised:
+            self.reset(nav_state)
+        c_bn = quat_to_dcm(q)                 # body -> NED
+        g_vec = np.array([0.0, 0.0, G0])
+
+        # NN (input built with the previous step's pseudo-controls).
+        self._q_input = q
+        x_nn = self._nn_input(c_bn.T @ v, w)
+        y_nn = self.nn.output(x_nn) if prm.nn_enabled else np.zeros(NN_OUTPUTS)
+        a_ad, alpha_ad = y_nn[0:3], y_nn[3:6]
+
+        # Wind-up guard on the integrated position command.
+        err = p_c - p
+        norm = float(np.linalg.norm(err))
+        guard = norm > prm.max_position_error
+        if guard:
+            p_c = p + err * (prm.max_position_error / norm)
+
+        # Trim at the reference model's forward speed (hover trim without a schedule).
+        rm = self.outer_rm
+        heading_axis = np.array([math.cos(psi_c), math.sin(psi_c), 0.0])
+        trim_u, trim_roll, trim_pitch = plant.trim_at(float(rm.velocity @ heading_axis))
+        q_trim = quat_from_euler(trim_roll, trim_pitch, 0.0)
+        # Thrust axis in body axes (down-pointing unit vector): level at the trim attitude.
+        thrust_axis = quat_to_dcm(q_trim).T @ np.array([0.0, 0.0, 1.0])
+
+        # Outer loop: pseudo-control and force inversion (Eqs 16-20).
+        a_crm = rm.accel(p_c, v_c, a_c)
+        e_p, e_v = rm.position - p, rm.velocity - v
+        a_pd = self.r_p * e_p + self.r_d * e_v
+        a_des = a_crm + a_pd - a_ad
+        f_des = a_des - g_vec
+        q_c = quat_from_euler(0.0, 0.0, psi_c)
+        f_h = quat_to_dcm(q_c).T @ f_des
+        f_norm = max(float(np.linalg.norm(f_h)), 1e-6)
+        roll_des = math.asin(min(max(f_h[1] / f_norm, -1.0), 1.0))
+        pitch_des = math.atan2(-f_h[0], -f_h[2])
+        roll_des = min(max(roll_des, -prm.tilt_max), prm.tilt_max)
+        pitch_des = min(max(pitch_des, -prm.tilt_max), prm.tilt_max)
+        q_des = quat_multiply(quat_multiply(q_c, quat_from_euler(roll_des, pitch_des, 0.0)),
+                              q_trim)
+        n_world = c_bn @ thrust_axis          # actual thrust axis, pointing down
+        col_des = trim_u[0] + (float(f_des @ n_world) + G0) / plant.z_dc
+
+        # Inner loop: pseudo-control and moment inversion (Eqs 21-22).
+        arm = self.inner_rm
+        w_c = quat_to_dcm(q_des).T @ np.array([0.0, 0.0, psi_rate_c])
+        alpha_crm = arm.accel(q_des, w_c)
+        e_q, e_w = quat_error(arm.quaternion, q), arm.rates - w
+        alpha_pd = self.k_q * e_q + self.k_w * e_w
+        alpha_des = alpha_crm + alpha_pd - alpha_ad
+        dm_des = trim_u[1:] + self._b_inv @ (alpha_des - plant.a_hat @ w)
+
+        # Limits, servo model and hedges (paper-notes §4.6).
+        u_des = np.concatenate(([col_des], dm_des))
+        u = np.clip(u_des, plant.lower, plant.upper)
+        u_hat = self._servo_model(u, dt)
+        thrust_hat = G0 - plant.z_dc * (u_hat[0] - trim_u[0])
+        a_hat = g_vec - thrust_hat * n_world
+        if prm.hedge:
+            a_h = a_des - a_hat
+            alpha_h = plant.b_hat @ (dm_des - u_hat[1:])
+        else:
+            a_h = alpha_h = np.zeros(3)
+
+        # NN update with this step's errors (reference model minus vehicle).
+        if prm.nn_enabled:
+            e_pos = np.concatenate((e_p, e_q))
+            e_vel = np.concatenate((e_v, e_w))
+            r = np.zeros(NN_OUTPUTS)
+            r[:6] = self._pb[:, 0] * e_pos + self._pb[:, 1] * e_vel
+            damping = prm.nn_kappa * math.sqrt(float(e_pos @ e_pos + e_vel @ e_vel))
+            self.nn.update(x_nn, r, dt, damping, damping)
+
+        rm.advance(a_crm, a_h, dt)
+        arm.advance(alpha_crm, alpha_h, dt)
+        self._nu_prev = np.concatenate((a_des, alpha_des, [0.0]))
+
+        self.signals = {
+            't': float(t), 'a_crm': a_crm, 'a_pd': a_pd, 'a_ad': a_ad, 'a_des': a_des,
+            'a_hat': a_hat, 'a_h': a_h, 'alpha_crm': alpha_crm, 'alpha_pd': alpha_pd,
+            'alpha_ad': alpha_ad, 'alpha_des': alpha_des, 'alpha_h': alpha_h,
+            'p_rm': rm.position.copy(), 'v_rm': rm.velocity.copy(),
+            'q_rm': arm.quaternion.copy(), 'w_rm': arm.rates.copy(), 'q_des': q_des,
+            'roll_des': roll_des, 'pitch_des': pitch_des, 'u_des': u_des, 'u': u,
+            'u_hat': u_hat.copy(), 'nn_w_norm': self.nn.w_norm, 'nn_v_norm': self.nn.v_norm,
+            'guard_active': guard,
+        }
+        return u
+
+    def command_dict(self, u=None):
+        """Return ``{channel: value}`` of ``u`` (default: the last command)."""
+        u = self.signals.get('u') if u is None else u
+        return dict(zip(CHANNELS, (float(x) for x in u)))
+
+
+def attitude_euler(quaternion):
+    """Return (roll, pitch, yaw) [rad] of a body -> NED quaternion (ZYX)."""
+    return tuple(float(a) for a in quat_to_euler(quaternion))
+
+
+__all__ = ['attitude_euler', 'CHANNELS', 'JkAutopilot', 'JkParams', 'JkPlantModel', 'NavState',
+           'TrajectoryCommand']
