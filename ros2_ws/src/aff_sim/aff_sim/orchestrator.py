@@ -11,6 +11,7 @@ every case the nodes get SIGINT, then SIGTERM, then SIGKILL, the recorder last, 
 bag is finalised, and no process is left behind.
 """
 
+import contextlib
 import ctypes
 import fcntl
 import json
@@ -214,6 +215,47 @@ class Progress:
             self.stream.flush()
 
 
+def write_param_file(param_dir, name, mapping):
+    """Write the ROS 2 parameter file ``<param_dir>/<name>.yaml``; return its path."""
+    path = os.path.join(param_dir, f'{name}.yaml')
+    with open(path, 'w', encoding='utf-8') as f:
+        yaml.safe_dump(mapping, f, sort_keys=False)
+    return path
+
+
+@contextlib.contextmanager
+def ros_environment(env):
+    """Within the block, this process's ROS domain and discovery range are those of ``env``."""
+    keys = ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')
+    saved = {k: os.environ.get(k) for k in keys}
+    for key in keys:
+        os.environ[key] = env[key]
+    try:
+        yield
+    finally:
+        for key, value in saved.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
+
+
+def wait_until_ready(monitor, processes, names, timeout=READY_TIMEOUT_S):
+    """
+    Spin ``monitor`` until every name in ``names`` was published on /sim/ready.
+
+    Raises RunFailed when a process dies first or after ``timeout`` [s].
+    """
+    deadline = time.monotonic() + timeout
+    while not monitor.ready.issuperset(names):
+        _check_alive(processes)
+        if time.monotonic() > deadline:
+            missing = ', '.join(sorted(set(names) - monitor.ready))
+            raise RunFailed(f'the graph did not connect within {timeout:.0f} s; '
+                            f'not ready: {missing}')
+        monitor.spin(0.05)
+
+
 def run_graph(run_config, out_dir, label='run', metadata=None, domain_id=None,
               stream=sys.stdout):
     """
@@ -230,21 +272,19 @@ def run_graph(run_config, out_dir, label='run', metadata=None, domain_id=None,
     os.makedirs(log_dir, exist_ok=True)
     lease = DomainLease(domain_id)
     env = run_environment(lease.domain_id, log_dir)
-    saved_env = {k: os.environ.get(k) for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')}
-    os.environ['ROS_DOMAIN_ID'] = env['ROS_DOMAIN_ID']
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = env['ROS_AUTOMATIC_DISCOVERY_RANGE']
+    environment = ros_environment(env)
+    environment.__enter__()
 
     def write_params(name, mapping):
-        path = os.path.join(param_dir, f'{name}.yaml')
-        with open(path, 'w', encoding='utf-8') as f:
-            yaml.safe_dump(mapping, f, sort_keys=False)
-        return path
+        return write_param_file(param_dir, name, mapping)
 
     recorder_params = {'recorder': {'ros__parameters': {
         'output_dir': os.path.abspath(out_dir),
         'topics': [f'{t}:{ty}' for t, ty in graph.TOPIC_TYPES.items()],
         'discover_all': False,
         'metadata_json': json.dumps(metadata or {}),
+        # Lockstep: the bag is complete only with every topic's last tick in it.
+        'end_stamp_tolerance_s': 0.25 if run_config.time_mode == 'lockstep' else 0.0,
     }}}
     processes = {}
     monitor = None
@@ -264,14 +304,7 @@ def run_graph(run_config, out_dir, label='run', metadata=None, domain_id=None,
                     'ros__parameters': params}}),
                 os.path.join(log_dir, f'{node.name}.log'), env)
         names = ['recorder'] + graph.NODE_NAMES
-        deadline = time.monotonic() + READY_TIMEOUT_S
-        while not monitor.ready.issuperset(names):
-            _check_alive(processes)
-            if time.monotonic() > deadline:
-                missing = ', '.join(sorted(set(names) - monitor.ready))
-                raise RunFailed(f'the graph did not connect within {READY_TIMEOUT_S:.0f} s; '
-                                f'not ready: {missing}')
-            monitor.spin(0.05)
+        wait_until_ready(monitor, processes, names)
         stream.write(f'[{label}] graph connected ({len(names)} processes, ROS_DOMAIN_ID '
                      f'{lease.domain_id}); clock started\n')
         monitor.start()
@@ -307,11 +340,7 @@ def run_graph(run_config, out_dir, label='run', metadata=None, domain_id=None,
                 result['counters'][name] = processes[name].counters()
         if monitor:
             monitor.close()
-        for key, value in saved_env.items():
-            if value is None:
-                os.environ.pop(key, None)
-            else:
-                os.environ[key] = value
+        environment.__exit__(None, None, None)
         lease.release()
     if failure:
         raise failure

@@ -19,6 +19,7 @@ import math
 from types import SimpleNamespace
 import time
 
+from rclpy.duration import Duration
 from rosgraph_msgs.msg import Clock
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
@@ -159,7 +160,10 @@ class PlantNode(SimNode):
     def _finish(self):
         if not self._finished:
             self._finished = True
-            self._status_pub.publish(String(data='finished'))
+            # Everything of ours acknowledged first, so 'finished' means all was delivered.
+            for pub in (self._clock_pub, self._odom_pub):
+                pub.wait_for_all_acked(Duration(seconds=5.0))
+            self._status_pub.publish(String(data=f'finished {self._t_ns / NS_PER_S:.3f}'))
             self.get_logger().info(f'finished at t = {self._t_ns / NS_PER_S:.2f} s')
 
 

@@ -142,9 +142,13 @@ class Recorder(Node):
         self._flush_period_s = self._declare('flush_period_s', 1.0, 'end the MCAP chunk and '
                                              'flush the file this often, bounding what a '
                                              'crash loses [s, wall time; 0: only when full]')
+        self._end_tolerance_s = self._declare(
+            'end_stamp_tolerance_s', 0.0, "lockstep: after 'finished <t>', also wait until "
+            'every stamped declared topic has a message stamped at least t minus this '
+            '(a reliable resend can come late) [s; 0: off]')
         if not isinstance(output_dir, str) or not output_dir:
             raise ConfigError('output_dir: required, got an empty string')
-        for key in ('drain_quiet_s', 'drain_max_s', 'flush_period_s'):
+        for key in ('drain_quiet_s', 'drain_max_s', 'flush_period_s', 'end_tolerance_s'):
             if getattr(self, '_' + key) < 0.0:
                 raise ConfigError(f'{key}: must be >= 0, got {getattr(self, "_" + key)}')
         declared = [parse_topic_spec(s) for s in specs if s]
@@ -160,6 +164,8 @@ class Recorder(Node):
         self._last_flush = time.monotonic()
         self._unflushed = 0
         self._finished_at = None
+        self._end_ns = None  # sim time [ns] that 'finished <t>' announced
+        self._last_stamp = {}
         self._ready_sent = False
         self._stop_requested = False
         self.done = Future()
@@ -223,9 +229,13 @@ class Recorder(Node):
         self._writer.write(topic, data, t, t)
         self._unflushed += 1
         self._last_message = time.monotonic()
+        if stamp is not None:
+            self._last_stamp[topic] = t
         if topic == STATUS_TOPIC and self._finished_at is None:
-            if deserialize_message(data, String).data == FINISHED:
+            word, _, end = deserialize_message(data, String).data.partition(' ')
+            if word == FINISHED:
                 self._finished_at = self._last_message
+                self._end_ns = round(float(end) * 1e9) if end else None
 
     def _add_topic(self, topic):
         offered = [info.qos_profile for info in self.get_publishers_info_by_topic(topic)]
@@ -272,9 +282,17 @@ class Recorder(Node):
             self._unflushed = 0
             self._last_flush = now
         if self._finished_at is not None and not self.done.done() and (
-                now - self._last_message >= self._drain_quiet_s
+                (now - self._last_message >= self._drain_quiet_s and self._tail_complete())
                 or now - self._finished_at >= self._drain_max_s):
             self.done.set_result(True)
+
+    def _tail_complete(self):
+        """Lockstep: every stamped declared topic reached the end (a late resend may come)."""
+        if self._end_tolerance_s <= 0.0 or self._end_ns is None:
+            return True
+        due = self._end_ns - round(self._end_tolerance_s * 1e9)
+        return all(self._last_stamp.get(t, -1) >= due for t in self._declared
+                   if t in self._last_stamp or self._subs[t][0] != 'std_msgs/msg/String')
 
     def close(self):
         """Close the bag (idempotent) and log the final line: message count and bag path."""

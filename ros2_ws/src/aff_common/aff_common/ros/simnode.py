@@ -30,6 +30,7 @@ from collections import Counter
 import dataclasses
 import json
 import sys
+import time
 
 from rcl_interfaces.msg import ParameterDescriptor
 import rclpy
@@ -178,6 +179,7 @@ class SimNode(Node):
 
     def start_schedule(self):
         """Start the readiness handshake and, in realtime mode, the tick timer."""
+        self._cpu_at_start = time.process_time()
         self._ready_timer = self.create_timer(0.05, self._check_ready, clock=self._steady)
         if self.time_mode == 'realtime':
             self.create_timer(self.period_ns / NS_PER_S, self._on_realtime_timer)
@@ -243,7 +245,8 @@ class SimNode(Node):
     def report_counters(self, **extra):
         """Print this node's counters as one JSON line on stderr (read by the orchestrator)."""
         counters = {'node': self.get_name(), 'ticks': self.ticks,
-                    'rejected': dict(self.rejected), **extra}
+                    'rejected': dict(self.rejected), 'cpu_s': time.process_time(),
+                    'cpu_after_start_s': time.process_time() - self._cpu_at_start, **extra}
         print('AFF_COUNTERS ' + json.dumps(counters), file=sys.stderr, flush=True)
 
 
