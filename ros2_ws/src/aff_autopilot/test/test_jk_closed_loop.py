@@ -1,0 +1,206 @@
+"""
+Closed loop: the Johnson-Kannan autopilot (100 Hz) flying the R-Max-class helicopter core.
+
+In process, no ROS: ``aff_autopilot.closed_loop.simulate`` holds each command over the 10 ms
+plant step (RK4 sub-stepped at 2 ms, a 500 Hz plant). Targets from the issue: hover RMS, step
+overshoot and settling, coordinated-turn tracking, NN benefit under model error, PCH under
+collective saturation. Simulated times are kept short; the longest test says so.
+"""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from aff_autopilot.closed_loop import simulate
+from aff_autopilot.jk_autopilot import JkAutopilot, JkParams, JkPlantModel, TrajectoryCommand
+from aff_common.units import FT, G0
+from aff_sim.helicopter import HelicopterModel, load_params, trim, Wind, WindParams
+
+V_TURN = 30.0 * FT                 # [m/s] 30 ft/s
+TURN_RATE = math.radians(10.0)     # [rad/s]
+
+
+@pytest.fixture(scope='module')
+def params():
+    return load_params('rmax')
+
+
+@pytest.fixture(scope='module')
+def model(params):
+    return HelicopterModel(params)
+
+
+@pytest.fixture(scope='module')
+def plant(model):
+    return JkPlantModel.from_helicopter(model)
+
+
+def hold(position):
+    cmd = TrajectoryCommand(tuple(position), (0.0, 0.0, 0.0))
+    return lambda t, nav: cmd
+
+
+def rms(v):
+    v = np.asarray(v)
+    return float(np.sqrt(np.mean(np.sum(v ** 2, axis=1)) if v.ndim == 2 else np.mean(v ** 2)))
+
+
+class TurnPath:
+    """Straight legs joined by three 90 deg right turns at TURN_RATE, flown at V_TURN, level."""
+
+    def __init__(self, legs=(8.0, 5.0, 5.0, 5.0)):
+        turn_time = (math.pi / 2) / TURN_RATE
+        self.segments = []             # (t0, t1, heading0 [rad], heading rate [rad/s], start NE)
+        t, psi, p = 0.0, 0.0, np.zeros(2)
+        for i, leg in enumerate(legs):
+            for length, rate in ((leg, 0.0), (turn_time, TURN_RATE)):
+                if rate and i == len(legs) - 1:
+                    break
+                self.segments.append((t, t + length, psi, rate, p.copy()))
+                p = p + self._offset(length, psi, rate)
+                t += length
+                psi += rate * length
+        self.duration = t
+
+    @staticmethod
+    def _offset(tau, psi0, rate):
+        if rate == 0.0:
+            return V_TURN * tau * np.array([math.cos(psi0), math.sin(psi0)])
+        radius = V_TURN / rate
+        psi = psi0 + rate * tau
+        return radius * np.array([math.sin(psi) - math.sin(psi0), math.cos(psi0) - math.cos(psi)])
+
+    def at(self, t):
+        """Return (position NE [m], heading [rad], heading rate [rad/s]) at time ``t``."""
+        for t0, t1, psi0, rate, p0 in self.segments:
+            if t < t1 or t1 == self.duration:
+                tau = t - t0
+                return p0 + self._offset(tau, psi0, rate), psi0 + rate * tau, rate
+
+    def command(self, t, nav=None):
+        p, psi, rate = self.at(t)
+        c, s = math.cos(psi), math.sin(psi)
+        return TrajectoryCommand((p[0], p[1], 0.0), (V_TURN * c, V_TURN * s, 0.0),
+                                 (-s * V_TURN * rate, c * V_TURN * rate, 0.0), psi, rate)
+
+
+def fly_turns(autopilot, model, duration=None):
+    """Fly the turn path from trim at V_TURN; return (run, path, cross-track, speed error)."""
+    path = TurnPath()
+    x0 = trim(model, speed=V_TURN).state
+    run = simulate(autopilot, model, path.command, duration or path.duration, x0)
+    psi = run.heading_cmd
+    err = run.position[:, :2] - run.position_cmd[:, :2]
+    cross = err[:, 0] * -np.sin(psi) + err[:, 1] * np.cos(psi)
+    speed = np.hypot(run.velocity[:, 0], run.velocity[:, 1]) - V_TURN
+    return run, path, cross, speed
+
+
+# ------------------------------------------------------------------ hover
+def test_hover_hold_still_air(model, plant):
+    # Start disturbed: 0.5 m/s sideways and 3 deg of extra roll; 60 s of hover hold.
+    ap = JkAutopilot(JkParams(), plant)
+    x0 = trim(model).state.copy()
+    x0[4] += 0.5
+    x0[6:10] = np.array([math.cos(0.5 * math.radians(6.75)), math.sin(0.5 * math.radians(6.75)),
+                         0.0, 0.0])
+    run = simulate(ap, model, hold((0.0, 0.0, 0.0)), 60.0, x0)
+    error = run.position - run.position_cmd
+    assert rms(error) <= 0.3
+    assert np.abs(error[run.t > 30.0]).max() < 0.05    # and it has settled
+    assert np.all(np.isfinite(run.u))
+    assert model.command_faults['clipped'] == 0
+
+
+def test_hover_hold_in_wind_and_turbulence(params, plant):
+    # 5 m/s wind from the South plus moderate Dryden turbulence (1.5, 1.5, 1.0 m/s RMS).
+    wind = Wind(WindParams(steady_ned=(5.0, 0.0, 0.0), turbulence=True, sigma_u=1.5,
+                           sigma_v=1.5, sigma_w=1.0, seed=7))
+    windy = HelicopterModel(params, wind)
+    ap = JkAutopilot(JkParams(), plant)
+    run = simulate(ap, windy, hold((0.0, 0.0, 0.0)), 60.0, trim(windy).state)
+    error = run.position - run.position_cmd
+    assert rms(error) <= 1.0
+    assert ap.nn.w_norm <= ap.params.nn_w_max
+
+
+# ------------------------------------------------------------------ steps
+@pytest.mark.parametrize('target, axis', [((10.0, 0.0, 0.0), 0), ((0.0, 0.0, -5.0), 2)])
+def test_step_response(model, plant, target, axis):
+    ap = JkAutopilot(JkParams(), plant)
+    run = simulate(ap, model, hold(target), 20.0, trim(model).state)
+    size = abs(target[axis])
+    progress = run.position[:, axis] * math.copysign(1.0, target[axis])
+    overshoot = progress.max() - size
+    assert overshoot <= 0.10 * size
+    assert progress[run.t >= 5.0].min() > 0.8 * size          # and it got there
+    late = run.t >= 10.0
+    assert np.abs(run.position[late] - np.array(target)).max() <= 0.02 * size
+    assert np.abs(run.velocity[late]).max() <= 0.05           # no oscillation left
+    assert np.abs(run.euler[late, 2]).max() < math.radians(1.0)  # heading held
+
+
+# ------------------------------------------------------------------ coordinated turns
+def test_coordinated_turns_at_30_ft_s(model, plant):
+    """50 s of simulated flight: one of the two longest tests."""
+    ap = JkAutopilot(JkParams(), plant)
+    run, path, cross, speed = fly_turns(ap, model)
+    assert rms(cross) <= 1.0
+    assert rms(speed) <= 0.3
+    assert np.abs(run.position[:, 2]).max() < 0.5
+    # Bank: steady part of each turn (after 3 s in it) against the straight leg before it.
+    coordinated = math.atan(V_TURN * TURN_RATE / G0)
+    turns = [s for s in path.segments if s[3] > 0.0]
+    for t0, t1, _, _, _ in turns:
+        bank = run.euler[run.window(t0 + 3.0, t1), 0].mean()
+        level = run.euler[run.window(t0 - 3.0, t0), 0].mean()
+        assert bank - level == pytest.approx(coordinated, abs=math.radians(1.0))
+    # Heading follows psi = course (paper Eq. 23 with psi = lambda).
+    late = run.t > 5.0
+    heading_error = np.angle(np.exp(1j * (run.euler[late, 2] - run.heading_cmd[late])))
+    assert np.abs(heading_error).max() < math.radians(5.0)
+
+
+# ------------------------------------------------------------------ NN under model error
+def test_nn_halves_the_tracking_error_under_model_error(params, plant):
+    """Two 50 s runs (NN on and off): with the turns test, the longest of the suite."""
+    body = params.body
+    wrong = dataclasses.replace(params, body=dataclasses.replace(
+        body, mass=1.2 * body.mass, ixx=1.3 * body.ixx, iyy=0.7 * body.iyy, izz=1.3 * body.izz))
+    heavy = HelicopterModel(wrong)
+    bad_plant = plant.replace(b_hat=plant.b_hat @ np.diag([1.5, 0.5, 1.5]))
+    errors, nets = {}, {}
+    for nn in (False, True):
+        ap = JkAutopilot(JkParams(nn_enabled=nn), bad_plant)
+        run, _, _, _ = fly_turns(ap, heavy)
+        errors[nn] = rms(run.position - run.position_cmd)
+        nets[nn] = ap
+    assert errors[True] * 2.0 <= errors[False]
+    assert errors[True] < 0.6
+    nn = nets[True].nn
+    assert 0.1 < nn.w_norm <= nets[True].params.nn_w_max
+    assert nn.v_norm <= nets[True].params.nn_v_max
+
+
+# ------------------------------------------------------------------ PCH
+def test_collective_saturation_does_not_wind_up_the_weights(params):
+    # Only 0.01 rad of collective above hover trim: a 10 m climb command saturates it.
+    hover = trim(HelicopterModel(params))
+    act = dataclasses.replace(params.actuators, collective_max=hover.controls[0] + 0.01)
+    limited = HelicopterModel(dataclasses.replace(params, actuators=act))
+    plant = JkPlantModel.from_helicopter(limited)
+    peak = {}
+    for hedge in (True, False):
+        ap = JkAutopilot(JkParams(hedge=hedge), plant)
+        run = simulate(ap, limited, hold((0.0, 0.0, -10.0)), 20.0, hover.state)
+        saturated = np.mean(run.u[:, 0] >= act.collective_max - 1e-12)
+        assert saturated > 0.2
+        peak[hedge] = run.signals['nn_w_norm'].max()
+        if hedge:
+            # The reference model waits for the vehicle: small error, and it still climbs.
+            assert np.abs(run.signals['p_rm'] - run.position).max() < 0.3
+            assert run.position[-1, 2] == pytest.approx(-10.0, abs=0.2)
+    assert peak[True] < 2.0
+    assert peak[False] > 5.0 * peak[True]
