@@ -1,42 +1,44 @@
 """
 The follower plant node: owns ``/clock`` and publishes the follower's truth.
 
-Fidelity ``point_mass`` (the paper's guidance-design model, a named simplification; see
-:mod:`aff_sim.point_mass`). The 6-DOF helicopter fidelity plugs in behind the same topics.
+Two fidelity levels behind the same topics (:mod:`aff_sim.plant_backends`):
+``point_mass`` (the paper's guidance-design model, a named simplification) and
+``helicopter`` (the nonlinear 6-DOF R-Max-class model, trimmed in hover at the start).
 
 Topics
 ------
 out ``/clock`` (rosgraph_msgs/Clock), ``/follower/odom`` (nav_msgs/Odometry, map ENU,
-twist in ``follower/base_link`` FLU), ``/sim/status`` ('running <t>' every sim second, 'finished' at the end; latched);
-in ``/follower/actuators`` (sensor_msgs/JointState, channels of the fidelity, below),
+twist in ``follower/base_link`` FLU), ``/follower/rotor_state`` (helicopter only,
+sensor_msgs/JointState: flapping, servo positions, thrust, torque, power, command
+faults), ``/sim/status`` ('running <t>' every sim second, 'finished <t>' at the end,
+'failed <reason>' on divergence; latched);
+in ``/follower/actuators`` (sensor_msgs/JointState with the channels of the fidelity),
 ``/sim/start`` (the orchestrator's go).
-
-Point-mass actuator channels: ``velocity_north`` [m/s], ``velocity_east`` [m/s],
-``heading`` [rad, from North, clockwise].
 """
 
 import math
 from types import SimpleNamespace
 import time
 
+from nav_msgs.msg import Odometry
 from rclpy.duration import Duration
 from rosgraph_msgs.msg import Clock
-from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
-from aff_common.config import ConfigError, check_choice, check_number
-from aff_common.frames import quat_from_euler
-from aff_common.ros.conversions import (VehicleState, channels_from_joint_state,
+from aff_common.config import check_choice, check_number, ConfigError
+from aff_common.ros.conversions import (channels_from_joint_state, joint_state_from_channels,
                                         ns_to_stamp, odometry_from_state)
 from aff_common.ros.qos import LATCHED_QOS
-from aff_common.ros.simnode import NS_PER_S, period_ns, SimNode, run_node
+from aff_common.ros.simnode import NodeFailure, NS_PER_S, period_ns, run_node, SimNode
 from aff_common.schema import NodeSchema
 
+from .helicopter.atmosphere import WindParams
+from .helicopter.model import DivergenceError
+from .plant_backends import HelicopterBackend, PointMassBackend
 from .point_mass import PointMassParams, PointMassPlant
 
-POINT_MASS_CHANNELS = ('velocity_north', 'velocity_east', 'heading')
-FIDELITIES = ('point_mass',)
+FIDELITIES = ('point_mass', 'helicopter')
 
 
 SCHEMA = NodeSchema('plant', {
@@ -46,7 +48,9 @@ SCHEMA = NodeSchema('plant', {
     'initial_east': (0.0, 'initial position East of the map origin [m]'),
     'initial_heading_deg': (0.0, 'initial heading [deg, from North, clockwise]'),
     'realtime_factor': (1.0, 'realtime mode: sim seconds per wall second'),
-}, {'point_mass.': PointMassParams})
+    'helicopter_params': ('rmax', 'helicopter parameter set: rmax, xcell or a YAML path'),
+    'initial_altitude': (20.0, 'helicopter: initial height above the map origin [m]'),
+}, {'point_mass.': PointMassParams, 'wind.': WindParams})
 
 
 def build(values, rate_hz):
@@ -64,8 +68,15 @@ def build(values, rate_hz):
         realtime_factor=check_number('plant', 'realtime_factor',
                                      schema.scalar(values, 'realtime_factor'), 0.0, 100.0, True),
         point_mass=PointMassParams.from_config(schema.section(values, 'point_mass.')),
+        wind=WindParams.from_config(schema.section(values, 'wind.'), section='plant.wind'),
+        helicopter_params=schema.scalar(values, 'helicopter_params'),
+        altitude=check_number('plant', 'initial_altitude',
+                              schema.scalar(values, 'initial_altitude'), 0.0, 10000.0),
         period_ns=period_ns(rate_hz),
     )
+    if cfg.fidelity == 'helicopter':
+        from .helicopter import load_params
+        load_params(cfg.helicopter_params)  # a missing or bad set is a ConfigError now
     try:
         PointMassPlant(cfg.point_mass).substeps(cfg.period_ns / NS_PER_S)
     except ValueError as exc:
@@ -78,6 +89,10 @@ def build(values, rate_hz):
     return cfg
 
 
+class PlantDiverged(NodeFailure):
+    """The model's state became invalid: the run stops with this one-line reason."""
+
+
 class PlantNode(SimNode):
     """Integrates the follower and drives sim time."""
 
@@ -86,7 +101,11 @@ class PlantNode(SimNode):
         cfg = build(self.declare_schema(SCHEMA), self.rate_hz)
         self.fidelity, self.duration = cfg.fidelity, cfg.duration
         self.realtime_factor, self.end_tick = cfg.realtime_factor, cfg.end_tick
-        self.model = PointMassPlant(cfg.point_mass, (cfg.north, cfg.east, 0.0), cfg.heading)
+        if cfg.fidelity == 'helicopter':
+            self.backend = HelicopterBackend(cfg.helicopter_params, cfg.wind, cfg.north,
+                                             cfg.east, cfg.altitude, cfg.heading)
+        else:
+            self.backend = PointMassBackend(cfg.point_mass, cfg.north, cfg.east, cfg.heading)
         self.dt = self.period_ns / NS_PER_S
         self._command = None  # last valid actuator command
         self._started = False
@@ -95,9 +114,11 @@ class PlantNode(SimNode):
 
         self._clock_pub = self.add_output('/clock', Clock)
         self._odom_pub = self.add_output('/follower/odom', Odometry)
+        self._rotor_pub = (self.add_output('/follower/rotor_state', JointState)
+                           if cfg.fidelity == 'helicopter' else None)
         self._status_pub = self.create_publisher(String, '/sim/status', LATCHED_QOS)
         self.add_input('/follower/actuators', JointState,
-                       lambda m: channels_from_joint_state(m, POINT_MASS_CHANNELS))
+                       lambda m: channels_from_joint_state(m, self.backend.channels))
         self.create_subscription(String, '/sim/start', self._on_start, LATCHED_QOS)
         self.start_schedule()
 
@@ -121,10 +142,11 @@ class PlantNode(SimNode):
 
     def _publish_state(self, t_ns):
         self._t_ns = t_ns
-        m = self.model
-        state = VehicleState(m.position_ned, m.velocity_ned,
-                             quat_from_euler(0.0, 0.0, m.heading), (0.0, 0.0, m.yaw_rate))
+        state = self.backend.vehicle_state()
         self._odom_pub.publish(odometry_from_state(t_ns, 'follower/base_link', state))
+        if self._rotor_pub is not None:
+            self._rotor_pub.publish(joint_state_from_channels(
+                t_ns, self.backend.rotor_state(), 'follower/base_link'))
         self._clock_pub.publish(Clock(clock=ns_to_stamp(t_ns)))
         if t_ns % NS_PER_S == 0:  # progress for the orchestrator, once per sim second
             self._status_pub.publish(String(data=f'running {t_ns / NS_PER_S:.0f}'))
@@ -135,12 +157,12 @@ class PlantNode(SimNode):
         if t_ns >= self.end_tick * self.period_ns:
             self._finish()
             return False
-        c = self._command
-        if c is None:  # nothing valid yet: hold position and heading
-            velocity, heading = (0.0, 0.0), self.model.heading
-        else:
-            velocity, heading = (c['velocity_north'], c['velocity_east']), c['heading']
-        self.model.step(velocity, heading, self.dt)
+        try:
+            self.backend.step(self._command or self.backend.hold_command(), self.dt)
+        except DivergenceError as exc:  # stop the run with one clear line; the bag is kept
+            self._status_pub.publish(String(data=f'failed {exc}'))
+            raise PlantDiverged(f'plant: the {self.fidelity} model diverged at t = '
+                                f'{t_ns / NS_PER_S:.2f} s: {exc}') from None
         self._publish_state(t_ns + self.period_ns)
         return True
 

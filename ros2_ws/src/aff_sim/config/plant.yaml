@@ -11,5 +11,18 @@ plant:
     initial_east: 0.0
     initial_heading_deg: 0.0
     realtime_factor: 1.0
+    helicopter_params: rmax
+    initial_altitude: 20.0
     point_mass: {velocity_time_constant: 2.0, max_accel: 3.0, heading_time_constant: 0.5, max_yaw_rate: 0.5236,
       substep: 0.002, altitude: 20.0}
+    wind:
+      steady_ned: [0.0, 0.0, 0.0]
+      turbulence: false
+      sigma_u: 1.0
+      sigma_v: 1.0
+      sigma_w: 0.5
+      length_u: 60.0
+      length_v: 30.0
+      length_w: 10.0
+      reference_airspeed: 10.0
+      seed: 0

@@ -250,9 +250,13 @@ class SimNode(Node):
         print('AFF_COUNTERS ' + json.dumps(counters), file=sys.stderr, flush=True)
 
 
+class NodeFailure(Exception):
+    """The node cannot go on (e.g. a diverged model): exit 1 with this one-line reason."""
+
+
 def run_node(node_factory, args=None):
     """
-    Run a node with the Jazzy main() pattern; a ConfigError exits 2 with one clear line.
+    Run a node with the Jazzy main() pattern; ConfigError exits 2, NodeFailure 1, one line.
 
     Ctrl-C and SIGTERM end the spin; the node's counters are reported on the way out.
     """
@@ -265,6 +269,9 @@ def run_node(node_factory, args=None):
     except ConfigError as exc:
         print(f'error: {exc}', file=sys.stderr, flush=True)
         code = 2
+    except NodeFailure as exc:
+        print(f'error: {exc}', file=sys.stderr, flush=True)
+        code = 1
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
