@@ -11,15 +11,25 @@ Outer loop (translational, NED):
     f_des = a_des - [0, 0, g], expressed in the heading frame q_c = q(0, 0, psi_c)  [Eq 17]
     tilt:  roll = asin(f_2 / |f|), pitch = atan2(-f_1, -f_3) (to first order the
            paper's d_phi = f_2 / f_sf, d_theta = -f_1 / f_sf), clipped to +-tilt_max [Eq 19]
-    q_des = q_c (x) q(roll, pitch, 0) (x) q_trim, q_trim the hover-trim roll/pitch
-           (so that the hover thrust axis, tilted by the tail-rotor side force, is level) [Eq 20]
+    q_des = q_c (x) q(roll, pitch, 0) (x) q_trim, q_trim the trim roll/pitch
+           (so that the trim thrust axis, tilted by the tail-rotor side force, is level) [Eq 20]
     collective = delta_c,trim + (f_des . n + g) / Z_dc, n the actual thrust axis     [Eq 18]
+
+Trim: A_hat, B_hat and Z_dc are the hover values (paper: "a linearization at hover"). The trim
+controls and attitude (delta_trim, q_trim) are interpolated in a trim schedule over forward speed
+(the reference model's velocity along psi_c), built from the plant's own trims. Without it the
+9 m/s pedal and cyclic trim changes (about -0.06 rad and +0.03) leave steady attitude errors of
+10-15 deg that only the NN integrates away (:attr:`JkPlantModel.schedule_speed`).
 
 Inner loop (attitude, body FRD):
     alpha_crm from the rate-limited quaternion reference model towards q_des, with
     w_c = C(q_des)^T [0, 0, psi_c'] (the commanded heading rate),
     alpha_pd = K_q q~(q_rm, q) + K_w (w_rm - w),  alpha_des = alpha_crm + alpha_pd - alpha_ad
     delta_m = delta_m,trim + B_hat^-1 (alpha_des - A_hat w)                          [Eqs 21-22]
+    Gains: roll/pitch reference model 5 rad/s, zeta 0.9; the roll/pitch PD has the same
+    stiffness and zeta 1.4 (the rotor's 0.2 s flap lag, which the quasi-static A_hat, B_hat
+    ignore, makes 3 rad/s / zeta 0.9 limit-cycle with the 1 rad/s outer loop in hover, and the
+    extra rate damping keeps a 2.9x pitch control-power error stable).
 
 Hedges (PCH, paper-notes §4.6), from a model of the servos (first-order lag, rate and
 position limits) driven by the limited commands:

@@ -204,3 +204,27 @@ def test_collective_saturation_does_not_wind_up_the_weights(params):
             assert run.position[-1, 2] == pytest.approx(-10.0, abs=0.2)
     assert peak[True] < 2.0
     assert peak[False] > 5.0 * peak[True]
+
+
+# ------------------------------------------------------------------ guidance-style command
+def test_eq23_command_from_hover_with_the_windup_guard(model, plant):
+    # Paper Eq. 23 as the guidance sends it: P_com = integral of V_com, psi = lambda_A, no
+    # acceleration feed-forward. V_com steps from 0 to 30 ft/s towards North-East at t = 1 s,
+    # and P_com starts 30 m ahead, so the 50 ft guard has to hold the error down at first.
+    lam = math.radians(45.0)
+    axis = np.array([math.cos(lam), math.sin(lam), 0.0])
+
+    def command(t, nav):
+        v = V_TURN if t >= 1.0 else 0.0
+        p = (30.0 + V_TURN * max(t - 1.0, 0.0)) * axis
+        return TrajectoryCommand(tuple(p), tuple(v * axis), heading=lam)
+
+    ap = JkAutopilot(JkParams(), plant)
+    run = simulate(ap, model, command, 30.0, trim(model).state)
+    guard = run.signals['guard_active']
+    assert guard[:100].all() and not guard[run.t > 20.0].any()
+    late = run.t > 22.0
+    speed = run.velocity[late] @ axis
+    assert np.abs(speed - V_TURN).max() < 0.2
+    assert np.abs(run.position[late] - run.position_cmd[late]).max() < 0.3
+    assert np.abs(np.angle(np.exp(1j * (run.euler[late, 2] - lam)))).max() < math.radians(2.0)
