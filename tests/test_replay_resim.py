@@ -154,3 +154,161 @@ def test_replay_bad_bags_exit_2(tmp_path):
         assert result.returncode == 2
         assert message in result.stderr
     assert processes_of(tmp_path) == []
+
+
+# --- resim ----------------------------------------------------------------------------------
+
+def copy_bag(src, dst, change=None, skip=(), metadata=True):
+    """Copy a bag message by message; ``change(topic, t_ns, cdr)`` may return new bytes."""
+    source = bag.open_bag(src)
+    meta = {k: v for k, v in source.mcap_metadata().items() if k in ('config', 'aff_sitl')}
+    with bag.BagWriter(dst, metadata=meta if metadata else None) as writer:
+        for topic, type_name in source.topics().items():
+            if topic not in skip:
+                writer.add_topic(topic, type_name)
+        for topic, _, log_ns, pub_ns, data in source.raw_messages():
+            if topic in skip:
+                continue
+            if change:
+                data = change(topic, log_ns, data) or data
+            writer.write(topic, data, log_ns, pub_ns)
+
+
+@pytest.mark.parametrize('nodes', ['guidance', 'guidance,autopilot', 'plant,navigation',
+                                   'plant,leader,los_sensor,navigation,guidance,autopilot'])
+def test_resim_with_the_same_code_and_config_is_bit_identical(recorded, nodes, tmp_path):
+    result = aff_sitl('resim', recorded, '--nodes', nodes, cwd=tmp_path)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert 'outputs are bit-identical to the recording' in result.stdout
+    counts = bag.message_counts(recorded)
+    outputs = [t for n in graph_nodes(nodes) for t in n.outputs]
+    for topic in outputs:  # every recorded output was re-produced, all identical
+        n = counts[topic]
+        assert f'{topic:<30}{n:>9}{n:>8}{n:>10}' in result.stdout
+    assert os.listdir(tmp_path) == []  # no bag without --set / --out
+    assert processes_of(tmp_path) == []
+
+
+def graph_nodes(names):
+    from aff_sim import graph
+    return [n for n in graph.NODES if n.name in names.split(',')]
+
+
+def test_resim_reports_the_first_divergence_field_and_values(recorded, tmp_path):
+    from rclpy.serialization import deserialize_message, serialize_message
+    from sensor_msgs.msg import JointState
+    tampered = tmp_path / 'tampered'
+    original = {}
+
+    def change(topic, t_ns, data):
+        if topic == '/follower/guidance/state' and t_ns in (2_000_000_000, 3_000_000_000):
+            msg = deserialize_message(data, JointState)
+            original[t_ns] = msg.position[msg.name.index('R_com')]
+            msg.position[msg.name.index('R_com')] += 0.25
+            return serialize_message(msg)
+        return None
+    copy_bag(recorded, tampered, change)
+    result = aff_sitl('resim', tampered, '--nodes', 'guidance', cwd=tmp_path)
+    assert result.returncode == 1, result.stdout + result.stderr
+    names = next(m for _, _, m in bag.read_messages(recorded, ['/follower/guidance/state'])).name
+    index = names.index('R_com')
+    r_com = original[2_000_000_000]
+    assert (f'first divergence: /follower/guidance/state at t = 2.000 s (message 100), field '
+            f'position[{index}] (R_com): recorded {r_com + 0.25!r}, re-run {r_com!r}'
+            in result.stdout)
+    n = bag.message_counts(recorded)['/follower/guidance/state']
+    assert f'{"/follower/guidance/state":<30}{n:>9}{n:>8}{n - 2:>10}' in result.stdout
+
+
+def test_resim_set_writes_a_new_bag_and_a_comparison(recorded, tmp_path):
+    out = tmp_path / 'alpha'
+    result = aff_sitl('resim', recorded, '--nodes', 'guidance', '--set', 'guidance.alpha=0.5',
+                      '--out', out)
+    assert result.returncode == 1, result.stderr  # the outputs differ from the recording
+    assert 'first divergence: /follower/guidance/state at t = 0.020 s' in result.stdout
+    assert f'new bag and resim.json: {out}' in result.stdout
+    with open(out / 'resim.json', encoding='utf-8') as f:
+        report = json.load(f)
+    assert report['overrides'] == ['guidance.alpha=0.5'] and not report['identical']
+    assert set(report['metrics']) == {'recorded', 'rerun'}
+    assert (report['metrics']['recorded']['final_range_ft']
+            == pytest.approx(json.load(open(recorded / 'summary.json'))['final_range_ft']))
+    new, old = bag.open_bag(out), bag.open_bag(recorded)
+    assert new.message_counts() == old.message_counts()
+    config = json.loads(new.mcap_metadata()['config']['guidance'])
+    assert config['alpha'] == 0.5
+    # Topics not re-run are copied unchanged; the re-run ones are the new outputs.
+    for topic in ('/follower/los', '/follower/nav/odom', '/follower/actuators'):
+        assert ([d for *_, d in new.raw_messages(topic)]
+                == [d for *_, d in old.raw_messages(topic)])
+    # The new bag is self-consistent: re-running it reproduces it bit for bit.
+    again = aff_sitl('resim', out, '--nodes', 'guidance', cwd=tmp_path)
+    assert again.returncode == 0, again.stdout + again.stderr
+    assert 'bit-identical' in again.stdout
+
+
+@pytest.mark.parametrize('case', ['unknown_node', 'set_not_rerun', 'set_unknown_param',
+                                  'set_schedule', 'set_bad_value', 'no_config', 'no_topic',
+                                  'missing', 'not_mcap'])
+def test_resim_bad_input_exits_2_and_writes_nothing(recorded, case, tmp_path):
+    path, args = recorded, ['--nodes', 'guidance']
+    expected = {
+        'unknown_node': "--nodes: 'pilot' is not a node of the graph",
+        'set_not_rerun': "node 'autopilot' is not re-run",
+        'set_unknown_param': 'guidance',
+        'set_schedule': 'rate_hz sets the recorded schedule',
+        'set_bad_value': 'alpha',
+        'no_config': 'no recorded configuration',
+        'no_topic': 'no messages on /follower/los (aff-sitl resim needs them)',
+        'missing': 'no such file or directory',
+        'not_mcap': 'not an MCAP file',
+    }[case]
+    if case == 'unknown_node':
+        args = ['--nodes', 'guidance,pilot']
+    elif case == 'set_not_rerun':
+        args += ['--set', 'autopilot.rate_hz=50']
+    elif case == 'set_unknown_param':
+        args += ['--set', 'guidance.no_such_gain=1']
+    elif case == 'set_schedule':
+        args += ['--set', 'guidance.rate_hz=25']
+    elif case == 'set_bad_value':
+        args += ['--set', 'guidance.alpha=-1']
+    elif case == 'no_config':
+        path = tmp_path / 'plain'
+        copy_bag(recorded, path, metadata=False)
+    elif case == 'no_topic':
+        path = tmp_path / 'no_los'
+        copy_bag(recorded, path, skip=('/follower/los',))
+    elif case == 'missing':
+        path = tmp_path / 'missing'
+    else:
+        path = tmp_path / 'x.mcap'
+        path.write_text('not a bag')
+    before = sorted(os.listdir(tmp_path))
+    result = aff_sitl('resim', path, *args, '--out', tmp_path / 'new', cwd=tmp_path)
+    assert result.returncode == 2, result.stdout + result.stderr
+    assert result.stderr.startswith('aff-sitl: error: ')
+    assert expected in result.stderr
+    assert sorted(os.listdir(tmp_path)) == before
+
+
+def test_resim_of_a_truncated_bag_compares_the_recovered_part(recorded, tmp_path):
+    src = bag.open_bag(recorded).mcap_path
+    data = src.read_bytes()
+    cut = tmp_path / 'cut.mcap'
+    cut.write_bytes(data[:len(data) // 2])
+    recovered = sum(bag.open_bag(cut).message_counts().values())
+    assert 0 < recovered < sum(bag.message_counts(recorded).values())
+    result = aff_sitl('resim', cut, '--nodes', 'guidance', cwd=tmp_path)
+    assert f'recovered {recovered} messages' in result.stderr
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert 'bit-identical' in result.stdout
+    # The comparison stops where the first played input or recorded output ends.
+    cutoff = min(max(log_ns for topic_, _, log_ns, _, _ in bag.open_bag(cut).raw_messages(t))
+                 for t in ('/follower/los', '/follower/nav/odom', '/follower/guidance/state',
+                           '/follower/guidance/command'))
+    assert f'comparing up to t = {cutoff * 1e-9:.2f} s' in result.stdout
+    compared = sum(1 for *_, log_ns, _, _ in bag.open_bag(cut).raw_messages(
+        '/follower/guidance/state') if log_ns <= cutoff)
+    assert f'{"/follower/guidance/state":<30}{compared:>9}{compared:>8}{compared:>10}' \
+        in result.stdout

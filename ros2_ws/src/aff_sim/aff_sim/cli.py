@@ -5,6 +5,7 @@
 ``aff-sitl demo``   the paper scenario in the three guidance modes (``make demo``);
 ``aff-sitl trim``   helicopter trim and hover modes;
 ``aff-sitl replay`` republish a bag on its original topics (as ``ros2 bag play``);
+``aff-sitl resim``  re-run nodes against a bag and compare their outputs with it;
 ``aff-sitl plot``   the paper's figures from one or several bags.
 
 Exit codes: 0 success, 1 the run failed (a node died, the graph stalled), 2 bad input
@@ -60,6 +61,9 @@ def _add_run_flags(parser, demo=False):
                         help='output directory (default runs/<timestamp>)')
     parser.add_argument('--domain-id', type=int, default=None, metavar='ID',
                         help='force this ROS_DOMAIN_ID (default: a free one, 1-101)')
+    parser.add_argument('--no-plot', action='store_true',
+                        help='do not draw the figures (default: <out>/figures, as aff-sitl '
+                             'plot)')
 
 
 def build_parser():
@@ -114,7 +118,44 @@ def build_parser():
                         help='ROS_DOMAIN_ID (default: the environment\'s, else 0)')
     replay.add_argument('--wait-for-subscribers', action='store_true',
                         help='start once every played topic has a subscriber')
+    resim = sub.add_parser('resim', help='re-run nodes against a bag, compare outputs',
+                           description='Re-run the chosen nodes (real nodes, lockstep) '
+                                       'against the inputs recorded in a bag and compare '
+                                       'their outputs with the recorded ones. Exit 0: '
+                                       'bit-identical; 1: they differ (the first '
+                                       'divergence is reported) or the re-run failed; 2: '
+                                       'bad input.')
+    resim.add_argument('bag', metavar='BAG', help='bag directory or .mcap file')
+    resim.add_argument('--nodes', required=True, metavar='NODE[,NODE...]',
+                       help='nodes to re-run: ' + ', '.join(
+                           ('plant', 'leader', 'los_sensor', 'navigation', 'guidance',
+                            'autopilot')))
+    resim.add_argument('--set', action='append', default=[], metavar='NODE.PARAM=VALUE',
+                       help='override a parameter of a re-run node (repeatable); writes a '
+                            'new bag and resim.json')
+    resim.add_argument('--out', metavar='DIR',
+                       help='write the new bag here (default with --set: '
+                            'runs/<timestamp>-resim; without: no bag)')
     return parser
+
+
+def resim_main(args):
+    """``aff-sitl resim``: 0 identical, 1 divergent or failed, 2 bad input."""
+    from . import baginput, orchestrator, resim
+    try:
+        result = resim.resim(args.bag, args.nodes, args.set, args.out,
+                             command=' '.join(sys.argv))
+    except baginput.BadInput as exc:
+        print(f'aff-sitl: error: {exc}', file=sys.stderr)
+        return EXIT_USAGE
+    except orchestrator.RunFailed as exc:
+        print(f'aff-sitl: re-run failed: {exc}', file=sys.stderr)
+        return EXIT_FAILED
+    except KeyboardInterrupt:
+        print('\naff-sitl: resim interrupted', file=sys.stderr)
+        return EXIT_INTERRUPTED
+    print(resim.format_report(result))
+    return 0 if result['identical'] else EXIT_FAILED
 
 
 def replay_main(args):
@@ -197,7 +238,20 @@ def run_one(args, scenario, guidance, out_dir, label):
     report = summary.summarize(out_dir, result)
     summary.write(out_dir, report)
     print(summary.format_table(report, label))
+    if not args.no_plot:
+        _draw([out_dir], os.path.join(out_dir, 'figures'))
     return 0, report
+
+
+def _draw(bags, out):
+    """Draw the figures of a finished run; a plotting problem only warns."""
+    from . import plot
+    try:
+        plot.make_figures(bags, out)
+    except Exception as exc:  # noqa: B902 -- the run itself succeeded
+        print(f'aff-sitl: warning: no figures ({exc})', file=sys.stderr)
+        return False
+    return True
 
 
 def main(argv=None):
@@ -207,14 +261,16 @@ def main(argv=None):
         from .helicopter.cli import trim_main
         return trim_main(argv[1:])
     args = build_parser().parse_args(argv)
-    if args.command in ('plot', 'replay'):
-        return {'plot': plot_main, 'replay': replay_main}[args.command](args)
+    if args.command in ('plot', 'replay', 'resim'):
+        return {'plot': plot_main, 'replay': replay_main,
+                'resim': resim_main}[args.command](args)
     out = args.out or os.path.join('runs', _timestamp())
     if args.command == 'run':
         label = f'{os.path.basename(os.path.normpath(out))}'
         code, _ = run_one(args, args.scenario, args.guidance, out, label)
         if code == 0:
-            print(f'bag, summary and logs: {out}')
+            print(f'bag, summary and logs: {out}'
+                  + ('' if args.no_plot else f'; figures: {out}/figures'))
         return code
     reports = {}
     for guidance in ('adaptive', 'proportional', 'acceleration'):
@@ -226,6 +282,10 @@ def main(argv=None):
     from . import summary
     print(summary.format_comparison(reports))
     print(f'bags, summaries and logs: {out}/{{adaptive,proportional,acceleration}}')
+    if not args.no_plot and _draw([os.path.join(out, g) for g in reports],
+                                  os.path.join(out, 'figures')):
+        print(f'figures (PNG, SVG): {out}/figures (the three modes overlaid; Figs. 8-12) and '
+              f'{out}/<mode>/figures')
     return 0
 
 

@@ -9,6 +9,8 @@ Figures (PNG and SVG, feet by default, ``units='si'`` for metres; angles in degr
     fig12_panels_<label>      the bag's guidance mode (proportional 9, adaptive 10,
                               acceleration 12; other modes: panels_<label>)
     fig11_nn_output           the NN output V_ad with the leader's velocity along the LOS
+                              (velocity-law bags; the acceleration law's V_ad is an
+                              acceleration and is left out)
     compare_panels            several bags: range, range error, heading and attitudes
                               overlaid with a legend (the three guidance modes on a page)
 
@@ -26,6 +28,7 @@ import matplotlib.pyplot as plt  # noqa: E402 -- the backend must be chosen firs
 import numpy as np  # noqa: E402
 
 from aff_common.units import FT  # noqa: E402
+from aff_guidance.params import GuidanceParams  # noqa: E402
 
 from . import baginput, summary  # noqa: E402
 
@@ -67,9 +70,9 @@ def load_runs(paths, labels=None, stream=None):
         except ValueError as exc:
             raise baginput.BadInput(str(exc)) from None
         config = opened.mcap_metadata().get('config', {})
-        try:
-            mode = json.loads(config.get('guidance', '{}')).get('mode')
-        except ValueError:
+        try:  # a recorded guidance configuration without 'mode' ran the default law
+            mode = json.loads(config['guidance']).get('mode', GuidanceParams.mode)
+        except (KeyError, ValueError):
             mode = None
         p = Path(path)
         label = labels[i] if labels else (p.name if p.is_dir() else p.stem)
@@ -231,8 +234,8 @@ def fig_nn_output(runs, units):
     drawn = []
     for i, run in enumerate(runs):
         s = run.series
-        if 'sig_V_ad' not in s:
-            continue
+        if 'sig_V_ad' not in s or run.mode == 'acceleration':
+            continue  # the acceleration law's V_ad is an acceleration [m/s^2]: not Fig. 11
         color = _COLORS[i % len(_COLORS)]
         ax.plot(s['t'], s['sig_V_ad'] / scale, color=color, lw=1.4,
                 label=f'V_ad NN output ({run.label})')
