@@ -229,3 +229,16 @@ def test_config_errors(mapping, words):
         JkParams.from_config(mapping)
     for word in words:
         assert word in str(err.value)
+
+
+def test_weights_stay_within_their_bounds(plant, hover):
+    # A vehicle that never moves (hedge off): the error grows and the weights with it,
+    # until the norm projection holds them at the bound.
+    ap = JkAutopilot(JkParams(hedge=False, nn_w_max=0.5, nn_v_max=0.2), plant)
+    nav = hover_nav(hover)
+    peak_w = peak_v = 0.0
+    for k in range(1000):
+        ap.step(0.01 * k, 0.01, TrajectoryCommand((10.0, 0.0, -5.0), (0, 0, 0)), nav)
+        peak_w, peak_v = max(peak_w, ap.nn.w_norm), max(peak_v, ap.nn.v_norm)
+    assert peak_w == pytest.approx(0.5) and peak_v == pytest.approx(0.2)
+    assert peak_w <= 0.5 + 1e-12 and peak_v <= 0.2 + 1e-12
