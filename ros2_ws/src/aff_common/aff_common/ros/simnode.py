@@ -27,8 +27,10 @@ are ready, so no sample is lost to discovery.
 """
 
 from collections import Counter
+import cProfile
 import dataclasses
 import json
+import os
 import sys
 import time
 
@@ -263,8 +265,12 @@ def run_node(node_factory, args=None):
     rclpy.init(args=args)
     node = None
     code = 0
+    profile_dir = os.environ.get('AFF_PROFILE_DIR')  # developers: cProfile each node
+    profiler = cProfile.Profile() if profile_dir else None
     try:
         node = node_factory()
+        if profiler:
+            profiler.enable()
         rclpy.spin(node)
     except ConfigError as exc:
         print(f'error: {exc}', file=sys.stderr, flush=True)
@@ -275,6 +281,9 @@ def run_node(node_factory, args=None):
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        if profiler:
+            profiler.disable()
+            profiler.dump_stats(os.path.join(profile_dir, f'{node.get_name()}.prof'))
         if node is not None:
             node.report_counters()
             node.destroy_node()
