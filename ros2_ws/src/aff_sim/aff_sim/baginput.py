@@ -68,11 +68,17 @@ def open_input(path, needed_topics=(), command='', stream=sys.stderr):
         stream.write(f'aff-sitl: warning: {mcap_file} is truncated (no MCAP summary, the '
                      f'recorder did not finish); recovered {total} messages up to '
                      f't = {end_ns * 1e-9:.2f} s, using them\n')
-    missing = [t for t in needed_topics if not counts.get(t)]
+    require_topics(opened, needed_topics, path, command)
+    return opened
+
+
+def require_topics(opened, topics, path, command=''):
+    """Raise BadInput naming the topics of ``topics`` without a message in the bag."""
+    counts = opened.message_counts()
+    missing = [t for t in topics if not counts.get(t)]
     if missing:
         what = f' (aff-sitl {command} needs them)' if command else ''
         raise BadInput(f'{path}: no messages on {", ".join(missing)}{what}')
-    return opened
 
 
 def check_output_dir(out_dir):

@@ -105,21 +105,29 @@ def _coerce(recorded, key, value):
     return value
 
 
-def make_plan(config, nodes, overrides):
+def make_plan(config, nodes, overrides, recorded_topics):
     """
     Build the Plan from the recorded ``config`` (``{node: params}``) and the overrides.
 
-    The handshake counts are those of the re-run: each output is read by the re-run
-    nodes that consume it and by the collector. Raises BadInput for a configuration the
-    node's own checks reject.
+    A node's outputs are those of the graph table and those its recorded handshake names
+    (a plant variant may publish more); the ones in ``recorded_topics`` are collected and
+    compared. The handshake counts are those of the re-run: the re-run nodes that read
+    an output, plus the collector. Raises BadInput for a configuration the node's own
+    checks reject.
     """
     from .runconfig import _schemas
-    outputs = [t for n in nodes for t in n.outputs]
+    node_outputs = {}
+    for node in nodes:
+        recorded = [item.partition('=')[0] for item in
+                    config.get(node.name, {}).get('expected_subscribers', [])]
+        node_outputs[node.name] = list(dict.fromkeys(list(node.outputs) + recorded))
+    produced = {t for topics in node_outputs.values() for t in topics}
+    outputs = [t for n in nodes for t in node_outputs[n.name] if t in recorded_topics]
     consumers = {}
     for node in nodes:
         for topic in node.inputs:
             consumers[topic] = consumers.get(topic, 0) + 1
-    played = sorted(t for t in consumers if t not in outputs)
+    played = sorted(t for t in consumers if t not in produced)
     params = {}
     schemas = _schemas()
     for node in nodes:
@@ -132,14 +140,15 @@ def make_plan(config, nodes, overrides):
             raise baginput.BadInput('the bag was recorded in realtime mode; resim re-runs '
                                     'lockstep bags only (realtime is not reproducible)')
         values['expected_subscribers'] = [
-            f'{t}={1 + sum(t in other.inputs for other in nodes)}' for t in node.outputs]
+            f'{t}={int(t in outputs) + consumers.get(t, 0)}' for t in node_outputs[node.name]]
         schema, build = schemas[node.name]
         check = {k: tuple(v) if isinstance(v, list) else v for k, v in values.items()}
         try:
             schema.check_keys(check)
             build(check, values.get('rate_hz', node.default_rate_hz))
         except ConfigError as exc:
-            raise baginput.BadInput(f'--set: {exc}') from None
+            where = '--set' if overrides.get(node.name) else 'the recorded configuration'
+            raise baginput.BadInput(f'{where}: {exc}') from None
         params[node.name] = {k: list(v) if isinstance(v, tuple) else v
                              for k, v in values.items()}
     return Plan(nodes, params, played, outputs, consumers)
@@ -397,9 +406,7 @@ def resim(path, node_names, overrides=(), out_dir=None, command='', stream=sys.s
     """
     nodes = parse_nodes(node_names)
     sets = parse_overrides(overrides, nodes)
-    outputs = [t for n in nodes for t in n.outputs]
-    needed = sorted({t for n in nodes for t in n.inputs} | set(outputs))  # played, compared
-    opened = baginput.open_input(path, needed, 'resim')
+    opened = baginput.open_input(path, (), 'resim')
     raw_config = opened.mcap_metadata().get('config')
     if not raw_config:
         raise baginput.BadInput(f'{path}: no recorded configuration (MCAP metadata '
@@ -409,7 +416,8 @@ def resim(path, node_names, overrides=(), out_dir=None, command='', stream=sys.s
     except ValueError as exc:
         raise baginput.BadInput(f'{path}: the recorded configuration is not JSON ({exc})') \
             from None
-    plan = make_plan(config, nodes, sets)
+    plan = make_plan(config, nodes, sets, set(opened.topics()))
+    baginput.require_topics(opened, plan.played + plan.outputs, path, 'resim')
     counts = opened.message_counts()
     plan.expected = {t: counts.get(t, 0) for t in plan.outputs}
     if out_dir is None and sets:
