@@ -6,33 +6,57 @@ Ticks at its rate (default 100 Hz) on ``/follower/nav/odom`` (same tick) and
 real computer's one-sample delay, which also lets guidance and autopilot run in
 parallel) and publishes ``/follower/actuators`` (sensor_msgs/JointState).
 
-Fidelity ``point_mass``: the tracking law of :mod:`aff_autopilot.point_mass_tracker`,
-channels ``velocity_north`` [m/s], ``velocity_east`` [m/s], ``heading`` [rad, from North,
-clockwise]. Before the first command it holds: zero velocity, current heading. A
-rejected command (NaN/Inf) keeps the last valid one. The helicopter autopilot comes in a
-later issue behind the same topics.
+``fidelity`` selects the law, matching the plant:
+
+* ``point_mass``: the tracking law of :mod:`aff_autopilot.point_mass_tracker`; channels
+  ``velocity_north``, ``velocity_east`` [m/s], ``heading`` [rad, from North, clockwise].
+* ``helicopter``: the Johnson-Kannan adaptive autopilot of
+  :mod:`aff_autopilot.jk_autopilot` (dynamic inversion, reference models, PD, 18-5-7 NN,
+  PCH); its inversion model is computed at start-up from the linearisation of the
+  helicopter parameter set ``helicopter_params`` at hover trim, never typed in. Channels
+  ``collective`` [rad], ``lateral_cyclic``, ``longitudinal_cyclic`` [-1..1], ``pedal``
+  [rad]. It also publishes ``/follower/autopilot/state`` (JointState: pseudo-controls,
+  hedges, NN outputs and weight norms, SI; ``_x/_y/_z`` = NED for accelerations, FRD for
+  angular accelerations).
+
+Before the first command it holds (point mass: zero velocity, current heading;
+helicopter: the current position and heading). A rejected command (NaN/Inf) keeps the
+last valid one.
 """
 
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
+from aff_common.config import check_choice
 from aff_common.ros.conversions import (command_from_trajectory, joint_state_from_channels,
                                         state_from_odometry)
-from aff_common.ros.simnode import SimNode, run_node
+from aff_common.ros.simnode import NS_PER_S, run_node, SimNode
 from aff_common.schema import NodeSchema
 
+from .jk_autopilot import JkParams
 from .point_mass_tracker import PointMassTracker, TrackerParams
 
+FIDELITIES = ('point_mass', 'helicopter')
+_SIGNALS = ('a_crm', 'a_pd', 'a_ad', 'a_des', 'a_h', 'alpha_crm', 'alpha_pd', 'alpha_ad',
+            'alpha_des', 'alpha_h')
 
 SCHEMA = NodeSchema('autopilot', {
+    'fidelity': ('point_mass', 'plant the law is for: ' + ', '.join(FIDELITIES)),
     'command_rate_hz': (50.0, 'rate of the guidance command [Hz]'),
-}, {'': TrackerParams})
+    'helicopter_params': ('rmax', 'helicopter: parameter set of the inversion model'),
+}, {'': TrackerParams, 'jk.': JkParams})
 
 
 def build(values):
-    """Validate the autopilot parameters; return TrackerParams (raises ConfigError)."""
-    return TrackerParams.from_config(SCHEMA.section(values, ''))
+    """Validate the autopilot parameters; return (fidelity, TrackerParams, JkParams)."""
+    fidelity = check_choice('autopilot', 'fidelity', SCHEMA.scalar(values, 'fidelity'),
+                            FIDELITIES)
+    if fidelity == 'helicopter':
+        from aff_sim.helicopter import load_params
+        load_params(SCHEMA.scalar(values, 'helicopter_params'))
+    return (fidelity, TrackerParams.from_config(SCHEMA.section(values, '')),
+            JkParams.from_config(SCHEMA.section(values, 'jk.')))
 
 
 class AutopilotNode(SimNode):
@@ -41,12 +65,21 @@ class AutopilotNode(SimNode):
     def __init__(self, **kwargs):
         super().__init__('autopilot', 100.0, **kwargs)
         values = self.declare_schema(SCHEMA)
-        self.tracker = PointMassTracker(build(values))
-        command_rate = SCHEMA.scalar(values, 'command_rate_hz')
+        self.fidelity, tracker, jk = build(values)
+        self.dt = self.period_ns / NS_PER_S
+        if self.fidelity == 'helicopter':
+            from aff_sim.helicopter import HelicopterModel, load_params
+            from .jk_autopilot import JkAutopilot, JkPlantModel
+            model = HelicopterModel(load_params(SCHEMA.scalar(values, 'helicopter_params')))
+            self.jk = JkAutopilot(jk, JkPlantModel.from_helicopter(model))
+            self._state_pub = self.add_output('/follower/autopilot/state', JointState)
+        else:
+            self.tracker = PointMassTracker(tracker)
         self._command = None
         self._pub = self.add_output('/follower/actuators', JointState)
         self.add_input('/follower/guidance/command', MultiDOFJointTrajectory,
-                       command_from_trajectory, 'previous', command_rate)
+                       command_from_trajectory, 'previous',
+                       SCHEMA.scalar(values, 'command_rate_hz'))
         self.add_input('/follower/nav/odom', Odometry, state_from_odometry)
         self.start_schedule()
 
@@ -60,6 +93,13 @@ class AutopilotNode(SimNode):
             return
         if inputs['/follower/guidance/command'] is not None:
             self._command = inputs['/follower/guidance/command']
+        if self.fidelity == 'helicopter':
+            channels = self._helicopter(t_ns, nav)
+        else:
+            channels = self._point_mass(nav)
+        self._pub.publish(joint_state_from_channels(t_ns, channels))
+
+    def _point_mass(self, nav):
         c = self._command
         if c is None:
             velocity, heading = (0.0, 0.0), nav.heading
@@ -67,10 +107,33 @@ class AutopilotNode(SimNode):
             velocity, heading = self.tracker.step(
                 c.position_ned[:2], c.velocity_ned[:2], c.heading,
                 nav.position_ned[:2], nav.velocity_ned[:2], nav.heading)
-        self._pub.publish(joint_state_from_channels(t_ns, {
-            'velocity_north': velocity[0], 'velocity_east': velocity[1], 'heading': heading}))
+        return {'velocity_north': velocity[0], 'velocity_east': velocity[1],
+                'heading': heading}
+
+    def _helicopter(self, t_ns, nav):
+        from .jk_autopilot import TrajectoryCommand
+        if self._command is None:  # hold where we are until guidance speaks
+            if self._hold is None:
+                self._hold = TrajectoryCommand(nav.position_ned.copy(), (0.0, 0.0, 0.0),
+                                               heading=nav.heading)
+            command = self._hold
+        else:
+            c = self._command
+            command = TrajectoryCommand(c.position_ned, c.velocity_ned, c.accel_ned, c.heading)
+        self.jk.step(t_ns / NS_PER_S, self.dt, command, nav)
+        signals = {}
+        for name in _SIGNALS:
+            for axis, value in zip('xyz', self.jk.signals[name]):
+                signals[f'{name}_{axis}'] = value
+        signals['nn_w_norm'] = self.jk.signals['nn_w_norm']
+        signals['nn_v_norm'] = self.jk.signals['nn_v_norm']
+        signals['roll_des'] = self.jk.signals['roll_des']
+        signals['pitch_des'] = self.jk.signals['pitch_des']
+        self._state_pub.publish(joint_state_from_channels(t_ns, signals))
+        return self.jk.command_dict()
 
     _last_nav = None
+    _hold = None
 
 
 def main(args=None):

@@ -16,6 +16,7 @@ import argparse
 import datetime
 import json
 import os
+import signal
 import sys
 
 from aff_common.config import ConfigError
@@ -41,9 +42,10 @@ def _add_run_flags(parser, demo=False):
                             help='guidance law: adaptive (paper, NN + PCH; default), '
                                  'proportional (no NN, Fig. 9), acceleration (Ref. [10], '
                                  'Fig. 12)')
-    parser.add_argument('--plant', default=None, choices=('point_mass',),
+    parser.add_argument('--plant', default=None, choices=('point_mass', 'helicopter'),
                         help='follower fidelity: point_mass (the paper\'s guidance-design '
-                             'model; the 6-DOF helicopter is not yet available)')
+                             'model, default) or helicopter (6-DOF R-Max-class model flown by '
+                             'the adaptive Johnson-Kannan autopilot)')
     parser.add_argument('--mode', default='lockstep', choices=('lockstep', 'realtime'),
                         help='lockstep: deterministic, as fast as the graph goes (default); '
                              'realtime: paced by the wall clock')
@@ -117,7 +119,8 @@ def build_parser():
     replay.add_argument('--domain-id', type=int, metavar='ID',
                         help='ROS_DOMAIN_ID (default: the environment\'s, else 0)')
     replay.add_argument('--wait-for-subscribers', action='store_true',
-                        help='start once every played topic has a subscriber')
+                        help="start once every played topic (and the player's own /clock) "
+                             "has a subscriber")
     resim = sub.add_parser('resim', help='re-run nodes against a bag, compare outputs',
                            description='Re-run the chosen nodes (real nodes, lockstep) '
                                        'against the inputs recorded in a bag and compare '
@@ -161,6 +164,10 @@ def resim_main(args):
 def replay_main(args):
     """``aff-sitl replay``: exit 0, 2 on bad input (nothing published), 130 on Ctrl-C."""
     from . import baginput, replay
+
+    def stop(*_):
+        raise KeyboardInterrupt
+    signal.signal(signal.SIGTERM, stop)  # as Ctrl-C: end after the message being sent
     try:
         sent = replay.play(args.bag, rate=args.rate, topics=args.topics, exclude=args.exclude,
                            start=args.start, end=args.end, loop=args.loop,

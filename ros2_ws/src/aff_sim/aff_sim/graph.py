@@ -16,9 +16,20 @@ TOPIC_TYPES = {
     '/follower/guidance/command': 'trajectory_msgs/msg/MultiDOFJointTrajectory',
     '/follower/guidance/state': 'sensor_msgs/msg/JointState',
     '/follower/actuators': 'sensor_msgs/msg/JointState',
+    '/follower/rotor_state': 'sensor_msgs/msg/JointState',
+    '/follower/autopilot/state': 'sensor_msgs/msg/JointState',
     '/sim/status': 'std_msgs/msg/String',
 }
 """Every topic the graph records, with its type."""
+
+HELICOPTER_ONLY = ('/follower/rotor_state', '/follower/autopilot/state')
+"""Topics that only the helicopter fidelity publishes."""
+
+
+def recorded_topics(fidelity):
+    """Return ``{topic: type}`` of what a run with this plant fidelity publishes."""
+    return {t: ty for t, ty in TOPIC_TYPES.items()
+            if fidelity == 'helicopter' or t not in HELICOPTER_ONLY}
 
 
 class NodeSpec:
@@ -33,7 +44,8 @@ class NodeSpec:
 
 
 NODES = [
-    NodeSpec('plant', 'aff_sim.plant_node', 100.0, ['/clock', '/follower/odom'],
+    NodeSpec('plant', 'aff_sim.plant_node', 100.0,
+             ['/clock', '/follower/odom', '/follower/rotor_state'],
              {'/follower/actuators': 'same'}),
     NodeSpec('leader', 'aff_sim.leader_node', 50.0, ['/leader/odom'], {'/clock': 'same'}),
     NodeSpec('los_sensor', 'aff_sensors.los_sensor_node', 50.0, ['/follower/los'],
@@ -43,7 +55,8 @@ NODES = [
     NodeSpec('guidance', 'aff_guidance.guidance_node', 50.0,
              ['/follower/guidance/command', '/follower/guidance/state'],
              {'/follower/los': 'latest', '/follower/nav/odom': 'same'}),
-    NodeSpec('autopilot', 'aff_autopilot.autopilot_node', 100.0, ['/follower/actuators'],
+    NodeSpec('autopilot', 'aff_autopilot.autopilot_node', 100.0,
+             ['/follower/actuators', '/follower/autopilot/state'],
              {'/follower/guidance/command': 'previous', '/follower/nav/odom': 'same'}),
 ]
 RECORDER = NodeSpec('recorder', 'aff_sim.recorder_node', 0.0, [], {})

@@ -280,7 +280,7 @@ def run_graph(run_config, out_dir, label='run', metadata=None, domain_id=None,
 
     recorder_params = {'recorder': {'ros__parameters': {
         'output_dir': os.path.abspath(out_dir),
-        'topics': [f'{t}:{ty}' for t, ty in graph.TOPIC_TYPES.items()],
+        'topics': [f'{t}:{ty}' for t, ty in graph.recorded_topics(run_config.fidelity).items()],
         'discover_all': False,
         'metadata_json': json.dumps(metadata or {}),
         # Lockstep: the bag is complete only with every topic's last tick in it.

@@ -19,7 +19,7 @@ from aff_common.ros.simnode import period_ns
 from . import graph
 
 TIME_MODES = ('lockstep', 'realtime')
-PLANTS = ('point_mass',)
+PLANTS = ('point_mass', 'helicopter')
 GUIDANCE_MODES = ('adaptive', 'proportional', 'acceleration')
 
 
@@ -94,6 +94,7 @@ class RunConfig:
 
     def __init__(self, params, rates, time_mode, seed):
         self.params = params
+        self.fidelity = params['plant'].get('fidelity', 'point_mass')
         self.rates = rates
         self.time_mode = time_mode
         self.seed = seed
@@ -123,6 +124,14 @@ def resolve(config_file=None, scenario=None, plant=None, guidance=None, time_mod
         params['plant']['duration'] = float(duration)
     if realtime_factor is not None:
         params['plant']['realtime_factor'] = float(realtime_factor)
+    # The autopilot's law and inversion model follow the plant unless the file says more.
+    fidelity = params['plant'].get('fidelity', 'point_mass')
+    params['autopilot'].setdefault('fidelity', fidelity)
+    if 'helicopter_params' in params['plant']:
+        params['autopilot'].setdefault('helicopter_params', params['plant']['helicopter_params'])
+    if params['autopilot']['fidelity'] != fidelity:
+        raise ConfigError(f'autopilot.fidelity: {params["autopilot"]["fidelity"]!r} cannot fly '
+                          f'the {fidelity!r} plant; leave it unset or set {fidelity!r}')
     params['los_sensor'].setdefault('seed', 2 * seed + 1)
     params['navigation'].setdefault('seed', 2 * seed + 2)
 
