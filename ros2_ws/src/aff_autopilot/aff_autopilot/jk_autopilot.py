@@ -381,7 +381,8 @@ class NavState:
 
 def _vector(name, value, n):
     v = np.asarray(value, dtype=float).reshape(-1)
-    if v.shape[0] != n or not np.all(np.isfinite(v)):
+    # The sum is finite only if every element is (cheaper than np.all(np.isfinite(v))).
+    if v.shape[0] != n or not math.isfinite(float(v.sum())):
         raise ValueError(f'{name}: expected {n} finite numbers, got {v.tolist()!r}')
     return v
 
@@ -488,7 +489,7 @@ class JkAutopilot:
         v = _vector('nav_state.velocity_ned', nav.velocity_ned, 3)
         q = _vector('nav_state.quaternion', nav.quaternion, 4)
         w = _vector('nav_state.rates_frd', nav.rates_frd, 3)
-        n = float(np.linalg.norm(q))
+        n = math.sqrt(float(q @ q))
         if not 0.5 < n < 1.5:
             raise ValueError(f'nav_state.quaternion: not a unit quaternion (norm {n:.3g})')
         return p, v, q / n, w
@@ -563,7 +564,7 @@ class JkAutopilot:
 
         # Wind-up guard on the integrated position command.
         err = p_c - p
-        norm = float(np.linalg.norm(err))
+        norm = math.sqrt(float(err @ err))
         guard = norm > prm.max_position_error
         if guard:
             p_c = p + err * (prm.max_position_error / norm)
@@ -584,7 +585,7 @@ class JkAutopilot:
         f_des = a_des - g_vec
         q_c = quat_from_euler(0.0, 0.0, psi_c)
         f_h = quat_to_dcm(q_c).T @ f_des
-        f_norm = max(float(np.linalg.norm(f_h)), 1e-6)
+        f_norm = max(math.sqrt(float(f_h @ f_h)), 1e-6)
         roll_des = math.asin(min(max(f_h[1] / f_norm, -1.0), 1.0))
         pitch_des = math.atan2(-f_h[0], -f_h[2])
         roll_des = min(max(roll_des, -prm.tilt_max), prm.tilt_max)

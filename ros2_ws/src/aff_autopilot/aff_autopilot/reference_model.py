@@ -45,7 +45,7 @@ def quat_error(q1, q2):
 def quat_integrate(q, rates, dt):
     """Return ``q (x) exp(rates dt / 2)``: ``q`` advanced by body rates [rad/s] over ``dt`` [s]."""
     rates = np.asarray(rates, dtype=float)
-    angle = float(np.linalg.norm(rates)) * dt
+    angle = math.sqrt(float(rates @ rates)) * dt
     if angle < 1e-12:
         return np.asarray(q, dtype=float).copy()
     axis = rates * (dt / angle)
@@ -55,7 +55,7 @@ def quat_integrate(q, rates, dt):
 
 def _clip_norm(v, limit):
     """Return ``v`` scaled down so that its norm is at most ``limit``."""
-    n = float(np.linalg.norm(v))
+    n = math.sqrt(float(v @ v))
     return v * (limit / n) if n > limit else v
 
 
