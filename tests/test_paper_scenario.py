@@ -20,13 +20,14 @@ from aff_sim.graph import TOPIC_TYPES
 from conftest import aff_sitl, processes_of
 
 MODES = ('adaptive', 'proportional', 'acceleration')
+pytestmark = pytest.mark.timeout(3600)  # the module fixture runs three 200 s scenarios
 
 
 @pytest.fixture(scope='module')
 def demo(tmp_path_factory):
     """Run ``aff-sitl demo`` once; return (out dir, completed process, summaries)."""
     out = tmp_path_factory.mktemp('demo')
-    done = aff_sitl('demo', '--out', out, timeout=1500)
+    done = aff_sitl('demo', '--out', out, timeout=3000)
     assert done.returncode == 0, done.stderr[-3000:]
     summaries = {}
     for mode in MODES:

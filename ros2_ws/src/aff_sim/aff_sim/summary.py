@@ -12,7 +12,7 @@ import os
 
 import numpy as np
 
-from aff_common.frames import quat_to_euler, quat_enu_flu_to_ned_frd
+from aff_common.frames import wrap_angle, quat_to_euler, quat_enu_flu_to_ned_frd
 from aff_common.ros.conversions import stamp_to_ns
 from aff_common.units import FT
 
@@ -26,6 +26,10 @@ FINAL_WINDOW_S = 20.0
 """The last seconds of the run, with the leader at rest."""
 TURN_TAIL_S = 5.0
 """A turn's error window extends this far past the end of the turn."""
+ATTITUDE_AFTER_S = 15.0
+"""Bank and pitch limits apply after the initial transient (paper §V: the large initial offset)."""
+TURN_ENTRY_S = 5.0
+"""The heading may lag lambda_A for this long after a turn starts (paper-notes 6.3)."""
 
 
 def _euler(msg):
@@ -124,6 +128,12 @@ def summarize(bag_dir, run_result=None):
     nn_mask = (t >= NN_WINDOW_S[0]) & (t <= NN_WINDOW_S[1])
     settled = t > SETTLE_S
     final = t >= t[-1] - FINAL_WINDOW_S
+    late = t > ATTITUDE_AFTER_S
+    entering = np.zeros_like(t, dtype=bool)
+    for start, _, kind in segments:
+        if kind == 'turn':
+            entering |= (t >= start) & (t < start + TURN_ENTRY_S)
+    heading_error = np.degrees(np.abs(wrap_angle(s['follower_heading'] - s['lambda'])))
     report = {
         'duration_s': float(t[-1]),
         'guidance_ticks': int(t.size),
@@ -139,6 +149,11 @@ def summarize(bag_dir, run_result=None):
             (s['sig_V_ad'][nn_mask] - los_velocity[nn_mask]) ** 2))) / FT
         if 'sig_V_ad' in s and nn_mask.any() else None,
         'turn_peak_errors': turns,
+        'max_abs_roll_deg_after_15s': float(np.degrees(np.max(np.abs(s['follower_roll'][late])))),
+        'max_abs_pitch_deg_after_15s': float(np.degrees(np.max(np.abs(
+            s['follower_pitch'][late])))),
+        'max_heading_error_deg_outside_turn_entries': float(np.max(heading_error[
+            late & ~entering])),
         'final_range_ft': float(s['R'][-1]) / FT,
         'final_range_m': float(s['R'][-1]),
         'max_weight_norm': float(np.nanmax(s['sig_W_norm'])) if 'sig_W_norm' in s else None,
