@@ -412,7 +412,8 @@ class JkAutopilot:
         ``a_pd``, ``a_ad``, ``a_des``, ``a_hat``, ``a_h``, ``alpha_crm``, ``alpha_pd``,
         ``alpha_ad``, ``alpha_des``, ``alpha_h``, ``p_rm``, ``v_rm``, ``q_rm``, ``w_rm``,
         ``q_des``, ``roll_des``, ``pitch_des`` [rad], ``u_des`` (before limits), ``u``,
-        ``u_hat`` (servo-model positions), ``nn_w_norm``, ``nn_v_norm``, ``guard_active``.
+        ``u_hat`` (servo-model positions), ``u_trim`` (scheduled trim), ``nn_w_norm``,
+        ``nn_v_norm``, ``guard_active``.
     initialised : bool
         False until the first :meth:`step` or :meth:`reset`.
 
@@ -504,11 +505,12 @@ class JkAutopilot:
         self.u_hat = np.clip(self.u_hat + move, plant.lower, plant.upper)
         return self.u_hat
 
-    def _nn_input(self, v_body, w):
+    def _nn_input(self, v_body, w, q):
+        """Return the 18 NN inputs (bias, scaled v_B, w, q and the previous pseudo-controls)."""
         p = self.params
         nu = self._nu_prev
         return np.concatenate((
-            [1.0], v_body / p.nn_velocity_scale, w / p.nn_rate_scale, self._q_input,
+            [1.0], v_body / p.nn_velocity_scale, w / p.nn_rate_scale, q,
             nu[0:3] / p.nn_accel_scale, nu[3:6] / p.nn_alpha_scale, nu[6:7]))
 
     # ---------------------------------------------------------------- step
@@ -557,8 +559,7 @@ class JkAutopilot:
         g_vec = np.array([0.0, 0.0, G0])
 
         # NN (input built with the previous step's pseudo-controls).
-        self._q_input = q
-        x_nn = self._nn_input(c_bn.T @ v, w)
+        x_nn = self._nn_input(c_bn.T @ v, w, q)
         y_nn = self.nn.output(x_nn) if prm.nn_enabled else np.zeros(NN_OUTPUTS)
         a_ad, alpha_ad = y_nn[0:3], y_nn[3:6]
 
@@ -637,7 +638,7 @@ class JkAutopilot:
             'q_rm': arm.quaternion.copy(), 'w_rm': arm.rates.copy(), 'q_des': q_des,
             'roll_des': roll_des, 'pitch_des': pitch_des, 'u_des': u_des, 'u': u,
             'u_hat': u_hat.copy(), 'nn_w_norm': self.nn.w_norm, 'nn_v_norm': self.nn.v_norm,
-            'guard_active': guard,
+            'guard_active': guard, 'u_trim': np.array(trim_u, dtype=float),
         }
         return u
 

@@ -45,7 +45,8 @@ def test_quat_error_is_the_rotation_vector_in_the_second_body_frame():
     # The short way round: -q is the same attitude.
     np.testing.assert_allclose(quat_error(-q1, q2), quat_error(q1, q2), atol=1e-12)
     # Heading 179 deg to -179 deg is a 2 deg turn to the right, not 358 deg to the left.
-    e = quat_error(quat_from_euler(0, 0, math.radians(-179)), quat_from_euler(0, 0, math.radians(179)))
+    e = quat_error(quat_from_euler(0, 0, math.radians(-179)),
+                   quat_from_euler(0, 0, math.radians(179)))
     assert e[2] == pytest.approx(2 * math.sin(math.radians(1.0)), abs=1e-9)
 
 
