@@ -10,6 +10,7 @@ with a comparison summary. Bad input exits 2 and writes nothing.
 
 import json
 import os
+import signal
 import subprocess
 import time
 
@@ -121,6 +122,50 @@ def test_replay_delivers_the_recorded_payloads_in_order(recorded, subset):
     if subset == 'window':
         # 1.0 s .. 2.5 s at 50 Hz, both ends included
         assert len(expected['/follower/guidance/state']) == 76
+
+
+def test_replay_loop_repeats_the_window_until_interrupted(recorded):
+    topic = '/follower/guidance/state'
+    expected = _recorded_payloads(recorded, [topic], end=1.0)[topic]
+    assert len(expected) == 51
+    listener, proc = _replay_and_listen(recorded, [topic], '--rate', 10, '--topics', topic,
+                                        '--end', 1.0, '--loop')
+    try:
+        deadline = time.monotonic() + 300.0
+        while len(listener.received[topic]) < 3 * len(expected):
+            assert time.monotonic() < deadline and proc.poll() is None, proc.poll()
+            listener.executor.spin_once(timeout_sec=0.05)
+        proc.send_signal(signal.SIGINT)
+        _, stderr = proc.communicate(timeout=60)
+    finally:
+        listener.close()
+    assert proc.returncode == 130, stderr
+    got = [bytes(d) for d in listener.received[topic]]
+    assert got[:3 * len(expected)] == expected * 3
+
+
+def test_replay_publishes_its_own_clock_when_the_bag_clock_is_not_played(recorded):
+    from rosgraph_msgs.msg import Clock
+    from rclpy.serialization import deserialize_message
+    from aff_sim import replay
+    qos = replay.recorded_qos(bag.open_bag(recorded))
+    listener = RawListener({'/clock': 'rosgraph_msgs/msg/Clock',
+                            '/leader/odom': 'nav_msgs/msg/Odometry'}, qos)
+    try:
+        proc = subprocess.Popen(
+            AFF_SITL + ['replay', str(recorded), '--domain-id', str(listener.lease.domain_id),
+                        '--wait-for-subscribers', '--topics', '/leader/odom', '--clock', '50',
+                        '--rate', '10', '--end', '2'],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+            stdin=subprocess.DEVNULL)
+        listener.spin_until(lambda: listener.counts() == {'/clock': 101, '/leader/odom': 101},
+                            proc)
+        proc.communicate()
+    finally:
+        listener.close()
+    stamps = [deserialize_message(d, Clock).clock for d in listener.received['/clock']]
+    assert [s.sec * 1_000_000_000 + s.nanosec for s in stamps] == [
+        k * 20_000_000 for k in range(101)]  # the bag time on a 50 Hz grid, 0 .. 2 s
 
 
 def test_replay_offers_the_recorded_qos(recorded):
@@ -312,3 +357,27 @@ def test_resim_of_a_truncated_bag_compares_the_recovered_part(recorded, tmp_path
         '/follower/guidance/state') if log_ns <= cutoff)
     assert f'{"/follower/guidance/state":<30}{compared:>9}{compared:>8}{compared:>10}' \
         in result.stdout
+
+
+def test_resim_alpha_study_gives_the_proportional_offset_v_over_alpha(tmp_path):
+    """Closed loop on the recorded leader: the no-NN range offset is V_L / alpha (Fig. 9)."""
+    import numpy as np
+    from aff_common.units import FT
+    from aff_sim import summary
+    run = tmp_path / 'proportional'
+    result = aff_sitl('run', '--duration', 40, '--guidance', 'proportional', '--no-plot',
+                      '--out', run)
+    assert result.returncode == 0, result.stderr
+    study = tmp_path / 'alpha_0.5'
+    result = aff_sitl('resim', run, '--nodes', 'plant,los_sensor,navigation,guidance,autopilot',
+                      '--set', 'guidance.alpha=0.5', '--out', study)
+    assert result.returncode == 1, result.stderr  # a different law: outputs differ
+    v_leader = 30.0  # [ft/s] from t = 20 s; 12 s later the offset has settled
+    for path, alpha in ((run, 0.25), (study, 0.5)):
+        s = summary.load_series(path)
+        window = (s['t'] >= 32.0) & (s['t'] <= 40.0)
+        offset = np.mean(s['R'][window] - s['sig_R_com'][window]) / FT
+        assert offset == pytest.approx(v_leader / alpha, abs=3.0), (path, offset)
+    with open(study / 'resim.json', encoding='utf-8') as f:
+        metrics = json.load(f)['metrics']
+    assert metrics['rerun']['final_range_ft'] != metrics['recorded']['final_range_ft']

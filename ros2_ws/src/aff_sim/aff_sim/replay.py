@@ -175,10 +175,11 @@ def play(path, rate=1.0, topics=None, exclude=None, start=None, end=None, loop=F
     sent = 0
     try:
         if wait_for_subscribers:
+            waiting = dict(pubs, **({'/clock': clock_pub} if clock_pub else {}))
             deadline = time.monotonic() + WAIT_SUBSCRIBERS_TIMEOUT_S
-            while any(p.get_subscription_count() < 1 for p in pubs.values()):
+            while any(p.get_subscription_count() < 1 for p in waiting.values()):
                 if time.monotonic() > deadline:
-                    lonely = [t for t, p in pubs.items() if p.get_subscription_count() < 1]
+                    lonely = [t for t, p in waiting.items() if p.get_subscription_count() < 1]
                     raise baginput.BadInput(f'no subscriber within '
                                             f'{WAIT_SUBSCRIBERS_TIMEOUT_S:.0f} s on: '
                                             + ', '.join(lonely))
@@ -188,7 +189,7 @@ def play(path, rate=1.0, topics=None, exclude=None, start=None, end=None, loop=F
         while True:
             origin_ns, wall0 = first[1], time.monotonic()
             next_clock = origin_ns if clock_pub else None
-            t_ns = origin_ns
+            t_ns, lap_sent = origin_ns, 0
             for topic, t_ns, data in window():
                 due = wall0 + (t_ns - origin_ns) / NS_PER_S / rate
                 while True:
@@ -202,8 +203,9 @@ def play(path, rate=1.0, topics=None, exclude=None, start=None, end=None, loop=F
                 _sleep_until(due)
                 pubs[topic].publish(data)
                 sent += 1
-                progress.update(t_ns, sent, lap)
-            progress.update(t_ns, sent, lap, force=True)
+                lap_sent += 1
+                progress.update(t_ns, lap_sent, lap)
+            progress.update(t_ns, lap_sent, lap, force=True)
             if not loop:
                 break
             lap += 1
