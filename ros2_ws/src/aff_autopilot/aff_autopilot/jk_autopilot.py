@@ -9,6 +9,7 @@ Outer loop (translational, NED):
     a_crm from the acceleration-limited reference model (:mod:`.reference_model`),
     a_pd = R_p (p_rm - p) + R_d (v_rm - v),  a_des = a_crm + a_pd - a_ad            [Eq 16]
     f_des = a_des - [0, 0, g], expressed in the heading frame q_c = q(0, 0, psi_c)  [Eq 17]
+           (psi_c limited to +-heading_error_max around the attitude reference model's)
     tilt:  roll = asin(f_2 / |f|), pitch = atan2(-f_1, -f_3) (to first order the
            paper's d_phi = f_2 / f_sf, d_theta = -f_1 / f_sf), clipped to +-tilt_max [Eq 19]
     q_des = q_c (x) q(roll, pitch, 0) (x) q_trim, q_trim the trim roll/pitch
@@ -56,7 +57,8 @@ import typing
 import numpy as np
 
 from aff_common.config import ConfigError, dataclass_from_config
-from aff_common.frames import quat_from_euler, quat_multiply, quat_to_dcm, quat_to_euler
+from aff_common.frames import (quat_from_euler, quat_multiply, quat_to_dcm, quat_to_euler,
+                               wrap_angle)
 from aff_common.nn import lyapunov_p, ShlNetwork
 from aff_common.units import G0
 
@@ -99,6 +101,10 @@ class JkParams:
         Reference-model body-rate limits [rad/s].
     tilt_max : float
         Limit of the commanded roll and pitch corrections [rad].
+    heading_error_max : float
+        Largest heading lead of the desired attitude over the attitude reference model [rad]
+        (large heading changes are fed in at this lead, so their rate is about
+        K_q / K_w times it, 0.7 rad/s by default).
     max_position_error : float
         Wind-up guard: largest |p_c - p| passed on [m] (15.24 m = 50 ft).
     hedge : bool
@@ -137,6 +143,7 @@ class JkParams:
     rate_max_roll_pitch: float = 1.05
     rate_max_yaw: float = 1.05
     tilt_max: float = 0.436
+    heading_error_max: float = 0.5
     max_position_error: float = 15.24
     hedge: bool = True
     nn_enabled: bool = True
@@ -165,6 +172,7 @@ class JkParams:
             'inner_zeta_roll_pitch': (0.3, 3.0, False), 'inner_zeta_yaw': (0.3, 3.0, False),
             'pd_scale': (0.0, 5.0, False), 'tilt_max': (0.0, 1.0, True),
             'inner_pd_zeta_roll_pitch': (0.0, 3.0, False),
+            'heading_error_max': (0.0, math.pi, True),
             'nn_gamma_w': nonneg, 'nn_gamma_v': nonneg, 'nn_kappa': nonneg,
         })
         params = dataclass_from_config(cls, section, mapping, ranges)
@@ -584,7 +592,13 @@ class JkAutopilot:
         a_pd = self.r_p * e_p + self.r_d * e_v
         a_des = a_crm + a_pd - a_ad
         f_des = a_des - g_vec
-        q_c = quat_from_euler(0.0, 0.0, psi_c)
+        # Heading of the desired attitude: psi_c, but at most heading_error_max ahead of the
+        # reference model, so that q~(q_des, q_rm) stays a small-angle error in which tilt and
+        # yaw separate (a 180 deg heading change otherwise tilts the rotor the wrong way).
+        psi_rm = float(quat_to_euler(self.inner_rm.quaternion)[2])
+        lead = float(wrap_angle(psi_c - psi_rm))
+        lead = min(max(lead, -prm.heading_error_max), prm.heading_error_max)
+        q_c = quat_from_euler(0.0, 0.0, psi_rm + lead)
         f_h = quat_to_dcm(q_c).T @ f_des
         f_norm = max(math.sqrt(float(f_h @ f_h)), 1e-6)
         roll_des = math.asin(min(max(f_h[1] / f_norm, -1.0), 1.0))

@@ -228,3 +228,19 @@ def test_eq23_command_from_hover_with_the_windup_guard(model, plant):
     assert np.abs(speed - V_TURN).max() < 0.2
     assert np.abs(run.position[late] - run.position_cmd[late]).max() < 0.3
     assert np.abs(np.angle(np.exp(1j * (run.euler[late, 2] - lam)))).max() < math.radians(2.0)
+
+
+@pytest.mark.parametrize('heading_deg', [179.0, -179.0])
+def test_pirouette_in_hover_holds_position(model, plant, heading_deg):
+    # A near-180 deg heading command turns the short way at the limited lead, without tilting
+    # the rotor the wrong way (tilt and yaw stay separable in the quaternion error).
+    psi = math.radians(heading_deg)
+    cmd = TrajectoryCommand((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), heading=psi)
+    ap = JkAutopilot(JkParams(), plant)
+    run = simulate(ap, model, lambda t, nav: cmd, 10.0, trim(model).state)
+    yaw_rate = run.state[:, 12]
+    assert np.sign(yaw_rate[np.argmax(np.abs(yaw_rate))]) == math.copysign(1.0, heading_deg)
+    assert np.abs(yaw_rate).max() < 0.75
+    assert np.abs(run.position).max() < 0.3
+    late = run.t > 7.0
+    assert np.abs(np.angle(np.exp(1j * (run.euler[late, 2] - psi)))).max() < math.radians(1.0)
