@@ -76,7 +76,7 @@ class SimResult:
         return (self.t >= t0) & (self.t < t1)
 
 
-def simulate(autopilot, model, command_fn, duration, x0, dt=0.01, reset=True):
+def simulate(autopilot, model, command_fn, duration, x0, dt=0.01, reset=True, nav_fn=None):
     """
     Fly ``autopilot`` against ``model`` for ``duration`` seconds.
 
@@ -97,6 +97,10 @@ def simulate(autopilot, model, command_fn, duration, x0, dt=0.01, reset=True):
     reset : bool
         Call ``autopilot.reset(nav, actuators=x0[15:19])`` first (reference models start at
         the vehicle state, the servo model at the servo positions).
+    nav_fn : callable, optional
+        ``nav_fn(t, nav) -> nav``: turns the truth into what the autopilot sees (noise, bias,
+        delay). ``None`` gives the autopilot the truth. The recorded ``position`` and
+        ``velocity`` are always the truth.
 
     Returns
     -------
@@ -111,14 +115,16 @@ def simulate(autopilot, model, command_fn, duration, x0, dt=0.01, reset=True):
     x = np.array(x0, dtype=float)
     n = int(round(duration / dt))
     if reset:
-        autopilot.reset(nav_from_state(x), actuators=x[15:19])
+        nav = nav_from_state(x)
+        autopilot.reset(nav if nav_fn is None else nav_fn(0.0, nav), actuators=x[15:19])
     rows = {k: [] for k in ('t', 'state', 'velocity', 'euler', 'pc', 'vc', 'hc', 'u')}
     sig = []
     for k in range(n):
         t = k * dt
         nav = nav_from_state(x)
-        cmd = command_fn(t, nav)
-        u = autopilot.step(t, dt, cmd, nav)
+        seen = nav if nav_fn is None else nav_fn(t, nav)
+        cmd = command_fn(t, seen)
+        u = autopilot.step(t, dt, cmd, seen)
         rows['t'].append(t)
         rows['state'].append(x)
         rows['velocity'].append(nav.velocity_ned)

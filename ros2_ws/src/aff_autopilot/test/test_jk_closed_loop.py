@@ -244,3 +244,15 @@ def test_pirouette_in_hover_holds_position(model, plant, heading_deg):
     assert np.abs(run.position).max() < 0.3
     late = run.t > 7.0
     assert np.abs(np.angle(np.exp(1j * (run.euler[late, 2] - psi)))).max() < math.radians(1.0)
+
+
+def test_simulate_flies_on_what_nav_fn_shows(model, plant):
+    # A navigation bias of 1 m North: the autopilot holds the *seen* position, so the truth
+    # settles 1 m South of the command.
+    def biased(t, nav):
+        return dataclasses.replace(nav, position_ned=nav.position_ned + np.array([1.0, 0, 0]))
+
+    ap = JkAutopilot(JkParams(), plant)
+    run = simulate(ap, model, hold((0.0, 0.0, 0.0)), 15.0, trim(model).state, nav_fn=biased)
+    np.testing.assert_allclose(run.position[-1], [-1.0, 0.0, 0.0], atol=0.05)
+    np.testing.assert_allclose(run.position_cmd[-1], 0.0)
