@@ -102,17 +102,17 @@ def build_parser():
                                         'and QoS, paced by the recorded times (as ros2 bag '
                                         'play), in the ROS_DOMAIN_ID of the environment.')
     replay.add_argument('bag', metavar='BAG', help='bag directory or .mcap file')
-    replay.add_argument('--rate', type=float, default=1.0, metavar='X',
+    replay.add_argument('-r', '--rate', type=float, default=1.0, metavar='X',
                         help='playback speed: recorded time / X (default 1)')
     replay.add_argument('--topics', nargs='+', metavar='TOPIC',
                         help='play only these topics (default: all)')
-    replay.add_argument('--exclude', nargs='+', metavar='TOPIC',
+    replay.add_argument('--exclude', '--exclude-topics', nargs='+', metavar='TOPIC',
                         help='do not play these topics')
     replay.add_argument('--start', type=float, metavar='SEC',
                         help='skip messages before this bag time [s]')
     replay.add_argument('--end', type=float, metavar='SEC',
                         help='stop after this bag time [s]')
-    replay.add_argument('--loop', action='store_true', help='play again and again (Ctrl-C)')
+    replay.add_argument('-l', '--loop', action='store_true', help='play again and again (Ctrl-C)')
     replay.add_argument('--clock', type=float, default=100.0, metavar='HZ',
                         help='if /clock is not played from the bag, publish the bag time '
                              'on /clock at this rate (default 100; 0: off)')
