@@ -256,3 +256,22 @@ def test_simulate_flies_on_what_nav_fn_shows(model, plant):
     run = simulate(ap, model, hold((0.0, 0.0, 0.0)), 15.0, trim(model).state, nav_fn=biased)
     np.testing.assert_allclose(run.position[-1], [-1.0, 0.0, 0.0], atol=0.05)
     np.testing.assert_allclose(run.position_cmd[-1], 0.0)
+
+
+def test_sideways_flight_at_30_ft_s_with_the_nose_north(model, plant):
+    # Guidance variant (a) of paper-notes §4.8 can fly off the nose: 30 ft/s due East, heading
+    # North. The trim schedule sees no forward speed, so the NN has to learn the fin and
+    # tail-rotor trim (without it the nose weathervanes ~50 deg and the error is metres).
+    east = np.array([0.0, 1.0, 0.0])
+
+    def command(t, nav):
+        ramp = min(t / 5.0, 1.0)
+        along = 0.5 * V_TURN * t * t / 5.0 if t < 5.0 else V_TURN * (t - 2.5)
+        return TrajectoryCommand(tuple(along * east), tuple(ramp * V_TURN * east),
+                                 tuple((V_TURN / 5.0 if t < 5.0 else 0.0) * east), 0.0)
+
+    ap = JkAutopilot(JkParams(), plant)
+    run = simulate(ap, model, command, 30.0, trim(model).state)
+    late = run.t > 15.0
+    assert rms(run.position[late] - run.position_cmd[late]) < 0.1
+    assert np.abs(run.euler[late, 2]).max() < math.radians(2.0)
