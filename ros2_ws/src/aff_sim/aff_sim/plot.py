@@ -60,6 +60,7 @@ def load_runs(paths, labels=None, stream=None):
 
     Raises :class:`aff_sim.baginput.BadInput` before anything is drawn if one bag is
     unusable. Labels default to the bag directory's name, made unique.
+
     """
     runs = []
     for i, path in enumerate(paths):
@@ -258,6 +259,7 @@ def make_figures(paths, out_dir, units='ft', labels=None, formats=FORMATS, strea
     lines read back from the drawn figures (x in [s] or the length unit, y in the
     figure's units). Raises BadInput (nothing written) if a bag is unusable, ValueError
     for unknown ``units``.
+
     """
     if units not in UNITS:
         raise ValueError(f'units: {units!r} is not allowed; choose one of: ft, si')

@@ -37,6 +37,7 @@ def select_topics(available, topics=None, exclude=None):
     Return the played topics (sorted): ``topics`` (all if None) minus ``exclude``.
 
     Raises BadInput for a name that is not in the bag, or when nothing is left.
+
     """
     for name in list(topics or []) + list(exclude or []):
         if name not in available:
@@ -54,6 +55,7 @@ def recorded_qos(opened):
     Return ``{topic: QoSProfile}`` from the bag's offered QoS (metadata.yaml).
 
     Topics without recorded offers get reliable, volatile, keep-all.
+
     """
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     offers = {}
@@ -123,6 +125,7 @@ def play(path, rate=1.0, topics=None, exclude=None, start=None, end=None, loop=F
     Raises BadInput (before anything is published) for an unusable bag, an unknown
     topic, an empty time window or a bad rate. KeyboardInterrupt stops the playback
     after the message being sent.
+
     """
     if not rate > 0 or not math.isfinite(rate):
         raise baginput.BadInput(f'--rate: must be a number > 0, got {rate}')

@@ -70,6 +70,7 @@ def parse_overrides(items, nodes):
 
     Raises BadInput for a bad form, a node that is not re-run, or a schedule parameter.
     Ints given for float parameters become floats, lists become tuples as in runconfig.
+
     """
     rerun = {n.name for n in nodes}
     overrides = {}
@@ -114,6 +115,7 @@ def make_plan(config, nodes, overrides, recorded_topics):
     compared. The handshake counts are those of the re-run: the re-run nodes that read
     an output, plus the collector. Raises BadInput for a configuration the node's own
     checks reject.
+
     """
     from .runconfig import _schemas
     node_outputs = {}
@@ -173,6 +175,7 @@ def first_difference(a, b, path=''):
 
     None if they are equal. Sequences are compared element by element (a length
     difference is reported on the field, with both lengths).
+
     """
     fields = _fields(a)
     if fields is not None:
@@ -209,6 +212,7 @@ def compare(recorded, rerun, types):
 
     Returns ``(per_topic, first)``: per topic the counts and identical payloads, and
     the first divergence over all topics (the earliest stamp) as a dict, or None.
+
     """
     from rclpy.serialization import deserialize_message
     per_topic, candidates = {}, []
@@ -283,6 +287,7 @@ def rerun(opened, plan, types, log_dir, stream=sys.stdout):
 
     Returns ``{topic: [(stamp_ns, cdr)]}``. Raises RunFailed if a node dies or the graph
     does not connect.
+
     """
     param_dir = os.path.join(log_dir, 'params')
     os.makedirs(param_dir, exist_ok=True)
@@ -403,6 +408,7 @@ def resim(path, node_names, overrides=(), out_dir=None, command='', stream=sys.s
     first divergence), ``first_divergence`` and, when a bag was written, ``out_dir``
     and ``metrics`` (recorded vs re-run). Raises BadInput before anything starts or is
     written; RunFailed if the re-run fails.
+
     """
     nodes = parse_nodes(node_names)
     sets = parse_overrides(overrides, nodes)

@@ -90,6 +90,10 @@ def _stats(x):
             'max_abs': float(np.max(np.abs(x)))}
 
 
+def _max_abs_or_none(x):
+    return float(np.max(np.abs(x))) if x.size else None
+
+
 def _both_units(stats):
     if stats is None:
         return None
@@ -149,11 +153,12 @@ def summarize(bag_dir, run_result=None):
             (s['sig_V_ad'][nn_mask] - los_velocity[nn_mask]) ** 2))) / FT
         if 'sig_V_ad' in s and nn_mask.any() else None,
         'turn_peak_errors': turns,
-        'max_abs_roll_deg_after_15s': float(np.degrees(np.max(np.abs(s['follower_roll'][late])))),
-        'max_abs_pitch_deg_after_15s': float(np.degrees(np.max(np.abs(
-            s['follower_pitch'][late])))),
-        'max_heading_error_deg_outside_turn_entries': float(np.max(heading_error[
-            late & ~entering])),
+        # None when the run is too short to have these windows (aff-sitl run --duration 4).
+        'max_abs_roll_deg_after_15s': _max_abs_or_none(np.degrees(s['follower_roll'][late])),
+        'max_abs_pitch_deg_after_15s': _max_abs_or_none(np.degrees(
+            s['follower_pitch'][late])),
+        'max_heading_error_deg_outside_turn_entries': _max_abs_or_none(heading_error[
+            late & ~entering]),
         'final_range_ft': float(s['R'][-1]) / FT,
         'final_range_m': float(s['R'][-1]),
         'max_weight_norm': float(np.nanmax(s['sig_W_norm'])) if 'sig_W_norm' in s else None,
