@@ -12,6 +12,7 @@ import json
 import os
 import signal
 import subprocess
+import tempfile
 import time
 
 import pytest
@@ -198,7 +199,7 @@ def test_replay_bad_bags_exit_2(tmp_path):
         result = aff_sitl('replay', path)
         assert result.returncode == 2
         assert message in result.stderr
-    assert processes_of(tmp_path) == []
+        assert 'messages published' not in result.stdout
 
 
 # --- resim ----------------------------------------------------------------------------------
@@ -228,10 +229,14 @@ def test_resim_with_the_same_code_and_config_is_bit_identical(recorded, nodes, t
     counts = bag.message_counts(recorded)
     outputs = [t for n in graph_nodes(nodes) for t in n.outputs]
     for topic in outputs:  # every recorded output was re-produced, all identical
-        n = counts[topic]
-        assert f'{topic:<30}{n:>9}{n:>8}{n:>10}' in result.stdout
+        if topic in counts:
+            n = counts[topic]
+            assert f'{topic:<30}{n:>9}{n:>8}{n:>10}' in result.stdout
+        else:  # helicopter-only outputs: a point-mass run neither records nor compares them
+            assert topic not in result.stdout
     assert os.listdir(tmp_path) == []  # no bag without --set / --out
-    assert processes_of(tmp_path) == []
+    # The re-run nodes (logs in a temporary aff-resim-* directory) are all gone.
+    assert processes_of(os.path.join(tempfile.gettempdir(), 'aff-resim-')) == []
 
 
 def graph_nodes(names):
