@@ -11,11 +11,11 @@ import pytest
 from rosbags.rosbag2 import Reader
 
 from aff_sim.bag import open_bag
-from aff_sim.graph import TOPIC_TYPES
+from aff_sim.graph import recorded_topics
 
 from conftest import aff_sitl, processes_of
 
-DATA_TOPICS = [t for t in TOPIC_TYPES if t != '/sim/status']
+DATA_TOPICS = [t for t in recorded_topics('point_mass') if t != '/sim/status']
 
 NOISY = """
 los_sensor:

@@ -15,7 +15,7 @@ import pytest
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import get_typestore, Stores
 
-from aff_sim.graph import TOPIC_TYPES
+from aff_sim.graph import recorded_topics
 
 from conftest import aff_sitl, processes_of
 
@@ -82,7 +82,7 @@ def test_bags_are_read_by_independent_readers(demo):
     typestore = get_typestore(Stores.ROS2_JAZZY)
     with Reader(bag_dir) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
-        assert set(TOPIC_TYPES) <= set(counts)
+        assert set(recorded_topics('point_mass')) == set(counts)
         assert counts['/clock'] == 20001 and counts['/follower/guidance/command'] == 10001
         first = {}
         for conn, _, raw in reader.messages():
@@ -96,7 +96,7 @@ def test_bags_are_read_by_independent_readers(demo):
         for _, channel, _, msg in reader.iter_decoded_messages():
             decoded.setdefault(channel.topic, msg)
         metadata = {m.name: m.metadata for m in reader.iter_metadata()}
-    assert set(TOPIC_TYPES) <= set(decoded)
+    assert set(recorded_topics('point_mass')) == set(decoded)
     assert decoded['/follower/guidance/command'].joint_names == ['follower']
     assert json.loads(metadata['config']['guidance'])['mode'] == 'adaptive'
     assert metadata['aff_sitl']['seed'] == '0'
