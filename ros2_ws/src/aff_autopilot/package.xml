@@ -3,13 +3,14 @@
 <package format="3">
   <name>aff_autopilot</name>
   <version>0.1.0</version>
-  <description>Autopilot: trajectory tracking for the point-mass plant (helicopter autopilot later).</description>
+  <description>Autopilots: point-mass trajectory tracker and the Johnson-Kannan adaptive helicopter autopilot.</description>
   <maintainer email="aff-sitl@example.org">AFF SITL developers</maintainer>
   <license>Apache-2.0</license>
 
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>aff_common</exec_depend>
+  <exec_depend>aff_sim</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
