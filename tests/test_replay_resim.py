@@ -386,3 +386,35 @@ def test_resim_alpha_study_gives_the_proportional_offset_v_over_alpha(tmp_path):
     with open(study / 'resim.json', encoding='utf-8') as f:
         metrics = json.load(f)['metrics']
     assert metrics['rerun']['final_range_ft'] != metrics['recorded']['final_range_ft']
+
+
+def test_run_draws_its_figures_by_default(recorded):
+    names = sorted(os.listdir(recorded / 'figures'))
+    assert names == sorted(f'{n}.{e}' for n in ('fig08_trajectory', 'fig10_panels_run',
+                                                'fig11_nn_output') for e in ('png', 'svg'))
+
+
+def test_resim_of_a_helicopter_bag_compares_its_extra_outputs(tmp_path):
+    run = tmp_path / 'heli'
+    result = aff_sitl('run', '--duration', 1, '--plant', 'helicopter', '--no-plot',
+                      '--out', run)
+    assert result.returncode == 0, result.stderr
+    counts = bag.message_counts(run)
+    assert counts['/follower/rotor_state'] == counts['/follower/autopilot/state'] == 101
+    result = aff_sitl('resim', run, '--nodes',
+                      'plant,leader,los_sensor,navigation,guidance,autopilot', cwd=tmp_path)
+    assert result.returncode == 0, result.stdout + result.stderr
+    for topic in ('/follower/rotor_state', '/follower/autopilot/state'):
+        assert f'{topic:<30}{101:>9}{101:>8}{101:>10}' in result.stdout
+
+
+def test_replay_topic_selection_includes_then_excludes():
+    from aff_sim import baginput, replay
+    available = {'/clock', '/leader/odom', '/follower/odom'}
+    assert replay.select_topics(available) == ['/clock', '/follower/odom', '/leader/odom']
+    assert replay.select_topics(available, exclude=['/clock']) == ['/follower/odom',
+                                                                   '/leader/odom']
+    assert replay.select_topics(available, ['/clock', '/leader/odom'],
+                                ['/leader/odom']) == ['/clock']
+    with pytest.raises(baginput.BadInput, match='no topic left to play'):
+        replay.select_topics(available, ['/clock'], ['/clock'])
