@@ -28,6 +28,8 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	@$(PY) bench/bench_rtf.py
+	@$(PY) bench/bench_rtf.py --plant helicopter
+	@$(PY) bench/bench_helicopter.py
 
 clean:
 	rm -rf $(VENV) runs build install log

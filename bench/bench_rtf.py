@@ -1,12 +1,13 @@
 """
 Benchmark (not a test): real-time factor of the paper scenario, node graph vs. cores alone.
 
-Runs the paper scenario (adaptive guidance, point-mass plant) twice on this machine:
+Runs the paper scenario (adaptive guidance; point-mass plant, or ``--plant helicopter``)
+twice on this machine:
 (1) the full ROS 2 node graph in lockstep through ``aff-sitl run`` (seven processes,
 recorded to MCAP), and (2) the same closed loop, same schedule, in one process from the
 ROS-free cores (``aff_sim.offline``): the floor that the middleware adds to. Prints both
 real-time factors and their ratio. Usage: ``make bench`` or
-``.venv/bin/python bench/bench_rtf.py [--duration 200]``.
+``.venv/bin/python bench/bench_rtf.py [--duration 200] [--plant helicopter]``.
 """
 
 import argparse
@@ -22,13 +23,16 @@ def main():
     """Run both and print the figures."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--duration', type=float, default=200.0, help='simulated time [s]')
+    parser.add_argument('--plant', choices=('point_mass', 'helicopter'), default='point_mass',
+                        help='follower fidelity (default point_mass)')
     args = parser.parse_args()
 
-    from aff_sim.offline import run_offline
-    print(f'[bench] cores alone, one process: {args.duration:.0f} s of the paper scenario ...',
-          flush=True)
+    from aff_sim.offline import run_offline, run_offline_helicopter
+    loop = run_offline_helicopter if args.plant == 'helicopter' else run_offline
+    print(f'[bench] cores alone, one process: {args.duration:.0f} s of the paper scenario, '
+          f'{args.plant} ...', flush=True)
     wall, cpu = time.perf_counter(), time.process_time()
-    run_offline(duration=args.duration)
+    loop(duration=args.duration)
     wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
     floor = args.duration / wall
 
@@ -36,8 +40,8 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         out = os.path.join(tmp, 'run')
         done = subprocess.run([sys.executable, '-m', 'aff_sim.cli', 'run', '--duration',
-                               str(args.duration), '--out', out], capture_output=True,
-                              text=True)
+                               str(args.duration), '--plant', args.plant, '--out', out,
+                               '--no-plot'], capture_output=True, text=True)
         if done.returncode:
             sys.exit(f'graph run failed:\n{done.stderr}')
         with open(os.path.join(out, 'summary.json'), encoding='utf-8') as f:

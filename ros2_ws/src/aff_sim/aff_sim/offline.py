@@ -211,3 +211,66 @@ def run_offline(guidance=None, plant=None, tracker=None, los=None, navigation=No
         velocity_cmd=rec['vc'], accel_cmd=rec['ac'], heading_cmd=rec['hc'],
         los_range=rec['lr'], los_azimuth=rec['la'], true_range=rec['tr'],
         true_los_velocity=rec['tlv'], signals=sig)
+
+
+def run_offline_helicopter(guidance=None, jk=None, helicopter_params='rmax', wind=None,
+                           scenario=None, duration=200.0, altitude=20.0,
+                           follower_position_ne=(-200.0 * FT, 0.0), follower_heading=0.0):
+    """
+    Run the paper's full loop with the 6-DOF helicopter in one process, same schedule.
+
+    Ideal sensors; guidance (50 Hz) -> Johnson-Kannan autopilot (100 Hz, the command
+    stamped strictly before its tick) -> helicopter plant (RK4 at 500 Hz), exactly as the
+    ROS lockstep graph with ``--plant helicopter`` runs it. Used as the speed floor of the
+    helicopter benchmark.
+
+    Returns
+    -------
+    dict of numpy arrays on the guidance ticks: ``t`` [s], ``range`` [m], ``roll``,
+    ``pitch``, ``heading``, ``los_angle`` [rad], ``position_ne`` (n, 2) [m].
+
+    """
+    from aff_autopilot.jk_autopilot import JkAutopilot, JkParams, JkPlantModel
+    from aff_autopilot.jk_autopilot import TrajectoryCommand as JkCommand
+    from .helicopter import HelicopterModel, load_params
+    from .helicopter.atmosphere import WindParams
+    from .plant_backends import HelicopterBackend
+
+    guidance = guidance or GuidanceParams()
+    law = make_guidance(guidance)
+    plant = HelicopterBackend(helicopter_params, wind or WindParams(), follower_position_ne[0],
+                              follower_position_ne[1], altitude, follower_heading)
+    autopilot = JkAutopilot(jk or JkParams(), JkPlantModel.from_helicopter(
+        HelicopterModel(load_params(helicopter_params))))
+    leader = LeaderTrajectory(scenario or paper_box())
+    ticks_per_guidance = int(round(TICK_RATE_HZ / guidance.rate_hz))
+    tick = 1.0 / TICK_RATE_HZ
+    active = hold = None
+    rows = []
+    for k in range(int(round(duration * TICK_RATE_HZ))):
+        t = k * tick
+        state = plant.vehicle_state()
+        new = None
+        if k % ticks_per_guidance == 0:
+            lead = leader.state(t)
+            dn, de = (lead.position_ned[0] - state.position_ned[0],
+                      lead.position_ned[1] - state.position_ned[1])
+            r, lam = math.hypot(dn, de), math.atan2(de, dn)
+            new = law.step(t, ticks_per_guidance * tick, GuidanceMeasurement(
+                r, lam, state.position_ned[:2], state.velocity_ned[:2], state.heading))
+            rows.append((t, r, *state.euler, lam, *state.position_ned[:2]))
+        if active is None:
+            hold = hold or JkCommand(state.position_ned.copy(), (0.0, 0.0, 0.0),
+                                     heading=state.heading)
+            command = hold
+        else:
+            command = JkCommand([*active.position_cmd_ne, -altitude],
+                                [*active.velocity_cmd_ne, 0.0], [*active.accel_cmd_ne, 0.0],
+                                active.heading_cmd)
+        autopilot.step(t, tick, command, state)
+        plant.step(autopilot.command_dict(), tick)
+        if new is not None:
+            active = new
+    a = np.array(rows)
+    return {'t': a[:, 0], 'range': a[:, 1], 'roll': a[:, 2], 'pitch': a[:, 3],
+            'heading': a[:, 4], 'los_angle': a[:, 5], 'position_ne': a[:, 6:8]}
