@@ -117,7 +117,8 @@ def build_parser():
                         help='if /clock is not played from the bag, publish the bag time '
                              'on /clock at this rate (default 100; 0: off)')
     replay.add_argument('--domain-id', type=int, metavar='ID',
-                        help='ROS_DOMAIN_ID (default: the environment\'s, else 0)')
+                        help='ROS_DOMAIN_ID (default: the environment\'s, else a free one '
+                             'of its own)')
     replay.add_argument('--wait-for-subscribers', action='store_true',
                         help="start once every played topic (and the player's own /clock) "
                              "has a subscriber")

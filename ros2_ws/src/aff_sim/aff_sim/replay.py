@@ -15,7 +15,9 @@ at the end the player waits for reliable samples to be acknowledged
 the played topics, the player publishes its own ``/clock`` (the bag's time) at
 ``clock_hz``, so that ``use_sim_time`` nodes run on the recorded time.
 
-Environment: the user's ``ROS_DOMAIN_ID`` (0 if unset; ``domain_id`` overrides), and DDS
+Environment: the user's ``ROS_DOMAIN_ID`` if set (that is where the user's nodes are); if it
+is unset, a free domain of its own, like every run of this project (printed, so that the
+user can start nodes in it); ``domain_id`` overrides both. DDS
 discovery on loopback (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``) unless the user set
 the variable.
 """
@@ -90,7 +92,7 @@ def replay_environment(domain_id=None, environ=None):
     """Return ``(domain id, environment)`` of the player (see the module docstring)."""
     env = dict(os.environ if environ is None else environ)
     if domain_id is None:
-        domain_id = int(env.get('ROS_DOMAIN_ID') or 0)
+        domain_id = int(env['ROS_DOMAIN_ID'])
     env['ROS_DOMAIN_ID'] = str(domain_id)
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     return domain_id, env
@@ -150,6 +152,13 @@ def play(path, rate=1.0, topics=None, exclude=None, start=None, end=None, loop=F
         raise baginput.BadInput(f'no message of the chosen topics between --start {start} '
                                 f'and --end {end}')
 
+    lease = None
+    if domain_id is None and not os.environ.get('ROS_DOMAIN_ID'):
+        from .orchestrator import DomainLease
+        lease = DomainLease()  # held until the process ends
+        domain_id = lease.domain_id
+        stream.write(f'[replay] ROS_DOMAIN_ID is not set: playing in domain {domain_id} of '
+                     f'its own; start your nodes with ROS_DOMAIN_ID={domain_id}\n')
     domain, env = replay_environment(domain_id)
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = env['ROS_AUTOMATIC_DISCOVERY_RANGE']
     import rclpy
