@@ -17,7 +17,8 @@ setup(
     zip_safe=True,
     maintainer='AFF SITL developers',
     maintainer_email='aff-sitl@example.org',
-    description='Autopilots: point-mass trajectory tracker and the Johnson-Kannan adaptive helicopter autopilot.',
+    description=('Autopilots: point-mass trajectory tracker and the Johnson-Kannan adaptive '
+                 'helicopter autopilot.'),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

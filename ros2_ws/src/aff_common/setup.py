@@ -1,5 +1,3 @@
-from glob import glob
-
 from setuptools import find_packages, setup
 
 package_name = 'aff_common'
@@ -16,7 +14,8 @@ setup(
     zip_safe=True,
     maintainer='AFF SITL developers',
     maintainer_email='aff-sitl@example.org',
-    description='ROS-free shared math for the AFF SITL: units, frames, quaternions, LOS geometry, SHL neural network.',
+    description=('ROS-free shared math for the AFF SITL: units, frames, quaternions, LOS '
+                 'geometry, SHL neural network.'),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -17,7 +17,8 @@ setup(
     zip_safe=True,
     maintainer='AFF SITL developers',
     maintainer_email='aff-sitl@example.org',
-    description='Adaptive neural-network velocity-command formation guidance (Moon et al., AHS 2007) with baselines.',
+    description=('Adaptive neural-network velocity-command formation guidance (Moon et al., '
+                 'AHS 2007) with baselines.'),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -18,7 +18,8 @@ setup(
     zip_safe=True,
     maintainer='AFF SITL developers',
     maintainer_email='aff-sitl@example.org',
-    description='Leader trajectory, follower plant (point mass and 6-DOF helicopter), MCAP recorder and the aff-sitl orchestrator.',
+    description=('Leader trajectory, follower plant (point mass and 6-DOF helicopter), MCAP '
+                 'recorder and the aff-sitl orchestrator.'),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

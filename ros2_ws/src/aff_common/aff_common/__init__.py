@@ -1,1 +1,1 @@
-"""ROS-free shared math for the AFF SITL: units, frames, quaternions, LOS geometry, SHL neural network."""
+"""ROS-free shared math (units, frames, LOS geometry, SHL NN, config) and the ROS boundary."""

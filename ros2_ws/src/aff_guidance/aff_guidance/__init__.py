@@ -1,1 +1,1 @@
-"""Adaptive neural-network velocity-command formation guidance (Moon et al., AHS 2007) with baselines."""
+"""Adaptive NN velocity-command formation guidance (Moon et al., AHS 2007) and baselines."""

@@ -1,1 +1,1 @@
-"""Leader trajectory, follower plant (point mass and 6-DOF helicopter), MCAP recorder and the aff-sitl orchestrator."""
+"""Leader, follower plants (point mass, 6-DOF helicopter), recorder and the aff-sitl tool."""

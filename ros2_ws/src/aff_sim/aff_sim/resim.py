@@ -498,10 +498,10 @@ def format_report(result):
     metrics = result.get('metrics')
     if metrics and 'error' not in metrics['recorded'] and 'error' not in metrics['rerun']:
         lines.append(f'{"summary metric":<40}{"recorded":>10}{"re-run":>10}')
+        def fmt(x):
+            return f'{x:10.2f}' if isinstance(x, (int, float)) else f'{"n/a":>10}'
         for key, value in metrics['recorded'].items():
-            new = metrics['rerun'][key]
-            fmt = (lambda x: f'{x:10.2f}' if isinstance(x, (int, float)) else f'{"n/a":>10}')
-            lines.append(f'{key:<40}{fmt(value)}{fmt(new)}')
+            lines.append(f'{key:<40}{fmt(value)}{fmt(metrics["rerun"][key])}')
     if result.get('out_dir'):
         lines.append(f'new bag and resim.json: {result["out_dir"]}')
     return '\n'.join(lines)

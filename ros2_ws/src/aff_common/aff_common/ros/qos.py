@@ -1,4 +1,4 @@
-"""QoS profiles used by every node of the graph (one place, so publishers and subscribers match)."""
+"""QoS profiles of every node of the graph (one place, so publishers and subscribers match)."""
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
