@@ -75,7 +75,7 @@ class AutopilotNode(SimNode):
             self._state_pub = self.add_output('/follower/autopilot/state', JointState)
         else:
             self.tracker = PointMassTracker(tracker)
-        self._command = None
+        self._command = None  # the guidance command in force (None before the first)
         self._pub = self.add_output('/follower/actuators', JointState)
         self.add_input('/follower/guidance/command', MultiDOFJointTrajectory,
                        command_from_trajectory, 'previous',
@@ -85,14 +85,10 @@ class AutopilotNode(SimNode):
 
     def on_tick(self, t_ns, inputs):
         """Publish the actuator command of tick t."""
-        nav = inputs['/follower/nav/odom']
-        if nav is None:
-            nav = self._last_nav
-        self._last_nav = nav
-        if nav is None:
+        nav = self.held(inputs, '/follower/nav/odom')
+        if nav is None:  # only if the very first sample was rejected
             return
-        if inputs['/follower/guidance/command'] is not None:
-            self._command = inputs['/follower/guidance/command']
+        self._command = self.held(inputs, '/follower/guidance/command')
         if self.fidelity == 'helicopter':
             channels = self._helicopter(t_ns, nav)
         else:
@@ -132,7 +128,6 @@ class AutopilotNode(SimNode):
         self._state_pub.publish(joint_state_from_channels(t_ns, signals))
         return self.jk.command_dict()
 
-    _last_nav = None
     _hold = None
 
 

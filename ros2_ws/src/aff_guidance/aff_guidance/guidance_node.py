@@ -78,11 +78,8 @@ class GuidanceNode(SimNode):
 
     def on_tick(self, t_ns, inputs):
         """Run one guidance step and publish its command and signals."""
-        nav = inputs['/follower/nav/odom']
-        if nav is None:
-            nav = self._last_nav
-        self._last_nav = nav
-        if nav is None:
+        nav = self.held(inputs, '/follower/nav/odom')
+        if nav is None:  # only if the very first sample was rejected
             return
         los = inputs['/follower/los'] or _NO_LOS
         if not math.isfinite(los[0]):
@@ -100,7 +97,6 @@ class GuidanceNode(SimNode):
         signals = {**out.signals, 'los_missing': float(self.los_missing)}
         self._state_pub.publish(joint_state_from_channels(t_ns, signals, 'map'))
 
-    _last_nav = None
     _down = None
 
     def report_counters(self, **extra):

@@ -36,12 +36,9 @@ class NavigationNode(SimNode):
         self.start_schedule()
 
     def on_tick(self, t_ns, inputs):
-        """Publish the estimate of tick t; a rejected truth sample publishes nothing new."""
-        truth = inputs['/follower/odom']
-        if truth is None:
-            truth = self._last_truth
-        self._last_truth = truth
-        if truth is None:
+        """Publish the estimate of tick t (from the last valid truth if this one was rejected)."""
+        truth = self.held(inputs, '/follower/odom')
+        if truth is None:  # only if the very first sample was rejected
             return
         roll, pitch, heading = quat_to_euler(truth.quaternion)
         est = self.navigation.estimate(truth.position_ned, truth.velocity_ned, heading)
@@ -49,7 +46,6 @@ class NavigationNode(SimNode):
                              quat_from_euler(roll, pitch, est.heading), truth.rates_frd)
         self._pub.publish(odometry_from_state(t_ns, 'follower/base_link', state))
 
-    _last_truth = None
 
 
 def main(args=None):

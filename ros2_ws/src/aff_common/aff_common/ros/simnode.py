@@ -122,6 +122,7 @@ class SimNode(Node):
         self.rejected = Counter()
         self.ticks = 0
         self._inputs = []
+        self._held = {}  # topic -> last valid value (see held())
         self._outputs = {}
         self._next_tick = 0
         self._ready_pub = self.create_publisher(String, '/sim/ready', LATCHED_QOS)
@@ -191,6 +192,14 @@ class SimNode(Node):
     def on_tick(self, t_ns, inputs):
         """Compute and publish this node's outputs for tick ``t_ns`` (override)."""
         raise NotImplementedError
+
+    def held(self, inputs, topic):
+        """Return this tick's value of ``topic``, or the last valid one if it was rejected."""
+        value = inputs[topic]
+        if value is None:
+            return self._held.get(topic)
+        self._held[topic] = value
+        return value
 
     def _on_message(self, item, msg):
         value = item.convert(msg)
