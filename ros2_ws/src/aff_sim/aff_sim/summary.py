@@ -108,6 +108,11 @@ def _leader_segments(bag_dir):
     return build(values).segments_table()
 
 
+def _guidance_mode(bag_dir):
+    config = bag.read_metadata(bag_dir).get('config', {})
+    return json.loads(config.get('guidance', '{}')).get('mode', 'adaptive')
+
+
 def summarize(bag_dir, run_result=None):
     """Return the summary dict of a run (see :func:`format_table` for what it holds)."""
     s = load_series(bag_dir)
@@ -151,7 +156,8 @@ def summarize(bag_dir, run_result=None):
         if 'sig_R_c' in s else None,
         'nn_vs_leader_los_velocity_rms_ftps': float(np.sqrt(np.mean(
             (s['sig_V_ad'][nn_mask] - los_velocity[nn_mask]) ** 2))) / FT
-        if 'sig_V_ad' in s and nn_mask.any() else None,
+        if 'sig_V_ad' in s and nn_mask.any() and _guidance_mode(bag_dir) != 'acceleration'
+        else None,  # the acceleration law's V_ad is an acceleration: no such comparison
         'turn_peak_errors': turns,
         # None when the run is too short to have these windows (aff-sitl run --duration 4).
         'max_abs_roll_deg_after_15s': _max_abs_or_none(np.degrees(s['follower_roll'][late])),
