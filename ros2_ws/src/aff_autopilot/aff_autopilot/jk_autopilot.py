@@ -121,7 +121,10 @@ class JkParams:
         Activation potentials of the 5 hidden sigmoids, spread linearly [-].
     nn_q_outer, nn_q_inner : float
         Q = q I of the Lyapunov equations of the outer and inner error blocks [-]; they set
-        the weight of each block in the training signal.
+        the weight of each block in the training signal. The paper's guidance loop needs
+        ``nn_q_outer = 0.2``: at 1.0 the outer a_ad there locks into a 1.6 s pitch/roll limit
+        cycle (docs/jk-autopilot.md); 1.0 learns a 20 % mass error better (0.43 m RMS
+        against 0.60 m in the model-error turns).
     nn_velocity_scale [m/s], nn_rate_scale [rad/s], nn_accel_scale [m/s^2],
     nn_alpha_scale [rad/s^2] : float
         Input normalisation of the NN.
