@@ -1,0 +1,75 @@
+"""
+The paper's full loop on the 6-DOF helicopter: guidance -> JK adaptive autopilot -> plant.
+
+One ``aff-sitl demo --plant helicopter`` run (the three guidance modes, 200 s each,
+lockstep, recorded) per session; every number is read back from the bags. Acceptance:
+the helicopter-autopilot issue (paper Figs. 9-12 with the helicopter follower).
+"""
+
+import json
+import os
+
+import pytest
+
+from conftest import aff_sitl, processes_of
+
+MODES = ('adaptive', 'proportional', 'acceleration')
+pytestmark = pytest.mark.timeout(3600)  # the module fixture runs three 200 s scenarios
+
+
+@pytest.fixture(scope='module')
+def heli(tmp_path_factory):
+    """Run the helicopter demo once; return (out dir, completed process, summaries)."""
+    out = tmp_path_factory.mktemp('heli')
+    done = aff_sitl('demo', '--plant', 'helicopter', '--out', out, timeout=3000)
+    assert done.returncode == 0, done.stderr[-3000:]
+    summaries = {}
+    for mode in MODES:
+        with open(os.path.join(out, mode, 'summary.json'), encoding='utf-8') as f:
+            summaries[mode] = json.load(f)
+    return out, done, summaries
+
+
+def test_proportional_offset_with_the_helicopter(heli):
+    """Fig. 9 on the helicopter: the no-NN law settles about V_L/alpha = 120 ft long."""
+    assert 100.0 <= heli[2]['proportional']['legs_mean_range_offset_ft'] <= 140.0
+
+
+def test_adaptive_tracking_with_the_helicopter(heli):
+    """Fig. 10: max |R - R_com| <= 20 ft, RMS <= 6 ft after 30 s; <= 5 ft at rest."""
+    s = heli[2]['adaptive']
+    assert s['settled_range_error']['ft']['max_abs'] <= 20.0
+    assert s['settled_range_error']['ft']['rms'] <= 6.0
+    assert s['final_window_max_abs_range_error_ft'] <= 5.0
+
+
+def test_attitudes_and_heading_stay_within_the_paper_axes(heli):
+    """|bank| <= 15 deg, |pitch| <= 20 deg after 15 s; heading within 10 deg of lambda_A."""
+    s = heli[2]['adaptive']
+    assert s['max_abs_roll_deg_after_15s'] <= 15.0
+    assert s['max_abs_pitch_deg_after_15s'] <= 20.0
+    assert s['max_heading_error_deg_outside_turn_entries'] <= 10.0
+
+
+def test_nn_follows_the_leader_los_velocity_with_the_helicopter(heli):
+    """Fig. 11: V_ad within 3 ft/s RMS of V_L cos(psi_L - lambda_A) over 40-140 s."""
+    assert heli[2]['adaptive']['nn_vs_leader_los_velocity_rms_ftps'] <= 3.0
+
+
+def test_acceleration_mode_is_reported_with_its_turn_errors(heli):
+    """Fig. 12: the baseline runs bounded and its per-turn peaks sit beside adaptive's."""
+    accel = heli[2]['acceleration']
+    assert accel['settled_range_error']['ft']['max_abs'] < 60.0
+    assert len(accel['turn_peak_errors']) == 3
+    assert 'turn 3 peak |R-R_com|' in heli[1].stdout
+
+
+def test_helicopter_runs_exit_cleanly_and_record_the_rotor(heli):
+    """Every process exited 0, none is left, and the rotor/autopilot topics were recorded."""
+    from aff_sim.bag import message_counts
+    for mode in MODES:
+        assert all(c == 0 for c in heli[2][mode]['exit_codes'].values())
+        assert processes_of(os.path.join(heli[0], mode)) == []
+    counts = message_counts(os.path.join(heli[0], 'adaptive'))
+    assert counts['/follower/rotor_state'] == counts['/follower/odom'] == 20001
+    assert counts['/follower/autopilot/state'] == 20001
