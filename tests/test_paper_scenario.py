@@ -27,7 +27,7 @@ pytestmark = pytest.mark.timeout(3600)  # the module fixture runs three 200 s sc
 def demo(tmp_path_factory):
     """Run ``aff-sitl demo`` once; return (out dir, completed process, summaries)."""
     out = tmp_path_factory.mktemp('demo')
-    done = aff_sitl('demo', '--out', out, timeout=3000)
+    done = aff_sitl('demo', '--plant', 'point_mass', '--out', out, timeout=3000)
     assert done.returncode == 0, done.stderr[-3000:]
     summaries = {}
     for mode in MODES:

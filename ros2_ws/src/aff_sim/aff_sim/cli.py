@@ -42,10 +42,13 @@ def _add_run_flags(parser, demo=False):
                             help='guidance law: adaptive (paper, NN + PCH; default), '
                                  'proportional (no NN, Fig. 9), acceleration (Ref. [10], '
                                  'Fig. 12)')
-    parser.add_argument('--plant', default=None, choices=('point_mass', 'helicopter'),
+    # The demo flies the highest fidelity there is; a single run defaults to the fast one.
+    default_plant = 'helicopter' if demo else None
+    parser.add_argument('--plant', default=default_plant, choices=('point_mass', 'helicopter'),
                         help='follower fidelity: point_mass (the paper\'s guidance-design '
-                             'model, default) or helicopter (6-DOF R-Max-class model flown by '
-                             'the adaptive Johnson-Kannan autopilot)')
+                             'model) or helicopter (6-DOF R-Max-class model flown by the '
+                             'adaptive Johnson-Kannan autopilot); default: '
+                             + ('helicopter' if demo else 'point_mass'))
     parser.add_argument('--mode', default='lockstep', choices=('lockstep', 'realtime'),
                         help='lockstep: deterministic, as fast as the graph goes (default); '
                              'realtime: paced by the wall clock')
