@@ -7,6 +7,7 @@ to carry messages, assert on behaviour read back from the recorded MCAP, and aft
 shutdown check the exit codes and that no process of the run is left.
 """
 
+import json
 import os
 import signal
 import subprocess
@@ -23,6 +24,20 @@ def aff_sitl(*args, timeout=900, **kwargs):
     """Run ``aff-sitl ARGS`` to completion; return the CompletedProcess (text output)."""
     return subprocess.run(AFF_SITL + [str(a) for a in args], capture_output=True, text=True,
                           timeout=timeout, stdin=subprocess.DEVNULL, **kwargs)
+
+
+DEMO_MODES = ('adaptive', 'proportional', 'acceleration')
+
+
+def run_demo(out, *args):
+    """Run ``aff-sitl demo ARGS --out OUT``; return (out, completed process, summaries)."""
+    done = aff_sitl('demo', *args, '--out', out, timeout=3000)
+    assert done.returncode == 0, done.stderr[-3000:]
+    summaries = {}
+    for mode in DEMO_MODES:
+        with open(os.path.join(out, mode, 'summary.json'), encoding='utf-8') as f:
+            summaries[mode] = json.load(f)
+    return out, done, summaries
 
 
 def processes_of(run_dir):

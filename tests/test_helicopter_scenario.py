@@ -6,28 +6,19 @@ lockstep, recorded) per session; every number is read back from the bags. Accept
 the helicopter-autopilot issue (paper Figs. 9-12 with the helicopter follower).
 """
 
-import json
 import os
 
 import pytest
 
-from conftest import aff_sitl, processes_of
+from conftest import DEMO_MODES as MODES, processes_of, run_demo
 
-MODES = ('adaptive', 'proportional', 'acceleration')
 pytestmark = pytest.mark.timeout(3600)  # the module fixture runs three 200 s scenarios
 
 
 @pytest.fixture(scope='module')
 def heli(tmp_path_factory):
     """Run the helicopter demo once; return (out dir, completed process, summaries)."""
-    out = tmp_path_factory.mktemp('heli')
-    done = aff_sitl('demo', '--plant', 'helicopter', '--out', out, timeout=3000)
-    assert done.returncode == 0, done.stderr[-3000:]
-    summaries = {}
-    for mode in MODES:
-        with open(os.path.join(out, mode, 'summary.json'), encoding='utf-8') as f:
-            summaries[mode] = json.load(f)
-    return out, done, summaries
+    return run_demo(tmp_path_factory.mktemp('heli'), '--plant', 'helicopter')
 
 
 def test_proportional_offset_with_the_helicopter(heli):

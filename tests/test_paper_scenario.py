@@ -17,23 +17,15 @@ from rosbags.typesys import get_typestore, Stores
 
 from aff_sim.graph import recorded_topics
 
-from conftest import aff_sitl, processes_of
+from conftest import DEMO_MODES as MODES, processes_of, run_demo
 
-MODES = ('adaptive', 'proportional', 'acceleration')
 pytestmark = pytest.mark.timeout(3600)  # the module fixture runs three 200 s scenarios
 
 
 @pytest.fixture(scope='module')
 def demo(tmp_path_factory):
-    """Run ``aff-sitl demo`` once; return (out dir, completed process, summaries)."""
-    out = tmp_path_factory.mktemp('demo')
-    done = aff_sitl('demo', '--plant', 'point_mass', '--out', out, timeout=3000)
-    assert done.returncode == 0, done.stderr[-3000:]
-    summaries = {}
-    for mode in MODES:
-        with open(os.path.join(out, mode, 'summary.json'), encoding='utf-8') as f:
-            summaries[mode] = json.load(f)
-    return out, done, summaries
+    """Run ``aff-sitl demo`` once on the point mass; return (out, process, summaries)."""
+    return run_demo(tmp_path_factory.mktemp('demo'), '--plant', 'point_mass')
 
 
 def test_proportional_guidance_keeps_the_paper_offset(demo):
