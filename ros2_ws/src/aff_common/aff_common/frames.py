@@ -117,9 +117,7 @@ def quat_ned_frd_to_enu_flu(q):
     return quat_normalize(quat_multiply(quat_multiply(_Q_ENU_NED, q), _Q_FLU_FRD))
 
 
-def quat_enu_flu_to_ned_frd(q):
-    """Convert a body(FLU)->ENU attitude quaternion to body(FRD)->NED."""
-    return quat_normalize(quat_multiply(quat_multiply(_Q_ENU_NED, q), _Q_FLU_FRD))
+quat_enu_flu_to_ned_frd = quat_ned_frd_to_enu_flu  # both rotations are their own inverse
 
 
 def yaw_enu_to_heading(yaw_enu):

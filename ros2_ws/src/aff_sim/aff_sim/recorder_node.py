@@ -33,6 +33,7 @@ import sys
 import time
 
 from aff_common.config import ConfigError
+from aff_common.ros.qos import DATA_QOS, LATCHED_QOS
 from rcl_interfaces.msg import ParameterDescriptor
 import rclpy
 from rclpy.clock import Clock, ClockType
@@ -55,15 +56,8 @@ STATUS_TOPIC = '/sim/status'
 READY_TOPIC = '/sim/ready'
 FINISHED = 'finished'
 
-DECLARED_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE,
-                          durability=DurabilityPolicy.VOLATILE,
-                          history=HistoryPolicy.KEEP_ALL)
-"""The lockstep publishers' profile: reliable, volatile, unbounded."""
-
-LATCHED_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL,
-                         history=HistoryPolicy.KEEP_LAST, depth=50)
-"""Control topics (/sim/ready, /sim/status): late joiners still get them."""
+DECLARED_QOS = DATA_QOS
+"""The lockstep publishers' profile (aff_common.ros.qos): reliable, volatile, unbounded."""
 
 _LATCHED_TOPICS = (STATUS_TOPIC, READY_TOPIC)
 _DISCOVERY_PERIOD_S = 0.5

@@ -100,24 +100,26 @@ def _both_units(stats):
     return {'ft': {k: v / FT for k, v in stats.items()}, 'm': stats}
 
 
-def _leader_segments(bag_dir):
-    """Rebuild the leader's segment table from the configuration stored in the bag."""
+def _recorded_config(bag_dir):
+    """Return ``{node: parameters}`` of the run, from the bag's MCAP metadata."""
+    config = bag.read_metadata(bag_dir).get('config', {})
+    return {node: json.loads(text) for node, text in config.items()}
+
+
+def _leader_segments(config):
+    """Rebuild the leader's segment table from the recorded configuration."""
     from .leader_node import build
-    config = bag.read_metadata(bag_dir).get('config', {})
-    values = json.loads(config.get('leader', '{}'))
-    return build(values).segments_table()
-
-
-def _guidance_mode(bag_dir):
-    config = bag.read_metadata(bag_dir).get('config', {})
-    return json.loads(config.get('guidance', '{}')).get('mode', 'adaptive')
+    return build(config.get('leader', {})).segments_table()
 
 
 def summarize(bag_dir, run_result=None):
     """Return the summary dict of a run (see :func:`format_table` for what it holds)."""
     s = load_series(bag_dir)
     t, err = s['t'], s['R'] - s['sig_R_com']
-    segments = _leader_segments(bag_dir)
+    config = _recorded_config(bag_dir)
+    segments = _leader_segments(config)
+    # The acceleration law's V_ad is an acceleration: no comparison with a velocity.
+    velocity_law = config.get('guidance', {}).get('mode') != 'acceleration'
     phases = []
     for start, end, kind in segments:
         mask = (t >= start) & (t < end)
@@ -156,8 +158,7 @@ def summarize(bag_dir, run_result=None):
         if 'sig_R_c' in s else None,
         'nn_vs_leader_los_velocity_rms_ftps': float(np.sqrt(np.mean(
             (s['sig_V_ad'][nn_mask] - los_velocity[nn_mask]) ** 2))) / FT
-        if 'sig_V_ad' in s and nn_mask.any() and _guidance_mode(bag_dir) != 'acceleration'
-        else None,  # the acceleration law's V_ad is an acceleration: no such comparison
+        if 'sig_V_ad' in s and nn_mask.any() and velocity_law else None,
         'turn_peak_errors': turns,
         # None when the run is too short to have these windows (aff-sitl run --duration 4).
         'max_abs_roll_deg_after_15s': _max_abs_or_none(np.degrees(s['follower_roll'][late])),
