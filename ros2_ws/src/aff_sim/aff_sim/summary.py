@@ -23,7 +23,7 @@ NN_WINDOW_S = (40.0, 140.0)
 SETTLE_S = 30.0
 """Range-tracking metrics start after the initial transient (paper-notes 6.3)."""
 FINAL_WINDOW_S = 20.0
-"""The last seconds of the run, with the leader at rest."""
+"""The last seconds of the run (in paper_box, the leader is at rest then)."""
 TURN_TAIL_S = 5.0
 """A turn's error window extends this far past the end of the turn."""
 ATTITUDE_AFTER_S = 15.0
@@ -145,22 +145,22 @@ def summarize(bag_dir, run_result=None):
         if kind == 'turn':
             entering |= (t >= start) & (t < start + TURN_ENTRY_S)
     heading_error = np.degrees(np.abs(wrap_angle(s['follower_heading'] - s['lambda'])))
+    # A metric is None when the run is too short to have its window (aff-sitl run --duration 4).
     report = {
         'duration_s': float(t[-1]),
         'guidance_ticks': int(t.size),
         'phases': phases,
         'legs_mean_range_offset_ft': float(np.mean(err[moving_legs])) / FT
         if moving_legs.any() else None,
-        'settled_range_error': _both_units(_stats(err[settled] if settled.any() else err)),
+        'settled_range_error': _both_units(_stats(err[settled])),
         'final_window_max_abs_range_error_ft': float(np.max(np.abs(err[final]))) / FT,
         'hedged_error_rms_ft': float(np.sqrt(np.mean(
             (s['R'][settled] - s['sig_R_c'][settled]) ** 2))) / FT
-        if 'sig_R_c' in s else None,
+        if 'sig_R_c' in s and settled.any() else None,
         'nn_vs_leader_los_velocity_rms_ftps': float(np.sqrt(np.mean(
             (s['sig_V_ad'][nn_mask] - los_velocity[nn_mask]) ** 2))) / FT
         if 'sig_V_ad' in s and nn_mask.any() and velocity_law else None,
         'turn_peak_errors': turns,
-        # None when the run is too short to have these windows (aff-sitl run --duration 4).
         'max_abs_roll_deg_after_15s': _max_abs_or_none(np.degrees(s['follower_roll'][late])),
         'max_abs_pitch_deg_after_15s': _max_abs_or_none(np.degrees(
             s['follower_pitch'][late])),
@@ -189,7 +189,7 @@ def write(out_dir, report):
 
 
 def _fmt(x, spec='7.1f'):
-    return format(x, spec) if x is not None else '    n/a'
+    return format(x, spec) if x is not None else format('n/a', '>' + spec.split('.')[0])
 
 
 def format_table(report, label):
@@ -204,12 +204,12 @@ def format_table(report, label):
         lines.append(f'{p["phase"]:<11}{p["start"]:6.0f}-{p["end"]:<6.0f}'
                      f'{e["ft"]["mean"]:9.1f}{e["ft"]["rms"]:8.1f}{e["ft"]["max_abs"]:8.1f}'
                      f'{e["m"]["mean"]:8.2f}{e["m"]["max_abs"]:7.2f}')
-    settled = report['settled_range_error']['ft']
+    settled = (report['settled_range_error'] or {'ft': {'max_abs': None, 'rms': None}})['ft']
     lines += [
         f'mean offset on the straight legs   {_fmt(report["legs_mean_range_offset_ft"])} ft',
-        f't > {SETTLE_S:.0f} s: max |R - R_com|         {settled["max_abs"]:7.1f} ft, '
-        f'RMS {settled["rms"]:.1f} ft',
-        f'last {FINAL_WINDOW_S:.0f} s (leader at rest) max   '
+        f't > {SETTLE_S:.0f} s: max |R - R_com|          {_fmt(settled["max_abs"])} ft, '
+        f'RMS {_fmt(settled["rms"], ".1f")} ft',
+        f'last {FINAL_WINDOW_S:.0f} s: max |R - R_com|         '
         f'{report["final_window_max_abs_range_error_ft"]:7.1f} ft',
         f'NN vs leader LOS velocity RMS      '
         f'{_fmt(report["nn_vs_leader_los_velocity_rms_ftps"])} ft/s '
@@ -223,6 +223,10 @@ def format_table(report, label):
     return '\n'.join(lines)
 
 
+def _settled(report, key):
+    return report['settled_range_error']['ft'][key] if report['settled_range_error'] else None
+
+
 def format_comparison(reports):
     """Return the side-by-side table of the guidance modes (paper Figs. 9, 10, 12)."""
     modes = list(reports)
@@ -233,8 +237,8 @@ def format_comparison(reports):
         lines.append(f'{name:<34}' + ''.join(f'{_fmt(get(reports[m]), "14.1f")}'
                                              for m in modes))
     row('mean offset, straight legs', lambda r: r['legs_mean_range_offset_ft'])
-    row('max |R-R_com|, t > 30 s', lambda r: r['settled_range_error']['ft']['max_abs'])
-    row('RMS |R-R_com|, t > 30 s', lambda r: r['settled_range_error']['ft']['rms'])
+    row('max |R-R_com|, t > 30 s', lambda r: _settled(r, 'max_abs'))
+    row('RMS |R-R_com|, t > 30 s', lambda r: _settled(r, 'rms'))
     n_turns = len(reports[modes[0]]['turn_peak_errors'])
     for i in range(n_turns):
         row(f'turn {i + 1} peak |R-R_com|',
