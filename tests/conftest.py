@@ -60,12 +60,12 @@ def processes_of(run_dir):
 
 
 class LaunchedRun:
-    """``aff-sitl run`` started in the background, with ready/wait helpers."""
+    """``aff-sitl run`` (or ``demo``) started in the background, with ready/wait helpers."""
 
-    def __init__(self, out_dir, *args):
+    def __init__(self, out_dir, *args, command='run'):
         self.out_dir = str(out_dir)
         self.proc = subprocess.Popen(
-            AFF_SITL + ['run', '--out', self.out_dir] + [str(a) for a in args],
+            AFF_SITL + [command, '--out', self.out_dir] + [str(a) for a in args],
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL,
             text=True)
         self.stdout_lines, self.stderr_lines = [], []
@@ -81,12 +81,12 @@ class LaunchedRun:
         for line in stream:
             lines.append(line.rstrip('\n'))
 
-    def wait_until_started(self, timeout=90.0):
-        """ReadyToTest: block until the orchestrator reports the clock started."""
+    def wait_until_started(self, timeout=90.0, graphs=1):
+        """ReadyToTest: block until ``graphs`` graphs have reported their clock started."""
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             started = [ln for ln in self.stdout_lines if 'clock started' in ln]
-            if started:
+            if len(started) >= graphs:
                 self.domain_id = int(started[0].split('ROS_DOMAIN_ID ')[1].split(')')[0])
                 return
             if self.proc.poll() is not None:
@@ -95,9 +95,9 @@ class LaunchedRun:
         raise AssertionError('the run did not start:\n' + '\n'.join(
             self.stdout_lines + self.stderr_lines))
 
-    def node_pid(self, node):
-        """Return the pid of the process running ``node`` (found by its parameter file)."""
-        needle = os.path.join(os.path.abspath(self.out_dir), 'params', f'{node}.yaml')
+    def node_pid(self, node, run=''):
+        """Return the pid of the process running ``node`` (of the demo's ``run``)."""
+        needle = os.path.join(os.path.abspath(self.out_dir), run, 'params', f'{node}.yaml')
         for pid in processes_of(self.out_dir):
             with open(f'/proc/{pid}/cmdline', 'rb') as f:
                 if needle.encode() in f.read():
@@ -128,8 +128,8 @@ def launch_run(tmp_path):
     """Start ``aff-sitl run`` in the background; everything is cleaned up afterwards."""
     runs = []
 
-    def start(*args, name='run'):
-        run = LaunchedRun(tmp_path / name, *args)
+    def start(*args, name='run', command='run'):
+        run = LaunchedRun(tmp_path / name, *args, command=command)
         runs.append(run)
         return run
     yield start

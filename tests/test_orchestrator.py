@@ -129,3 +129,46 @@ def test_bad_flags_are_rejected(tmp_path, args, message):
     assert done.returncode == 2 and message in done.stderr, done.stderr
     assert 'Traceback' not in done.stderr
     assert not (tmp_path / 'never').exists()
+
+
+def test_demo_runs_the_modes_at_once_and_ctrl_c_finalises_every_bag(launch_run):
+    """The three modes fly in parallel, each in its own domain; Ctrl-C ends them all."""
+    demo = launch_run('--plant', 'point_mass', name='demo', command='demo')
+    demo.wait_until_started(graphs=3)
+    time.sleep(3.0)
+    demo.interrupt()
+    code, out, err = demo.finish(timeout=300)
+    assert code == 130, err
+    assert 'demo interrupted' in err and 'Traceback' not in err
+    domains = {ln.split('ROS_DOMAIN_ID ')[1].split(')')[0] for ln in out.splitlines()
+               if 'clock started' in ln}
+    assert len(domains) == 3, out
+    for mode in ('adaptive', 'proportional', 'acceleration'):
+        assert _bag_message_count(os.path.join(demo.out_dir, mode)) > 100, mode
+    assert processes_of(demo.out_dir) == []
+
+
+def test_a_failing_demo_run_stops_the_others_and_is_named(launch_run):
+    """A node of one mode dies: exit 1 naming the mode, the other runs stopped, no orphans."""
+    demo = launch_run('--plant', 'point_mass', name='demo', command='demo')
+    demo.wait_until_started(graphs=3)
+    os.kill(demo.node_pid('autopilot', run='proportional'), 9)
+    code, _, err = demo.finish(timeout=300)
+    assert code == 1, err
+    assert "node 'autopilot' exited with code -9" in err
+    assert 'the proportional run failed (exit 1); the other runs were stopped' in err
+    for mode in ('adaptive', 'proportional', 'acceleration'):
+        assert _bag_message_count(os.path.join(demo.out_dir, mode)) > 50, mode
+    assert processes_of(demo.out_dir) == []
+
+
+def test_bad_demo_configuration_is_said_once_and_starts_nothing(tmp_path):
+    """The demo checks its three configurations before it starts any of them."""
+    config = tmp_path / 'bad.yaml'
+    config.write_text(BAD_CONFIGS[0][0])
+    done = aff_sitl('demo', '--config', config, '--out', tmp_path / 'never', timeout=120)
+    lines = done.stderr.strip().splitlines()
+    assert done.returncode == 2 and len(lines) == 1 and BAD_CONFIGS[0][1] in lines[0], lines
+    done = aff_sitl('demo', '--jobs', '0', '--out', tmp_path / 'never', timeout=120)
+    assert done.returncode == 2 and "'0' is not a whole number >= 1" in done.stderr
+    assert not (tmp_path / 'never').exists()

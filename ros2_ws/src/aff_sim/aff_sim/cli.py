@@ -32,6 +32,22 @@ def _version():
         return 'unknown'
 
 
+def _command_line():
+    # What reproduces this process's run, whether it came from .venv/bin/aff-sitl,
+    # python -m aff_sim.cli, or the demo (which starts one "aff-sitl run" per mode).
+    return ' '.join(['aff-sitl'] + sys.argv[1:])
+
+
+def _positive_int(text):
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f'{text!r} is not a whole number >= 1')
+    return value
+
+
 def _add_run_flags(parser, demo=False):
     if not demo:
         parser.add_argument('--scenario', default=None,
@@ -69,6 +85,11 @@ def _add_run_flags(parser, demo=False):
     parser.add_argument('--no-plot', action='store_true',
                         help='do not draw the figures (default: <out>/figures, as aff-sitl '
                              'plot)')
+    if demo:
+        parser.add_argument('--jobs', type=_positive_int, default=3, metavar='N',
+                            help='run the three modes N at a time, each in its own ROS domain '
+                                 '(default 3: all at once; 1: one after another, as with '
+                                 '--domain-id). Lockstep results are the same either way.')
 
 
 def build_parser():
@@ -151,7 +172,7 @@ def resim_main(args):
     from . import baginput, orchestrator, resim
     try:
         result = resim.resim(args.bag, args.nodes, args.set, args.out,
-                             command=' '.join(sys.argv))
+                             command=_command_line())
     except baginput.BadInput as exc:
         print(f'aff-sitl: error: {exc}', file=sys.stderr)
         return EXIT_USAGE
@@ -214,9 +235,9 @@ def _timestamp():
     return datetime.datetime.now().strftime('%Y%m%d-%H%M%S')
 
 
-def run_one(args, scenario, guidance, out_dir, label):
-    """Resolve, run, summarise one graph; return (exit code, summary or None)."""
-    from . import orchestrator, runconfig, summary
+def resolve_run(args, scenario, guidance, out_dir):
+    """Return the run's configuration, or None after saying (one line) what is wrong."""
+    from . import runconfig
     try:
         config = runconfig.resolve(
             config_file=args.config, scenario=scenario, plant=args.plant, guidance=guidance,
@@ -224,14 +245,23 @@ def run_one(args, scenario, guidance, out_dir, label):
             realtime_factor=args.realtime_factor)
     except ConfigError as exc:
         print(f'aff-sitl: error: {exc}', file=sys.stderr)
-        return EXIT_USAGE, None
+        return None
     if os.path.exists(os.path.join(out_dir, 'metadata.yaml')):
         print(f'aff-sitl: error: {out_dir} already holds a bag; choose another --out',
               file=sys.stderr)
+        return None
+    return config
+
+
+def run_one(args, scenario, guidance, out_dir, label):
+    """Resolve, run, summarise one graph; return (exit code, summary or None)."""
+    from . import orchestrator, summary
+    config = resolve_run(args, scenario, guidance, out_dir)
+    if config is None:
         return EXIT_USAGE, None
     metadata = {
-        'aff_sitl': {'version': _version(), 'seed': str(args.seed), 'command': ' '.join(
-            sys.argv), 'time_mode': args.mode},
+        'aff_sitl': {'version': _version(), 'seed': str(args.seed),
+                     'command': _command_line(), 'time_mode': args.mode},
         'config': {name: json.dumps(values) for name, values in config.params.items()},
     }
     code = 0
@@ -283,14 +313,44 @@ def main(argv=None):
             print(f'bag, summary and logs: {out}'
                   + ('' if args.no_plot else f'; figures: {out}/figures'))
         return code
+    return demo_main(args, out)
+
+
+def demo_main(args, out):
+    """``aff-sitl demo``: the paper scenario in the three modes, then their comparison."""
+    from . import demo, summary
+    dirs = {mode: os.path.join(out, mode) for mode in demo.MODES}
+    jobs = 1 if args.domain_id is not None else args.jobs  # one forced domain: one at a time
+    if jobs == 1:
+        for mode in demo.MODES:
+            code, _ = run_one(args, 'paper_box', mode, dirs[mode], mode)
+            if code:
+                return code
+    else:
+        # Bad input is said here, once, before anything starts.
+        if any(resolve_run(args, 'paper_box', mode, dirs[mode]) is None
+               for mode in demo.MODES):
+            return EXIT_USAGE
+        try:
+            codes = demo.run_in_parallel(
+                {mode: demo.run_command(mode, dirs[mode], args) for mode in demo.MODES}, jobs)
+        except KeyboardInterrupt:
+            print(f'\naff-sitl: demo interrupted; the bags in {out} are finalised',
+                  file=sys.stderr)
+            return EXIT_INTERRUPTED
+        failed = [mode for mode, code in codes.items() if code not in (0, EXIT_INTERRUPTED)]
+        if failed:
+            print(f'aff-sitl: the {failed[0]} run failed (exit {codes[failed[0]]}); the '
+                  f'other runs were stopped', file=sys.stderr)
+            return codes[failed[0]]
+        if any(codes.values()):  # a run was interrupted from outside
+            print(f'aff-sitl: demo interrupted; the bags in {out} are finalised',
+                  file=sys.stderr)
+            return EXIT_INTERRUPTED
     reports = {}
-    for guidance in ('adaptive', 'proportional', 'acceleration'):
-        code, report = run_one(args, 'paper_box', guidance, os.path.join(out, guidance),
-                               guidance)
-        if code:
-            return code
-        reports[guidance] = report
-    from . import summary
+    for mode, path in dirs.items():
+        with open(os.path.join(path, 'summary.json'), encoding='utf-8') as f:
+            reports[mode] = json.load(f)
     print(summary.format_comparison(reports))
     print(f'bags, summaries and logs: {out}/{{adaptive,proportional,acceleration}}')
     if not args.no_plot and _draw([os.path.join(out, g) for g in reports],

@@ -36,12 +36,18 @@ class RunFailed(Exception):
     """The run could not complete (a node died, start-up timed out, the graph stalled)."""
 
 
-def _die_with_parent():
-    # In the child before exec: if the orchestrator is killed, the kernel ends us too.
-    try:
-        ctypes.CDLL('libc.so.6', use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
-    except OSError:
-        pass
+def die_with_parent(signum):
+    """
+    Return a ``preexec_fn`` for Popen: the child gets ``signum`` when its parent dies.
+
+    It runs in the child before exec; if the parent is killed, the kernel stops the child too.
+    """
+    def preexec():
+        try:
+            ctypes.CDLL('libc.so.6', use_errno=True).prctl(_PR_SET_PDEATHSIG, signum)
+        except OSError:
+            pass
+    return preexec
 
 
 class DomainLease:
@@ -95,7 +101,8 @@ class Process:
                '--params-file', params_file]
         self.popen = subprocess.Popen(cmd, env=env, stdin=subprocess.DEVNULL,
                                       stdout=self._log, stderr=subprocess.STDOUT,
-                                      start_new_session=True, preexec_fn=_die_with_parent)
+                                      start_new_session=True,
+                                      preexec_fn=die_with_parent(signal.SIGTERM))
 
     def poll(self):
         """Return the exit code, or None while running."""

@@ -1,0 +1,123 @@
+"""
+``aff-sitl demo``: the paper scenario in its three guidance modes, side by side.
+
+The modes are independent runs, each its own ``aff-sitl run`` process in its own ROS domain,
+so they can fly at the same time (``--jobs``): a lockstep graph waits on DDS round trips
+much of the time and keeps about 1.4 cores busy, so three at once finish sooner even on two
+cores, and lockstep makes their results the same whichever way they are run.
+
+Output: each child's progress lines (they carry the mode's label) as they come, its summary
+table as one block when it ends. Ctrl-C (or SIGTERM) reaches every child once, so each
+finalises its bag; a child that fails stops the others.
+"""
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+from .orchestrator import die_with_parent
+
+MODES = ('adaptive', 'proportional', 'acceleration')
+CHILD_GRACE_S = 120.0  # a child stops its nodes one by one, each with its own escalation
+
+
+class ModeRun:
+    """One ``aff-sitl run`` child: its process and its output, forwarded to ``stream``."""
+
+    def __init__(self, mode, command, stream, lock):
+        self.mode, self.stream, self.lock = mode, stream, lock
+        self.block = []
+        # A session of its own: the terminal's Ctrl-C reaches the child only through us,
+        # once, and the child's own cleanup is never interrupted twice.
+        self.popen = subprocess.Popen(command, stdout=subprocess.PIPE, stdin=subprocess.DEVNULL,
+                                      text=True, start_new_session=True,
+                                      preexec_fn=die_with_parent(signal.SIGINT))
+        self.reader = threading.Thread(target=self._forward, daemon=True)
+        self.reader.start()
+
+    def _forward(self):
+        for line in self.popen.stdout:
+            if line.startswith(f'[{self.mode}]'):
+                self._write(line)
+            else:
+                self.block.append(line)
+
+    def _write(self, text):
+        with self.lock:
+            self.stream.write(text)
+            self.stream.flush()
+
+    def finish(self):
+        """After the child has exited: print what it said at the end; return its exit code."""
+        self.reader.join(10)
+        self._write(''.join(self.block))
+        return self.popen.returncode
+
+    def interrupt(self):
+        """Ctrl-C, as a user would give it to a single run."""
+        if self.popen.poll() is None:
+            self.popen.send_signal(signal.SIGINT)
+
+    def wait_or_kill(self):
+        """Wait for an interrupted child; kill it if it hangs (its nodes then stop too)."""
+        try:
+            self.popen.wait(CHILD_GRACE_S)
+        except subprocess.TimeoutExpired:
+            os.killpg(self.popen.pid, signal.SIGKILL)
+            self.popen.wait()
+
+
+def run_command(mode, out_dir, args):
+    """Return the ``aff-sitl run`` command line of one mode with the demo's flags."""
+    command = [sys.executable, '-m', 'aff_sim.cli', 'run', '--scenario', 'paper_box',
+               '--guidance', mode, '--out', out_dir, '--plant', args.plant,
+               '--mode', args.mode, '--seed', str(args.seed)]
+    for flag, value in (('--duration', args.duration), ('--config', args.config),
+                        ('--realtime-factor', args.realtime_factor)):
+        if value is not None:
+            command += [flag, str(value)]
+    return command + (['--no-plot'] if args.no_plot else [])
+
+
+def run_in_parallel(commands, jobs, stream=sys.stdout):
+    """
+    Run ``commands`` ({mode: argv}) ``jobs`` at a time; return {mode: exit code}.
+
+    The first child that fails stops the others (they are interrupted and finalise their
+    bags), and the modes not yet started are not started. KeyboardInterrupt likewise, after
+    which it is raised again.
+    """
+    lock = threading.Lock()
+    waiting, running, codes = list(commands), {}, {}
+
+    def stop_all():
+        for child in running.values():
+            child.interrupt()
+        for mode, child in running.items():
+            child.wait_or_kill()
+            codes[mode] = child.finish()
+        running.clear()
+
+    def interrupted(*_):
+        raise KeyboardInterrupt
+    previous = signal.signal(signal.SIGTERM, interrupted)
+    try:
+        while waiting or running:
+            while waiting and len(running) < jobs:
+                mode = waiting.pop(0)
+                running[mode] = ModeRun(mode, commands[mode], stream, lock)
+            for mode in [m for m, child in running.items() if child.popen.poll() is not None]:
+                codes[mode] = running.pop(mode).finish()
+                if codes[mode] != 0:
+                    waiting.clear()
+                    stop_all()
+            time.sleep(0.2)
+    except KeyboardInterrupt:
+        stop_all()
+        raise
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    return codes
