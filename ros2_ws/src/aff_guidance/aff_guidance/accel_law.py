@@ -41,15 +41,17 @@ import math
 
 import numpy as np
 
-from aff_common.frames import unwrap_near
-from aff_common.nn import lyapunov_p, ShlNetwork, with_bias
+from aff_common.nn import lyapunov_p, ShlNetwork
 
-from .interface import DelayLine, GuidanceOutput
+from .interface import GuidanceLaw, GuidanceOutput
 
 
-class AccelerationGuidance:
+class AccelerationGuidance(GuidanceLaw):
     """
     Hedged acceleration-command guidance with an adaptive NN (paper-notes Sec. 3.2).
+
+    A dropped LOS sample (``hold``, :class:`aff_guidance.interface.GuidanceLaw`) keeps v_com,
+    integrates P_com and freezes everything else.
 
     Parameters
     ----------
@@ -61,19 +63,14 @@ class AccelerationGuidance:
     def __init__(self, params):
         if params.mode != 'acceleration':
             raise ValueError(f'AccelerationGuidance: mode {params.mode!r} is not acceleration')
-        self.params = params
+        super().__init__(params)
         self.k_p = params.accel_omega_n ** 2
         self.k_d = 2.0 * params.accel_zeta * params.accel_omega_n
         a = np.array([[0.0, 1.0], [-self.k_p, -self.k_d]])
         self.p_lyap = lyapunov_p(a, params.accel_lyap_q * np.eye(2))
-        m = params.delay_steps
-        self._u_taps = [j * m for j in range(params.n1 - 1)]
-        self._r_taps = [j * m for j in range(params.n1)]
-        n_in = 1 + len(self._u_taps) + len(self._r_taps) + (2 if params.nn_los_inputs else 0)
-        self.nn = ShlNetwork(n_in, params.activation, 1, params.gamma_w, params.gamma_v,
-                             params.nn_w_max * params.accel_norm, params.nn_v_max)
-        self._initialised = False
-        self.last = None
+        self.nn = ShlNetwork(self.n_nn_inputs, params.activation, 1, params.gamma_w,
+                             params.gamma_v, params.nn_w_max * params.accel_norm,
+                             params.nn_v_max)
 
     def _initialise(self, meas):
         self.r_c = float(meas.range)
@@ -84,40 +81,19 @@ class AccelerationGuidance:
         self._vel_f = np.array(meas.velocity_ne, dtype=float)
         self.v_com = self._vel_f.copy()
         self.p_com = np.array(meas.position_ne, dtype=float)
-        self._u_hist = DelayLine(self._u_taps[-1] + 1 if self._u_taps else 1, 0.0)
-        self._r_hist = DelayLine(self._r_taps[-1] + 1, meas.range)
-        self._initialised = True
+        self._init_histories(0.0, meas.range)
 
     def _derivative(self, value, state, dt):
         """Filtered derivative s/(tau s + 1), explicit Euler; return (rate, new state)."""
         rate = (value - state) / self.params.accel_deriv_tau
         return rate, state + rate * dt
 
-    def step(self, t, dt, meas):
-        """
-        Run one guidance tick (same interface as the velocity law).
+    def _held_velocity(self, meas):
+        return self.v_com.copy()
 
-        Parameters
-        ----------
-        t : float
-            Tick time [s] (unused).
-        dt : float
-            Guidance step [s].
-        meas : aff_guidance.interface.GuidanceMeasurement
-            Measurements at ``t``; a NaN range or LOS angle calls :meth:`hold`.
-
-        Returns
-        -------
-        aff_guidance.interface.GuidanceOutput
-
-        """
-        if not meas.los_valid:
-            return self.hold(t, dt, meas)
+    def _tick(self, dt, meas):
         prm = self.params
-        if not self._initialised:
-            self._initialise(meas)
         big_r = float(meas.range)
-        self.lam = float(unwrap_near(meas.los_angle, self.lam))
         psi = float(meas.heading)
         v_f = meas.speed
         vel = np.asarray(meas.velocity_ne, dtype=float)
@@ -126,17 +102,12 @@ class AccelerationGuidance:
         r_dot, self._r_f = self._derivative(big_r, self._r_f, dt)
         lam_dot, self._lam_f = self._derivative(self.lam, self._lam_f, dt)
         a_meas, self._vel_f = self._derivative(vel, self._vel_f, dt)
-        self._r_hist.push(big_r)
 
         e = big_r - self.r_c
         e_dot = r_dot - self.r_c_dot
         a_crm = (prm.accel_omega_c ** 2 * (prm.range_cmd - self.r_c)
                  - 2.0 * prm.accel_zeta_c * prm.accel_omega_c * self.r_c_dot)
-        x = [self._u_hist.get(k) / prm.accel_norm for k in self._u_taps]
-        x += [self._r_hist.get(k) / prm.norm_range for k in self._r_taps]
-        if prm.nn_los_inputs:
-            x += [math.sin(self.lam), math.cos(self.lam)]
-        mu = with_bias(x)
+        mu = self._mu(prm.accel_norm)
         a_ad = float(self.nn.output(mu)[0])
         a_r = big_r * lam_dot ** 2 - a_crm + self.k_p * e + self.k_d * e_dot + a_ad
         # Pure pursuit on the track: turn the velocity with the LOS and null its lateral part.
@@ -162,7 +133,7 @@ class AccelerationGuidance:
         speed = math.hypot(self.v_com[0], self.v_com[1])
         if speed > prm.v_max:
             self.v_com = self.v_com * (prm.v_max / speed)
-        p_out = self._advance_position(meas.position_ne, dt)
+        p_out = self._advance_position(meas.position_ne, self.v_com, dt)
         signals = {
             'R': big_r, 'R_c': self.r_c, 'R_c_dot': self.r_c_dot, 'R_com': prm.range_cmd,
             'e': e, 'e_dot': e_dot, 'R_dot': r_dot, 'lambda_dot': lam_dot, 'a_crm': a_crm,
@@ -172,34 +143,4 @@ class AccelerationGuidance:
             'W_norm': self.nn.w_norm, 'V_norm': self.nn.v_norm, 'V_ad': a_ad, 'V_h': a_h,
             'remark1': 0.0, 'hold': 0.0,
         }
-        self.last = GuidanceOutput(p_out, self.v_com.copy(), a_cmd, self.lam, signals)
-        return self.last
-
-    def _advance_position(self, position_ne, dt):
-        leash = self.params.position_leash
-        p = np.asarray(position_ne, dtype=float)
-        d = self.p_com - p
-        n = math.hypot(d[0], d[1])
-        if leash > 0.0 and n > leash:
-            self.p_com = p + d * (leash / n)
-        out = self.p_com.copy()
-        self.p_com = self.p_com + self.v_com * dt
-        return out
-
-    def hold(self, t, dt, meas):
-        """
-        Handle a dropped LOS sample: keep v_com, integrate P_com, freeze everything else.
-
-        Same contract as :meth:`aff_guidance.velocity_law.VelocityGuidance.hold`; the
-        acceleration feed-forward is zero during the hold.
-
-        """
-        if not self._initialised:
-            p = np.array(meas.position_ne, dtype=float)
-            return GuidanceOutput(p, np.zeros(2), np.zeros(2), float(meas.heading),
-                                  {'hold': 1.0})
-        p_out = self._advance_position(meas.position_ne, dt)
-        signals = dict(self.last.signals) if self.last is not None else {}
-        signals['hold'] = 1.0
-        self.last = GuidanceOutput(p_out, self.v_com.copy(), np.zeros(2), self.lam, signals)
-        return self.last
+        return GuidanceOutput(p_out, self.v_com.copy(), a_cmd, self.lam, signals)

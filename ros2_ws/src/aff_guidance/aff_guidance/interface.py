@@ -1,5 +1,7 @@
 """
-Measurement and output types shared by every guidance law, plus a delay line (ROS-free).
+What every guidance law shares (ROS-free): measurement and output types, a delay line, and the
+base class with the common tick (LOS check, start-up, lambda_A unwrapping), NN input vector,
+position-command integration and LOS-dropout hold.
 
 Frames and units: world NED horizontal ``(North, East)`` [m], [m/s], [m/s^2]; angles
 [rad, from North, clockwise].
@@ -9,6 +11,9 @@ import dataclasses
 import math
 
 import numpy as np
+
+from aff_common.frames import unwrap_near
+from aff_common.nn import with_bias
 
 
 @dataclasses.dataclass(frozen=True)
@@ -102,3 +107,117 @@ class DelayLine:
     def get(self, k):
         """Return the sample pushed ``k`` pushes ago (0 = newest)."""
         return float(self._buf[(self._head - k) % self._buf.size])
+
+
+class GuidanceLaw:
+    """
+    Base of the guidance laws: one :meth:`step` per tick, :meth:`hold` on a dropped sample.
+
+    A law implements ``_initialise(meas)`` (which calls :meth:`_init_histories`),
+    ``_tick(dt, meas)`` returning the :class:`GuidanceOutput` of a valid tick, and
+    ``_held_velocity(meas)``, the velocity command kept through a dropout [m/s; North, East].
+    ``lam`` is the unwrapped lambda_A [rad] and ``p_com`` the position command [m].
+
+    Parameters
+    ----------
+    params : aff_guidance.params.GuidanceParams
+        The law's parameters (``delay_steps``, ``n1``, ``nn_los_inputs``, ``norm_range``,
+        ``position_leash`` are used here).
+
+    """
+
+    def __init__(self, params):
+        self.params = params
+        m = params.delay_steps
+        self._u_taps = [j * m for j in range(params.n1 - 1)]      # u(t- - j d)
+        self._r_taps = [j * m for j in range(params.n1)]          # R(t - j d)
+        self.n_nn_inputs = (1 + len(self._u_taps) + len(self._r_taps)
+                            + (2 if params.nn_los_inputs else 0))
+        self._initialised = False
+        self.last = None
+
+    def _init_histories(self, u0, r0):
+        """Fill the delay lines of the NN inputs: pseudo-control ``u0``, range ``r0`` [m]."""
+        self._u_hist = DelayLine(self._u_taps[-1] + 1 if self._u_taps else 1, u0)
+        self._r_hist = DelayLine(self._r_taps[-1] + 1, r0)
+
+    def _mu(self, u_norm):
+        """Return the NN input vector: delayed pseudo-controls / ``u_norm``, ranges, LOS."""
+        prm = self.params
+        x = [self._u_hist.get(k) / u_norm for k in self._u_taps]
+        x += [self._r_hist.get(k) / prm.norm_range for k in self._r_taps]
+        if prm.nn_los_inputs:
+            x += [math.sin(self.lam), math.cos(self.lam)]
+        return with_bias(x)
+
+    def _advance_position(self, position_ne, v_cmd, dt):
+        """Return P_com at this tick (leashed to the own position) and advance it by dt."""
+        leash = self.params.position_leash
+        p = np.asarray(position_ne, dtype=float)
+        d = self.p_com - p
+        n = math.hypot(d[0], d[1])
+        if leash > 0.0 and n > leash:
+            self.p_com = p + d * (leash / n)
+        out = self.p_com.copy()
+        self.p_com = self.p_com + v_cmd * dt
+        return out
+
+    def step(self, t, dt, meas):
+        """
+        Run one guidance tick.
+
+        Parameters
+        ----------
+        t : float
+            Tick time [s] (not used by the laws; kept for the common interface).
+        dt : float
+            Guidance step [s] (normally ``1 / params.rate_hz``; the delays are counted in steps).
+        meas : GuidanceMeasurement
+            Measurements at ``t``; a NaN range or LOS angle calls :meth:`hold`.
+
+        Returns
+        -------
+        GuidanceOutput
+
+        """
+        if not meas.los_valid:
+            return self.hold(t, dt, meas)
+        if not self._initialised:
+            self._initialise(meas)
+            self._initialised = True
+        self.lam = float(unwrap_near(meas.los_angle, self.lam))
+        self._r_hist.push(float(meas.range))
+        self.last = self._tick(dt, meas)
+        return self.last
+
+    def hold(self, t, dt, meas):
+        """
+        Handle a dropped LOS sample: keep the last commands, no NN or filter update.
+
+        The law's held velocity command is kept, the position command keeps integrating, the
+        heading command stays the last lambda_A, the acceleration feed-forward is zero; the
+        filter states, the weights and the delay lines are frozen. Before the first valid
+        sample the command is: hold the own position, zero velocity, current heading.
+
+        Parameters
+        ----------
+        t, dt : float
+            Tick time and step [s].
+        meas : GuidanceMeasurement
+            Own-ship fields are used; ``range`` and ``los_angle`` are ignored.
+
+        Returns
+        -------
+        GuidanceOutput
+
+        """
+        if not self._initialised:
+            p = np.array(meas.position_ne, dtype=float)
+            return GuidanceOutput(p, np.zeros(2), np.zeros(2), float(meas.heading),
+                                  {'hold': 1.0})
+        v_cmd = self._held_velocity(meas)
+        p_out = self._advance_position(meas.position_ne, v_cmd, dt)
+        signals = dict(self.last.signals) if self.last is not None else {}
+        signals['hold'] = 1.0
+        self.last = GuidanceOutput(p_out, v_cmd, np.zeros(2), self.lam, signals)
+        return self.last

@@ -30,9 +30,10 @@ Mode ``'proportional'`` is the same law with the NN off (V_ad = 0; paper Fig. 9)
 ``literal_eq12_sign`` and ``literal_hedged_derivative`` reproduce the two traps of the printed
 paper (paper-notes 0.1, 0.2) for the tests only.
 
-Dropped LOS sample: :meth:`VelocityGuidance.hold` (also called by :meth:`step` when ``range``
-or ``los_angle`` is NaN) keeps the last speed and heading commands, integrates P_com, and freezes
-R_c, the NN and the delay lines.
+Dropped LOS sample: ``hold`` (:class:`aff_guidance.interface.GuidanceLaw`; also called by
+``step`` when ``range`` or ``los_angle`` is NaN) keeps the last speed command along the current
+heading (or the last LOS angle) and the heading command, integrates P_com, and freezes R_c, the
+NN and the delay lines.
 
 Signals (SI): R, R_c, R_com, e, h, V_ad, V_h, V_com (unsaturated; the held value in Remark 1),
 V_com_sat, V_F, nu, cos_term, lambda, W_norm, V_norm, remark1 (0/1), hold (0/1).
@@ -42,13 +43,12 @@ import math
 
 import numpy as np
 
-from aff_common.frames import unwrap_near
-from aff_common.nn import lyapunov_p, ShlNetwork, with_bias
+from aff_common.nn import lyapunov_p, ShlNetwork
 
-from .interface import DelayLine, GuidanceOutput
+from .interface import GuidanceLaw, GuidanceOutput
 
 
-class VelocityGuidance:
+class VelocityGuidance(GuidanceLaw):
     """
     Adaptive (or proportional) velocity-command guidance law.
 
@@ -62,18 +62,13 @@ class VelocityGuidance:
     def __init__(self, params):
         if params.mode not in ('adaptive', 'proportional'):
             raise ValueError(f'VelocityGuidance: mode {params.mode!r} is not a velocity law')
-        self.params = params
+        super().__init__(params)
         self.p_lyap = float(lyapunov_p(-params.alpha, params.lyap_q)[0, 0])
-        m = params.delay_steps
-        self._u_taps = [j * m for j in range(params.n1 - 1)]      # u(t- - j d)
-        self._r_taps = [j * m for j in range(params.n1)]          # R(t - j d)
         self.nn = None
         if params.mode == 'adaptive':
-            n_in = 1 + len(self._u_taps) + len(self._r_taps) + (2 if params.nn_los_inputs else 0)
-            self.nn = ShlNetwork(n_in, params.activation, 1, params.gamma_w, params.gamma_v,
-                                 params.nn_w_max * params.norm_speed, params.nn_v_max)
-        self._initialised = False
-        self.last = None
+            self.nn = ShlNetwork(self.n_nn_inputs, params.activation, 1, params.gamma_w,
+                                 params.gamma_v, params.nn_w_max * params.norm_speed,
+                                 params.nn_v_max)
 
     def _initialise(self, meas):
         c = math.cos(meas.heading - meas.los_angle)
@@ -82,67 +77,25 @@ class VelocityGuidance:
         self.p_com = np.array(meas.position_ne, dtype=float)
         self.v_sat = meas.speed
         self.v_h = 0.0
-        self._u_hist = DelayLine(self._u_taps[-1] + 1 if self._u_taps else 1, self.v_sat * c)
-        self._r_hist = DelayLine(self._r_taps[-1] + 1, meas.range)
-        self._initialised = True
-
-    def _mu(self, lam):
-        prm = self.params
-        x = [self._u_hist.get(k) / prm.norm_speed for k in self._u_taps]
-        x += [self._r_hist.get(k) / prm.norm_range for k in self._r_taps]
-        if prm.nn_los_inputs:
-            x += [math.sin(lam), math.cos(lam)]
-        return with_bias(x)
+        self._init_histories(self.v_sat * c, meas.range)
 
     def _direction(self, heading):
         ang = heading if self.params.velocity_direction == 'heading' else self.lam
         return np.array([math.cos(ang), math.sin(ang)])
 
-    def _advance_position(self, position_ne, v_cmd, dt):
-        """Return P_com at this tick (leashed to the own position) and advance it by dt."""
-        leash = self.params.position_leash
-        p = np.asarray(position_ne, dtype=float)
-        d = self.p_com - p
-        n = math.hypot(d[0], d[1])
-        if leash > 0.0 and n > leash:
-            self.p_com = p + d * (leash / n)
-        out = self.p_com.copy()
-        self.p_com = self.p_com + v_cmd * dt
-        return out
+    def _held_velocity(self, meas):
+        return self.v_sat * self._direction(float(meas.heading))
 
-    def step(self, t, dt, meas):
-        """
-        Run one guidance tick.
-
-        Parameters
-        ----------
-        t : float
-            Tick time [s] (not used by the law; kept for the common interface).
-        dt : float
-            Guidance step [s] (normally ``1 / params.rate_hz``; the delays are counted in steps).
-        meas : aff_guidance.interface.GuidanceMeasurement
-            Measurements at ``t``; a NaN range or LOS angle calls :meth:`hold`.
-
-        Returns
-        -------
-        aff_guidance.interface.GuidanceOutput
-
-        """
-        if not meas.los_valid:
-            return self.hold(t, dt, meas)
+    def _tick(self, dt, meas):
         prm = self.params
-        if not self._initialised:
-            self._initialise(meas)
         big_r = float(meas.range)
-        self.lam = float(unwrap_near(meas.los_angle, self.lam))
         psi = float(meas.heading)
         v_f = meas.speed
         c = math.cos(psi - self.lam)
-        self._r_hist.push(big_r)
 
         h = (prm.range_cmd - self.r_c) / prm.tau
         e = big_r - self.r_c
-        mu = self._mu(self.lam)
+        mu = self._mu(prm.norm_speed)
         v_ad = float(self.nn.output(mu)[0]) if self.nn is not None else 0.0
         feed_forward = h - self.v_h if prm.literal_hedged_derivative else h
         nu = -feed_forward + prm.alpha * e + v_ad
@@ -174,38 +127,5 @@ class VelocityGuidance:
             'V_norm': self.nn.v_norm if self.nn is not None else 0.0,
             'remark1': float(remark1), 'hold': 0.0,
         }
-        self.last = GuidanceOutput(p_out, v_cmd, (self.v_sat - v_prev) / dt * direction,
-                                   self.lam, signals)
-        return self.last
-
-    def hold(self, t, dt, meas):
-        """
-        Handle a dropped LOS sample: keep the last commands, no NN or filter update.
-
-        The speed command is kept along the current heading (or the last LOS angle), the
-        position command keeps integrating, the heading command stays the last lambda_A.
-        R_c, the weights and the delay lines are frozen. Before the first valid sample the
-        command is: hold the own position, zero velocity, current heading.
-
-        Parameters
-        ----------
-        t, dt : float
-            Tick time and step [s].
-        meas : aff_guidance.interface.GuidanceMeasurement
-            Own-ship fields are used; ``range`` and ``los_angle`` are ignored.
-
-        Returns
-        -------
-        aff_guidance.interface.GuidanceOutput
-
-        """
-        if not self._initialised:
-            p = np.array(meas.position_ne, dtype=float)
-            return GuidanceOutput(p, np.zeros(2), np.zeros(2), float(meas.heading),
-                                  {'hold': 1.0})
-        v_cmd = self.v_sat * self._direction(float(meas.heading))
-        p_out = self._advance_position(meas.position_ne, v_cmd, dt)
-        signals = dict(self.last.signals) if self.last is not None else {}
-        signals['hold'] = 1.0
-        self.last = GuidanceOutput(p_out, v_cmd, np.zeros(2), self.lam, signals)
-        return self.last
+        return GuidanceOutput(p_out, v_cmd, (self.v_sat - v_prev) / dt * direction,
+                              self.lam, signals)
