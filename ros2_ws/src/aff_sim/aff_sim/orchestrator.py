@@ -147,7 +147,7 @@ class Process:
         return None
 
 
-class _Monitor:
+class Monitor:
     """The orchestrator's own ROS node: readiness, the start signal and progress."""
 
     def __init__(self):
@@ -255,7 +255,7 @@ def wait_until_ready(monitor, processes, names, timeout=READY_TIMEOUT_S):
     """
     deadline = time.monotonic() + timeout
     while not monitor.ready.issuperset(names):
-        _check_alive(processes)
+        check_alive(processes)
         if time.monotonic() > deadline:
             missing = ', '.join(sorted(set(names) - monitor.ready))
             raise RunFailed(f'the graph did not connect within {timeout:.0f} s; '
@@ -299,7 +299,7 @@ def run_graph(run_config, out_dir, label='run', metadata=None, domain_id=None,
     failure = None
     wall_start = time.monotonic()
     try:
-        monitor = _Monitor()
+        monitor = Monitor()
         processes['recorder'] = Process(
             'recorder', graph.RECORDER.module, write_params('recorder', recorder_params),
             os.path.join(log_dir, 'recorder.log'), env)
@@ -319,7 +319,7 @@ def run_graph(run_config, out_dir, label='run', metadata=None, domain_id=None,
         progress = Progress(label, run_config.duration, stream)
         last_time, last_change = -1.0, time.monotonic()
         while processes['recorder'].poll() is None:
-            _check_alive(processes, exclude='recorder')
+            check_alive(processes, exclude='recorder')
             monitor.spin(0.05)
             now = time.monotonic()
             if monitor.sim_time != last_time:
@@ -354,7 +354,8 @@ def run_graph(run_config, out_dir, label='run', metadata=None, domain_id=None,
     return result
 
 
-def _check_alive(processes, exclude=None):
+def check_alive(processes, exclude=None):
+    """Raise RunFailed naming the first of ``processes`` ({name: Process}) that has exited."""
     for name, proc in processes.items():
         code = proc.poll()
         if name != exclude and code is not None:

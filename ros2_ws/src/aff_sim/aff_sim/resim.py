@@ -297,7 +297,7 @@ def rerun(opened, plan, types, log_dir, stream=sys.stdout):
     names = [n.name for n in plan.nodes]
     try:
         with orchestrator.ros_environment(env):
-            monitor = orchestrator._Monitor()
+            monitor = orchestrator.Monitor()
             collector = _Collector(monitor, plan, types)
             for node in plan.nodes:
                 path = orchestrator.write_param_file(param_dir, node.name, {
@@ -325,7 +325,7 @@ def rerun(opened, plan, types, log_dir, stream=sys.stdout):
             done_at = time.monotonic()
             last_report = time.monotonic()
             while True:
-                orchestrator._check_alive(processes)
+                orchestrator.check_alive(processes)
                 horizon = collector.progress_ns() + AHEAD_NS
                 while pending is not None and pending[2] <= horizon:
                     collector.pubs[pending[0]].publish(pending[4])
