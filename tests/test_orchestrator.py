@@ -184,3 +184,16 @@ def test_bad_demo_configuration_is_said_once_and_starts_nothing(tmp_path):
     done = aff_sitl('demo', '--jobs', '0', '--out', tmp_path / 'never', timeout=120)
     assert done.returncode == 2 and "'0' is not a whole number >= 1" in done.stderr
     assert not (tmp_path / 'never').exists()
+
+
+def test_demo_gives_the_same_bags_in_parallel_and_one_after_another(tmp_path):
+    """--jobs 3 and --jobs 1 record identical payloads for each mode (lockstep)."""
+    args = ('--plant', 'point_mass', '--duration', 4, '--no-plot')
+    for jobs in (1, 3):
+        done = aff_sitl('demo', *args, '--jobs', jobs, '--out', tmp_path / f'jobs{jobs}',
+                        timeout=600)
+        assert done.returncode == 0, done.stderr[-2000:]
+    for mode in DEMO_MODES:
+        one, three = (payloads(tmp_path / f'jobs{jobs}' / mode) for jobs in (1, 3))
+        assert len(one['/clock']) == 401
+        assert one == three, mode

@@ -335,16 +335,14 @@ def demo_main(args, out):
             codes = demo.run_in_parallel(
                 {mode: demo.run_command(mode, dirs[mode], args) for mode in demo.MODES}, jobs)
         except KeyboardInterrupt:
-            print(f'\naff-sitl: demo interrupted; the bags in {out} are finalised',
-                  file=sys.stderr)
-            return EXIT_INTERRUPTED
+            codes = {'demo': EXIT_INTERRUPTED}
         failed = [mode for mode, code in codes.items() if code not in (0, EXIT_INTERRUPTED)]
         if failed:
             print(f'aff-sitl: the {failed[0]} run failed (exit {codes[failed[0]]}); the '
                   f'other runs were stopped', file=sys.stderr)
             return codes[failed[0]]
-        if any(codes.values()):  # a run was interrupted from outside
-            print(f'aff-sitl: demo interrupted; the bags in {out} are finalised',
+        if any(codes.values()):  # Ctrl-C, to the demo or to one of its runs
+            print(f'\naff-sitl: demo interrupted; the bags in {out} are finalised',
                   file=sys.stderr)
             return EXIT_INTERRUPTED
     reports = {}
