@@ -1,14 +1,14 @@
 """
 The paper loop with the helicopter: guidance (50 Hz) -> JK autopilot (100 Hz) -> 6-DOF plant.
 
-The schedule is the ROS graph's (the guidance tick at t uses the state at t; the autopilot
-flies each guidance command from the next tick on, a one-sample delay). 70 s of the paper's
-box scenario cover the hover start, the leader's acceleration, a straight leg and the first
-10 deg/s turn. The autopilot runs the paper loop's configuration PAPER_LOOP_JK (what the
-orchestrator sets for ``--plant helicopter``). With the default ``nn_q_outer = 1`` the loop fell
-into a 1.6 s pitch/roll limit cycle (pitch swinging 33 deg peak to peak on the 30-40 s straight
-leg, bank 22 deg in the turn, heading 12 deg off lambda_A); this test is its regression guard.
-The longest test of the package (70 s).
+Flown in one process by aff_sim.offline.run_offline_helicopter, on the ROS graph's schedule
+(the guidance tick at t uses the state at t; the autopilot flies each guidance command from
+the next tick on, a one-sample delay) and with the graph's autopilot values
+(jk_autopilot.PAPER_LOOP). 70 s of the paper's box scenario cover the hover start, the
+leader's acceleration, a straight leg and the first 10 deg/s turn. With the default
+``nn_q_outer = 1`` the loop fell into a 1.6 s pitch/roll limit cycle (pitch swinging 33 deg
+peak to peak on the 30-40 s straight leg, bank 22 deg in the turn, heading 12 deg off
+lambda_A); this test is its regression guard. The longest test of the package (70 s).
 """
 
 import math
@@ -16,61 +16,16 @@ import math
 import numpy as np
 import pytest
 
-from aff_autopilot.jk_autopilot import JkAutopilot, JkParams, JkPlantModel, TrajectoryCommand
 from aff_common.frames import wrap_angle
 from aff_common.units import FT
-from aff_guidance.guidance import GuidanceMeasurement, GuidanceParams, make_guidance
-from aff_sim.helicopter import HelicopterModel, load_params
-from aff_sim.helicopter.atmosphere import WindParams
-from aff_sim.leader import LeaderTrajectory, paper_box
-from aff_sim.plant_backends import HelicopterBackend
-
-ALTITUDE = 20.0                    # [m]
-PAPER_LOOP_JK = {'nn_q_outer': 0.2}
-
-
-def fly_paper_loop(duration, jk=None):
-    """Return per-guidance-tick arrays t [s], R [m], roll, pitch [rad], heading - LOS [rad]."""
-    law = make_guidance(GuidanceParams.from_config({'velocity_direction': 'heading'}))
-    plant = HelicopterBackend('rmax', WindParams(), -200.0 * FT, 0.0, ALTITUDE, 0.0)
-    model = HelicopterModel(load_params('rmax'))
-    ap = JkAutopilot(JkParams.from_config(jk or {}), JkPlantModel.from_helicopter(model))
-    leader = LeaderTrajectory(paper_box())
-    active = None
-    hold = None
-    rows = []
-    for k in range(int(round(duration * 100))):
-        t = 0.01 * k
-        st = plant.vehicle_state()
-        new = None
-        if k % 2 == 0:
-            lead = leader.state(t)
-            dn = lead.position_ned[0] - st.position_ned[0]
-            de = lead.position_ned[1] - st.position_ned[1]
-            los = math.atan2(de, dn)
-            new = law.step(t, 0.02, GuidanceMeasurement(
-                math.hypot(dn, de), los, st.position_ned[:2], st.velocity_ned[:2], st.heading))
-            roll, pitch, yaw = st.euler
-            rows.append((t, math.hypot(dn, de), roll, pitch, float(wrap_angle(yaw - los))))
-        if active is None:
-            if hold is None:
-                hold = TrajectoryCommand(st.position_ned.copy(), (0.0, 0.0, 0.0),
-                                         heading=st.heading)
-            cmd = hold
-        else:
-            cmd = TrajectoryCommand([*active.position_cmd_ne, -ALTITUDE],
-                                    [*active.velocity_cmd_ne, 0.0],
-                                    [*active.accel_cmd_ne, 0.0], active.heading_cmd)
-        ap.step(t, 0.01, cmd, st)
-        plant.step(ap.command_dict(), 0.01)
-        if new is not None:
-            active = new
-    return np.array(rows).T
+from aff_sim.offline import run_offline_helicopter
 
 
 @pytest.fixture(scope='module')
 def run():
-    return fly_paper_loop(70.0, PAPER_LOOP_JK)
+    """Per guidance tick: t [s], R [m], roll, pitch [rad], heading - LOS angle [rad]."""
+    r = run_offline_helicopter(duration=70.0)
+    return r['t'], r['range'], r['roll'], r['pitch'], wrap_angle(r['heading'] - r['los_angle'])
 
 
 def test_attitudes_stay_within_the_paper_axes(run):

@@ -47,7 +47,6 @@ class NavigationNode(SimNode):
         self._pub.publish(odometry_from_state(t_ns, 'follower/base_link', state))
 
 
-
 def main(args=None):
     """Run the navigation node."""
     raise SystemExit(run_node(lambda: NavigationNode(), args))

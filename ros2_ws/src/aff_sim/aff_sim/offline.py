@@ -221,8 +221,9 @@ def run_offline_helicopter(guidance=None, jk=None, helicopter_params='rmax', win
 
     Ideal sensors; guidance (50 Hz) -> Johnson-Kannan autopilot (100 Hz, the command
     stamped strictly before its tick) -> helicopter plant (RK4 at 500 Hz), exactly as the
-    ROS lockstep graph with ``--plant helicopter`` runs it. Used as the speed floor of the
-    helicopter benchmark.
+    ROS lockstep graph with ``--plant helicopter`` runs it, with the graph's autopilot
+    values (:data:`aff_autopilot.jk_autopilot.PAPER_LOOP`) unless ``jk`` is given. Used as
+    the speed floor of the helicopter benchmark and by the autopilot's paper-loop test.
 
     Returns
     -------
@@ -230,7 +231,7 @@ def run_offline_helicopter(guidance=None, jk=None, helicopter_params='rmax', win
     ``pitch``, ``heading``, ``los_angle`` [rad], ``position_ne`` (n, 2) [m].
 
     """
-    from aff_autopilot.jk_autopilot import JkAutopilot, JkParams, JkPlantModel
+    from aff_autopilot.jk_autopilot import JkAutopilot, JkParams, JkPlantModel, PAPER_LOOP
     from aff_autopilot.jk_autopilot import TrajectoryCommand as JkCommand
     from .helicopter import HelicopterModel, load_params
     from .helicopter.atmosphere import WindParams
@@ -240,7 +241,8 @@ def run_offline_helicopter(guidance=None, jk=None, helicopter_params='rmax', win
     law = make_guidance(guidance)
     plant = HelicopterBackend(helicopter_params, wind or WindParams(), follower_position_ne[0],
                               follower_position_ne[1], altitude, follower_heading)
-    autopilot = JkAutopilot(jk or JkParams(), JkPlantModel.from_helicopter(
+    jk = jk or dataclasses.replace(JkParams(), **PAPER_LOOP)
+    autopilot = JkAutopilot(jk, JkPlantModel.from_helicopter(
         HelicopterModel(load_params(helicopter_params))))
     leader = LeaderTrajectory(scenario or paper_box())
     ticks_per_guidance = int(round(TICK_RATE_HZ / guidance.rate_hz))

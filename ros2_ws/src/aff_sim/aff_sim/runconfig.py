@@ -13,6 +13,7 @@ import os
 
 import yaml
 
+from aff_autopilot.jk_autopilot import PAPER_LOOP as JK_PAPER_LOOP
 from aff_common.config import check_choice, ConfigError
 from aff_common.ros.simnode import period_ns
 
@@ -21,10 +22,6 @@ from . import graph
 TIME_MODES = ('lockstep', 'realtime')
 PLANTS = ('point_mass', 'helicopter')
 GUIDANCE_MODES = ('adaptive', 'proportional', 'acceleration')
-HELICOPTER_AUTOPILOT = {'jk.nn_q_outer': 0.2}
-"""JK autopilot values of the paper loop with ``--plant helicopter``: a lighter outer-loop
-weight in the NN training signal removes a 1.6 s pitch/roll limit cycle that the outer NN
-drives through the rotor lag (docs/jk-autopilot.md). A parameter file can override it."""
 
 
 def _schemas():
@@ -137,8 +134,8 @@ def resolve(config_file=None, scenario=None, plant=None, guidance=None, time_mod
         raise ConfigError(f'autopilot.fidelity: {params["autopilot"]["fidelity"]!r} cannot fly '
                           f'the {fidelity!r} plant; leave it unset or set {fidelity!r}')
     if fidelity == 'helicopter':
-        for key, value in HELICOPTER_AUTOPILOT.items():
-            params['autopilot'].setdefault(key, value)
+        for key, value in JK_PAPER_LOOP.items():  # a parameter file can override them
+            params['autopilot'].setdefault(f'jk.{key}', value)
     params['los_sensor'].setdefault('seed', 2 * seed + 1)
     params['navigation'].setdefault('seed', 2 * seed + 2)
 

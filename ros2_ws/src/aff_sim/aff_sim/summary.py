@@ -192,6 +192,10 @@ def _fmt(x, spec='7.1f'):
     return format(x, spec) if x is not None else format('n/a', '>' + spec.split('.')[0])
 
 
+def _settled(report, key):
+    return report['settled_range_error']['ft'][key] if report['settled_range_error'] else None
+
+
 def format_table(report, label):
     """Return the short human-readable table of one run."""
     lines = [f'--- {label}: range error R - R_com per phase (ft | m) ---',
@@ -204,11 +208,10 @@ def format_table(report, label):
         lines.append(f'{p["phase"]:<11}{p["start"]:6.0f}-{p["end"]:<6.0f}'
                      f'{e["ft"]["mean"]:9.1f}{e["ft"]["rms"]:8.1f}{e["ft"]["max_abs"]:8.1f}'
                      f'{e["m"]["mean"]:8.2f}{e["m"]["max_abs"]:7.2f}')
-    settled = (report['settled_range_error'] or {'ft': {'max_abs': None, 'rms': None}})['ft']
     lines += [
         f'mean offset on the straight legs   {_fmt(report["legs_mean_range_offset_ft"])} ft',
-        f't > {SETTLE_S:.0f} s: max |R - R_com|          {_fmt(settled["max_abs"])} ft, '
-        f'RMS {_fmt(settled["rms"], ".1f")} ft',
+        f't > {SETTLE_S:.0f} s: max |R - R_com|          {_fmt(_settled(report, "max_abs"))} '
+        f'ft, RMS {_fmt(_settled(report, "rms"), ".1f")} ft',
         f'last {FINAL_WINDOW_S:.0f} s: max |R - R_com|         '
         f'{report["final_window_max_abs_range_error_ft"]:7.1f} ft',
         f'NN vs leader LOS velocity RMS      '
@@ -221,10 +224,6 @@ def format_table(report, label):
         lines.append(f'real-time factor achieved          {report["real_time_factor"]:7.1f}x '
                      f'({report["wall_time_s"]:.1f} s wall)')
     return '\n'.join(lines)
-
-
-def _settled(report, key):
-    return report['settled_range_error']['ft'][key] if report['settled_range_error'] else None
 
 
 def format_comparison(reports):
