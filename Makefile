@@ -3,7 +3,7 @@
 PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
-PACKAGES := aff_common aff_sim aff_sensors aff_guidance aff_autopilot
+PACKAGES := aff_common aff_sim aff_sensors aff_guidance aff_autopilot aff_recording aff_bringup
 STAMP := $(VENV)/.installed
 
 .PHONY: demo test bench venv clean

@@ -5,7 +5,7 @@ Runs the paper scenario (adaptive guidance; point-mass plant, or ``--plant helic
 twice on this machine:
 (1) the full ROS 2 node graph in lockstep through ``aff-sitl run`` (seven processes,
 recorded to MCAP), and (2) the same closed loop, same schedule, in one process from the
-ROS-free cores (``aff_sim.offline``): the floor that the middleware adds to. Prints both
+ROS-free cores (``aff_bringup.offline``): the floor that the middleware adds to. Prints both
 real-time factors and their ratio. Usage: ``make bench`` or
 ``.venv/bin/python bench/bench_rtf.py [--duration 200] [--plant helicopter]``.
 """
@@ -27,7 +27,7 @@ def main():
                         help='follower fidelity (default point_mass)')
     args = parser.parse_args()
 
-    from aff_sim.offline import run_offline, run_offline_helicopter
+    from aff_bringup.offline import run_offline, run_offline_helicopter
     loop = run_offline_helicopter if args.plant == 'helicopter' else run_offline
     print(f'[bench] cores alone, one process: {args.duration:.0f} s of the paper scenario, '
           f'{args.plant} ...', flush=True)
@@ -39,7 +39,7 @@ def main():
     print('[bench] node graph, lockstep, recorded ...', flush=True)
     with tempfile.TemporaryDirectory() as tmp:
         out = os.path.join(tmp, 'run')
-        done = subprocess.run([sys.executable, '-m', 'aff_sim.cli', 'run', '--duration',
+        done = subprocess.run([sys.executable, '-m', 'aff_bringup.cli', 'run', '--duration',
                                str(args.duration), '--plant', args.plant, '--out', out,
                                '--no-plot'], capture_output=True, text=True)
         if done.returncode:

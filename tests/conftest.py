@@ -17,7 +17,7 @@ import time
 
 import pytest
 
-AFF_SITL = [sys.executable, '-m', 'aff_sim.cli']
+AFF_SITL = [sys.executable, '-m', 'aff_bringup.cli']
 
 
 def aff_sitl(*args, timeout=900, **kwargs):

@@ -7,8 +7,8 @@ import os
 import pytest
 import yaml
 
-from aff_sim import graph
-from aff_sim.runconfig import _flatten
+from aff_bringup import graph
+from aff_bringup.runconfig import _flatten
 
 SRC = os.path.join(os.path.dirname(__file__), '..', 'ros2_ws', 'src')
 

@@ -57,7 +57,7 @@ def test_acceleration_mode_is_reported_with_its_turn_errors(heli):
 
 def test_helicopter_runs_exit_cleanly_and_record_the_rotor(heli):
     """Every process exited 0, none is left, and the rotor/autopilot topics were recorded."""
-    from aff_sim.bag import message_counts
+    from aff_recording.bag import message_counts
     for mode in MODES:
         assert all(c == 0 for c in heli[2][mode]['exit_codes'].values())
         assert processes_of(os.path.join(heli[0], mode)) == []

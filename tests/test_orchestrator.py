@@ -11,8 +11,8 @@ import pytest
 from rosbags.rosbag2 import Reader
 from sensor_msgs.msg import JointState
 
-from aff_sim.bag import open_bag
-from aff_sim.graph import recorded_topics
+from aff_recording.bag import open_bag
+from aff_bringup.graph import recorded_topics
 
 from conftest import aff_sitl, DEMO_MODES, processes_of, WaitForTopics
 

@@ -15,7 +15,7 @@ import pytest
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import get_typestore, Stores
 
-from aff_sim.graph import recorded_topics
+from aff_bringup.graph import recorded_topics
 
 from conftest import DEMO_MODES as MODES, processes_of, run_demo
 

@@ -14,7 +14,7 @@ from rosgraph_msgs.msg import Clock
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from aff_common.ros.conversions import stamp_to_ns
-from aff_sim.bag import message_counts, read_messages
+from aff_recording.bag import message_counts, read_messages
 
 from conftest import processes_of, WaitForTopics
 

@@ -17,7 +17,8 @@ import time
 
 import pytest
 
-from aff_sim import bag, orchestrator
+from aff_common.ros.domain import DomainLease
+from aff_recording import bag
 from conftest import AFF_SITL, aff_sitl, processes_of
 
 DURATION = 4.0
@@ -37,7 +38,7 @@ class RawListener:
 
     def __init__(self, topics, qos_by_topic):
         import rclpy
-        self.lease = orchestrator.DomainLease()
+        self.lease = DomainLease()
         os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
         self.rclpy = rclpy
         self.context = rclpy.context.Context()
@@ -81,7 +82,7 @@ def _recorded_payloads(path, topics, start=None, end=None):
 
 
 def _replay_and_listen(recorded, topics, *args):
-    from aff_sim import replay
+    from aff_recording import replay
     qos = replay.recorded_qos(bag.open_bag(recorded))
     types = bag.open_bag(recorded).topics()
     listener = RawListener({t: types[t] for t in topics}, qos)
@@ -148,7 +149,7 @@ def test_replay_loop_repeats_the_window_until_interrupted(recorded):
 def test_replay_publishes_its_own_clock_when_the_bag_clock_is_not_played(recorded):
     from rosgraph_msgs.msg import Clock
     from rclpy.serialization import deserialize_message
-    from aff_sim import replay
+    from aff_recording import replay
     qos = replay.recorded_qos(bag.open_bag(recorded))
     listener = RawListener({'/clock': 'rosgraph_msgs/msg/Clock',
                             '/leader/odom': 'nav_msgs/msg/Odometry'}, qos)
@@ -171,7 +172,7 @@ def test_replay_publishes_its_own_clock_when_the_bag_clock_is_not_played(recorde
 
 def test_replay_offers_the_recorded_qos(recorded):
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
-    from aff_sim import replay
+    from aff_recording import replay
     qos = replay.recorded_qos(bag.open_bag(recorded))
     assert qos['/sim/status'].durability == DurabilityPolicy.TRANSIENT_LOCAL
     assert qos['/follower/odom'].durability == DurabilityPolicy.VOLATILE
@@ -240,7 +241,7 @@ def test_resim_with_the_same_code_and_config_is_bit_identical(recorded, nodes, t
 
 
 def graph_nodes(names):
-    from aff_sim import graph
+    from aff_bringup import graph
     return [n for n in graph.NODES if n.name in names.split(',')]
 
 
@@ -368,7 +369,7 @@ def test_resim_alpha_study_gives_the_proportional_offset_v_over_alpha(tmp_path):
     """Closed loop on the recorded leader: the no-NN range offset is V_L / alpha (Fig. 9)."""
     import numpy as np
     from aff_common.units import FT
-    from aff_sim import summary
+    from aff_recording import summary
     run = tmp_path / 'proportional'
     result = aff_sitl('run', '--duration', 40, '--guidance', 'proportional', '--no-plot',
                       '--out', run)
@@ -409,7 +410,7 @@ def test_resim_of_a_helicopter_bag_compares_its_extra_outputs(tmp_path):
 
 
 def test_replay_topic_selection_includes_then_excludes():
-    from aff_sim import baginput, replay
+    from aff_recording import baginput, replay
     available = {'/clock', '/leader/odom', '/follower/odom'}
     assert replay.select_topics(available) == ['/clock', '/follower/odom', '/leader/odom']
     assert replay.select_topics(available, exclude=['/clock']) == ['/follower/odom',

@@ -6,7 +6,7 @@ import os
 
 import yaml
 
-from aff_sim import graph
+from aff_bringup import graph
 
 SRC = os.path.join(os.path.dirname(__file__), '..', 'ros2_ws', 'src')
 

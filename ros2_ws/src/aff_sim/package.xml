@@ -3,7 +3,7 @@
 <package format="3">
   <name>aff_sim</name>
   <version>0.1.0</version>
-  <description>Leader trajectory, follower plant (point mass and 6-DOF helicopter), MCAP recorder and the aff-sitl orchestrator.</description>
+  <description>The simulated world: the leader trajectory and the follower plant (point mass and 6-DOF helicopter), with their nodes.</description>
   <maintainer email="aff-sitl@example.org">AFF SITL developers</maintainer>
   <license>Apache-2.0</license>
 

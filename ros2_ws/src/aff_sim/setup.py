@@ -18,15 +18,13 @@ setup(
     zip_safe=True,
     maintainer='AFF SITL developers',
     maintainer_email='aff-sitl@example.org',
-    description=('Leader trajectory, follower plant (point mass and 6-DOF helicopter), MCAP '
-                 'recorder and the aff-sitl orchestrator.'),
+    description=('The simulated world: the leader trajectory and the follower plant (point mass '
+                 'and 6-DOF helicopter), with their nodes.'),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
             'leader_node = aff_sim.leader_node:main',
             'plant_node = aff_sim.plant_node:main',
-            'recorder_node = aff_sim.recorder_node:main',
-            'aff-sitl = aff_sim.cli:main',
         ],
     },
 )

@@ -190,7 +190,7 @@ PAPER_LOOP = {'nn_q_outer': 0.2}
 """JkParams values for the paper's full loop (guidance -> this autopilot -> helicopter): a
 lighter outer-loop weight in the NN training signal removes a 1.6 s pitch/roll limit cycle
 that the outer NN drives through the rotor lag (docs/jk-autopilot.md). ``aff-sitl --plant
-helicopter`` and aff_sim.offline.run_offline_helicopter fly with them."""
+helicopter`` and aff_bringup.offline.run_offline_helicopter fly with them."""
 
 
 @dataclasses.dataclass(frozen=True)

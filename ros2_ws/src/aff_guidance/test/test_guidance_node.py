@@ -22,7 +22,7 @@ from aff_guidance.guidance import make_guidance
 from aff_guidance.guidance_node import GuidanceNode
 from aff_guidance.interface import GuidanceMeasurement
 from aff_guidance.params import GuidanceParams
-from aff_sim.orchestrator import DomainLease
+from aff_common.ros.domain import DomainLease
 
 TICK = 20_000_000  # 50 Hz [ns]
 

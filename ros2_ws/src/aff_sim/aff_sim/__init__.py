@@ -1,1 +1,1 @@
-"""Leader, follower plants (point mass, 6-DOF helicopter), recorder and the aff-sitl tool."""
+"""The simulated world: the leader, the follower plants (point mass, 6-DOF helicopter) and their nodes."""

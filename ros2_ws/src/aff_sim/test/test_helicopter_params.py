@@ -8,7 +8,7 @@ import yaml
 
 from aff_common.config import ConfigError
 from aff_sim.helicopter import available_params, HelicopterParams, load_params
-from aff_sim.helicopter.cli import trim_main
+from aff_bringup.trim_cli import trim_main
 from aff_sim.helicopter.params import PARAMS_DIR
 
 

@@ -17,7 +17,7 @@ from std_msgs.msg import String
 
 from aff_common.ros.conversions import joint_state_from_channels, state_from_odometry
 from aff_common.ros.qos import DATA_QOS, LATCHED_QOS
-from aff_sim.orchestrator import DomainLease
+from aff_common.ros.domain import DomainLease
 from aff_sim.plant_node import PlantNode
 
 STEP = 10_000_000  # 100 Hz [ns]

@@ -72,7 +72,7 @@ class ModeRun:
 
 def run_command(mode, out_dir, args):
     """Return the ``aff-sitl run`` command line of one mode with the demo's flags."""
-    command = [sys.executable, '-m', 'aff_sim.cli', 'run', '--scenario', 'paper_box',
+    command = [sys.executable, '-m', 'aff_bringup.cli', 'run', '--scenario', 'paper_box',
                '--guidance', mode, '--out', out_dir, '--plant', args.plant,
                '--mode', args.mode, '--seed', str(args.seed)]
     for flag, value in (('--duration', args.duration), ('--config', args.config),

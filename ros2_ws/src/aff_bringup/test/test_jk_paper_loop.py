@@ -1,7 +1,7 @@
 """
 The paper loop with the helicopter: guidance (50 Hz) -> JK autopilot (100 Hz) -> 6-DOF plant.
 
-Flown in one process by aff_sim.offline.run_offline_helicopter, on the ROS graph's schedule
+Flown in one process by aff_bringup.offline.run_offline_helicopter, on the ROS graph's schedule
 (the guidance tick at t uses the state at t; the autopilot flies each guidance command from
 the next tick on, a one-sample delay) and with the graph's autopilot values
 (jk_autopilot.PAPER_LOOP). 70 s of the paper's box scenario cover the hover start, the
@@ -18,7 +18,7 @@ import pytest
 
 from aff_common.frames import wrap_angle
 from aff_common.units import FT
-from aff_sim.offline import run_offline_helicopter
+from aff_bringup.offline import run_offline_helicopter
 
 
 @pytest.fixture(scope='module')

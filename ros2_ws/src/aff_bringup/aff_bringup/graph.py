@@ -59,7 +59,7 @@ NODES = [
              ['/follower/actuators', '/follower/autopilot/state'],
              {'/follower/guidance/command': 'previous', '/follower/nav/odom': 'same'}),
 ]
-RECORDER = NodeSpec('recorder', 'aff_sim.recorder_node', 0.0, [], {})
+RECORDER = NodeSpec('recorder', 'aff_recording.recorder_node', 0.0, [], {})
 NODE_NAMES = [n.name for n in NODES]
 
 

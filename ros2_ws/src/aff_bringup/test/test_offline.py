@@ -1,5 +1,5 @@
 """
-Closed loop of the cores (aff_sim.offline): paper scenario, point mass, acceptance numbers.
+Closed loop of the cores (aff_bringup.offline): paper scenario, point mass, acceptance numbers.
 
 The thresholds are paper-notes Sec. 6.3 (feet, as in the paper). Each mode runs once per module.
 """
@@ -14,7 +14,7 @@ from aff_common.frames import wrap_angle
 from aff_common.units import FT
 from aff_guidance.params import GuidanceParams
 from aff_sensors.los_sensor import LOS_PRESETS, LosSensorParams
-from aff_sim.offline import run_offline
+from aff_bringup.offline import run_offline
 
 STRAIGHT_LEGS = ((20.0, 40.0), (49.0, 69.0), (78.0, 98.0), (107.0, 127.0))   # 30 ft/s, no turn
 TURNS = ((40.0, 49.0), (69.0, 78.0), (98.0, 107.0))

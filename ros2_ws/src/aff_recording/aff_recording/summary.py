@@ -42,7 +42,7 @@ def load_series(bag_dir):
     """
     Return the run's time series on the guidance ticks, SI, NED.
 
-    ``bag_dir`` is a bag directory, a .mcap file or an open :class:`aff_sim.bag.Bag`.
+    ``bag_dir`` is a bag directory, a .mcap file or an open :class:`aff_recording.bag.Bag`.
     Keys: ``t`` [s], ``leader_ne``, ``follower_ne`` (n, 2) [m], ``leader_speed`` [m/s],
     ``leader_heading``, ``follower_heading``, ``follower_roll``, ``follower_pitch`` [rad],
     ``R`` (truth) [m], ``lambda`` (truth) [rad, from North, clockwise],
@@ -108,7 +108,7 @@ def _recorded_config(bag_dir):
 
 def _leader_segments(config):
     """Rebuild the leader's segment table from the recorded configuration."""
-    from .leader_node import build
+    from aff_sim.leader_node import build
     return build(config.get('leader', {})).segments_table()
 
 

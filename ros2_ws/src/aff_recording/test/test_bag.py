@@ -1,5 +1,5 @@
 """
-aff_sim.bag: write a bag, read it back with two independent readers (rosbags, mcap_ros2).
+aff_recording.bag: write a bag, read it back with two independent readers (rosbags, mcap_ros2).
 
 Every value written is checked after the round trip, as are metadata.yaml (rosbag2 Jazzy,
 version 9), the MCAP metadata records and the recovery of unfinished files.
@@ -27,7 +27,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 import yaml
 
-from aff_sim import bag
+from aff_recording import bag
 
 N = 25
 DT_NS = 10_000_000

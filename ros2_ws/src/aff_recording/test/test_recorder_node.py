@@ -27,8 +27,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 import yaml
 
-from aff_sim import bag
-from aff_sim.orchestrator import DomainLease
+from aff_recording import bag
+from aff_common.ros.domain import DomainLease
 
 DEADLINE_S = 60.0
 DT_NS = 10_000_000
@@ -104,7 +104,7 @@ def start_recorder(tmp_path, bag_dir, extra=None):
     params_file = tmp_path / 'recorder.yaml'
     params_file.write_text(yaml.safe_dump({'recorder': {'ros__parameters': params}}))
     return subprocess.Popen(
-        [sys.executable, '-m', 'aff_sim.recorder_node', '--ros-args', '--params-file',
+        [sys.executable, '-m', 'aff_recording.recorder_node', '--ros-args', '--params-file',
          str(params_file)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
@@ -228,7 +228,7 @@ def test_bad_configuration_exits_2_with_one_line(ros_env, tmp_path):
 
 
 def test_discovered_topics_get_a_qos_compatible_with_every_offer():
-    from aff_sim.recorder_node import adapted_qos
+    from aff_recording.recorder_node import adapted_qos
     best_effort = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT,
                              durability=DurabilityPolicy.VOLATILE, depth=5)
     latched = adapted_qos([LATCHED_QOS, LATCHED_QOS])
@@ -242,7 +242,7 @@ def test_discovered_topics_get_a_qos_compatible_with_every_offer():
 
 def test_topic_and_metadata_parameters_are_validated():
     from aff_common.config import ConfigError
-    from aff_sim.recorder_node import parse_metadata_json, parse_topic_spec
+    from aff_recording.recorder_node import parse_metadata_json, parse_topic_spec
     assert parse_topic_spec('/clock:rosgraph_msgs/Clock') == ('/clock',
                                                               'rosgraph_msgs/msg/Clock')
     for bad in ['/clock', ':std_msgs/msg/String', '/x:String']:

@@ -29,7 +29,7 @@ def _schemas():
     from aff_autopilot import autopilot_node
     from aff_guidance import guidance_node
     from aff_sensors import los_sensor_node, navigation_node
-    from . import leader_node, plant_node
+    from aff_sim import leader_node, plant_node
     return {
         'plant': (plant_node.SCHEMA, lambda v, r: plant_node.build(v, r)),
         'leader': (leader_node.SCHEMA, lambda v, r: leader_node.build(v)),

@@ -154,7 +154,7 @@ def play(path, rate=1.0, topics=None, exclude=None, start=None, end=None, loop=F
 
     lease = None
     if domain_id is None and not os.environ.get('ROS_DOMAIN_ID'):
-        from .orchestrator import DomainLease
+        from aff_common.ros.domain import DomainLease
         lease = DomainLease()  # held until the process ends
         domain_id = lease.domain_id
         stream.write(f'[replay] ROS_DOMAIN_ID is not set: playing in domain {domain_id} of '

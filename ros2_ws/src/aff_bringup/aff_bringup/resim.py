@@ -27,7 +27,9 @@ import yaml
 
 from aff_common.config import ConfigError
 
-from . import baginput, bag, graph, orchestrator
+from aff_recording import bag, baginput
+
+from . import graph, orchestrator
 
 STALL_S = 30.0
 """No new output for this long [s, wall time] ends the re-run (reported as missing)."""
@@ -291,7 +293,7 @@ def rerun(opened, plan, types, log_dir, stream=sys.stdout):
     """
     param_dir = os.path.join(log_dir, 'params')
     os.makedirs(param_dir, exist_ok=True)
-    lease = orchestrator.DomainLease()
+    lease = orchestrator.lease_domain()
     env = orchestrator.run_environment(lease.domain_id, log_dir)
     processes, monitor = {}, None
     names = [n.name for n in plan.nodes]
@@ -385,7 +387,7 @@ def _write_bag(out_dir, opened, plan, received, types, metadata):
 
 
 def _metrics(path):
-    from . import summary
+    from aff_recording import summary
     try:
         report = summary.summarize(path)
     except Exception as exc:  # noqa: B902 -- a partial bag has no summary: say why

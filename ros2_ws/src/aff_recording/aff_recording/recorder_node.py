@@ -2,7 +2,7 @@
 The recorder node: every topic of the run, raw (CDR), into a rosbag2-compatible MCAP bag.
 
 It replaces ``ros2 bag record`` (not installable here) and writes what that tool writes, so
-``ros2 bag info/play`` and Foxglove read the result (see :mod:`aff_sim.bag`).
+``ros2 bag info/play`` and Foxglove read the result (see :mod:`aff_recording.bag`).
 
 Time stamps
 -----------

@@ -233,9 +233,9 @@ def run_offline_helicopter(guidance=None, jk=None, helicopter_params='rmax', win
     """
     from aff_autopilot.jk_autopilot import JkAutopilot, JkParams, JkPlantModel, PAPER_LOOP
     from aff_autopilot.jk_autopilot import TrajectoryCommand as JkCommand
-    from .helicopter import HelicopterModel, load_params
-    from .helicopter.atmosphere import WindParams
-    from .plant_backends import HelicopterBackend
+    from aff_sim.helicopter import HelicopterModel, load_params
+    from aff_sim.helicopter.atmosphere import WindParams
+    from aff_sim.plant_backends import HelicopterBackend
 
     guidance = guidance or GuidanceParams()
     law = make_guidance(guidance)

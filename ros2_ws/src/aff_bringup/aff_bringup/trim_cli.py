@@ -16,10 +16,9 @@ import math
 import sys
 
 from aff_common.config import ConfigError
-
-from .model import HelicopterModel
-from .params import available_params, DEFAULT_PARAMS, load_params
-from .trim import linearize, modes, trim, TrimError
+from aff_sim.helicopter.model import HelicopterModel
+from aff_sim.helicopter.params import available_params, DEFAULT_PARAMS, load_params
+from aff_sim.helicopter.trim import linearize, modes, trim, TrimError
 
 PROG = 'aff-sitl trim'
 

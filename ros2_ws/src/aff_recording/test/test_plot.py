@@ -1,5 +1,5 @@
 """
-aff_sim.plot and ``aff-sitl plot``: the plotted numbers, read back from the drawn figures.
+aff_recording.plot and ``aff-sitl plot``: the plotted numbers, read back from the drawn figures.
 
 A synthetic bag with closed-form geometry (the leader on a circle around a follower that
 holds a known attitude) is plotted; every line is compared with the closed form in feet
@@ -20,7 +20,7 @@ from sensor_msgs.msg import JointState
 from aff_common.frames import quat_from_euler
 from aff_common.ros.conversions import ns_to_stamp, odometry_from_state, VehicleState
 from aff_common.units import FT
-from aff_sim import bag, baginput, plot
+from aff_recording import bag, baginput, plot
 
 N = 101                  # guidance ticks, 0.02 s apart
 DT_NS = 20_000_000
@@ -137,7 +137,7 @@ def test_several_bags_overlay_with_a_legend(synthetic, tmp_path):
 
 
 def _cli(*args):
-    return subprocess.run([sys.executable, '-m', 'aff_sim.cli', *map(str, args)],
+    return subprocess.run([sys.executable, '-m', 'aff_bringup.cli', *map(str, args)],
                           capture_output=True, text=True, timeout=300,
                           stdin=subprocess.DEVNULL)
 

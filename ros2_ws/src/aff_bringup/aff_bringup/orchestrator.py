@@ -13,16 +13,16 @@ bag is finalised, and no process is left behind.
 
 import contextlib
 import ctypes
-import fcntl
 import json
 import os
 import signal
 import subprocess
 import sys
-import tempfile
 import time
 
 import yaml
+
+from aff_common.ros.domain import DomainLease, DomainUnavailable, run_environment
 
 from . import graph
 
@@ -50,44 +50,12 @@ def die_with_parent(signum):
     return preexec
 
 
-class DomainLease:
-    """A ROS_DOMAIN_ID that no other run on this machine holds (flock on a lock file)."""
-
-    def __init__(self, requested=None):
-        self.domain_id = None
-        self._file = None
-        lock_dir = os.path.join(tempfile.gettempdir(), 'aff-sitl-domains')
-        os.makedirs(lock_dir, exist_ok=True)
-        candidates = [requested] if requested is not None else range(1, 102)
-        for domain in candidates:
-            f = open(os.path.join(lock_dir, f'{domain}.lock'), 'w')
-            try:
-                fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except OSError:
-                f.close()
-                continue
-            self.domain_id, self._file = domain, f
-            return
-        raise RunFailed('no free ROS_DOMAIN_ID (1-101) on this machine'
-                        if requested is None else f'ROS_DOMAIN_ID {requested} is in use')
-
-    def release(self):
-        """Give the domain back."""
-        if self._file:
-            self._file.close()
-            self._file = None
-
-
-def run_environment(domain_id, log_dir):
-    """Return the environment of every process of a run (also used by tests)."""
-    env = dict(os.environ)
-    env['ROS_DOMAIN_ID'] = str(domain_id)
-    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    env['RMW_IMPLEMENTATION'] = 'rmw_fastrtps_cpp'
-    env['ROS_LOG_DIR'] = os.path.join(log_dir, 'ros')
-    env['PYTHONUNBUFFERED'] = '1'
-    env.pop('ROS_LOCALHOST_ONLY', None)
-    return env
+def lease_domain(requested=None):
+    """Return a DomainLease of ``requested`` (or of a free domain); RunFailed if there is none."""
+    try:
+        return DomainLease(requested)
+    except DomainUnavailable as exc:
+        raise RunFailed(str(exc)) from None
 
 
 class Process:
@@ -277,7 +245,7 @@ def run_graph(run_config, out_dir, label='run', metadata=None, domain_id=None,
     log_dir = os.path.join(out_dir, 'logs')
     os.makedirs(param_dir, exist_ok=True)
     os.makedirs(log_dir, exist_ok=True)
-    lease = DomainLease(domain_id)
+    lease = lease_domain(domain_id)
     env = run_environment(lease.domain_id, log_dir)
     environment = ros_environment(env)
     environment.__enter__()

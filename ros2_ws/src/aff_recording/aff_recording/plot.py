@@ -14,7 +14,7 @@ Figures (PNG and SVG, feet by default, ``units='si'`` for metres; angles in degr
     compare_panels            several bags: range, range error, heading and attitudes
                               overlaid with a legend (the three guidance modes on a page)
 
-The data come from :func:`aff_sim.summary.load_series`. :func:`make_figures` returns what
+The data come from :func:`aff_recording.summary.load_series`. :func:`make_figures` returns what
 was drawn, read back from the figures' lines, so tests check the plotted numbers.
 """
 
@@ -58,7 +58,7 @@ def load_runs(paths, labels=None, stream=None):
     """
     Open and read every bag; return a list of :class:`Run`.
 
-    Raises :class:`aff_sim.baginput.BadInput` before anything is drawn if one bag is
+    Raises :class:`aff_recording.baginput.BadInput` before anything is drawn if one bag is
     unusable. Labels default to the bag directory's name, made unique.
 
     """

@@ -34,7 +34,7 @@ def _version():
 
 def _command_line():
     # What reproduces this process's run, whether it came from .venv/bin/aff-sitl,
-    # python -m aff_sim.cli, or the demo (which starts one "aff-sitl run" per mode).
+    # python -m aff_bringup.cli, or the demo (which starts one "aff-sitl run" per mode).
     return ' '.join(['aff-sitl'] + sys.argv[1:])
 
 
@@ -169,7 +169,9 @@ def build_parser():
 
 def resim_main(args):
     """``aff-sitl resim``: 0 identical, 1 divergent or failed, 2 bad input."""
-    from . import baginput, orchestrator, resim
+    from aff_recording import baginput
+
+    from . import orchestrator, resim
     try:
         result = resim.resim(args.bag, args.nodes, args.set, args.out,
                              command=_command_line())
@@ -188,7 +190,8 @@ def resim_main(args):
 
 def replay_main(args):
     """``aff-sitl replay``: exit 0, 2 on bad input (nothing published), 130 on Ctrl-C."""
-    from . import baginput, replay
+    from aff_common.ros.domain import DomainUnavailable
+    from aff_recording import baginput, replay
 
     def stop(*_):
         raise KeyboardInterrupt
@@ -201,6 +204,9 @@ def replay_main(args):
     except baginput.BadInput as exc:
         print(f'aff-sitl: error: {exc}', file=sys.stderr)
         return EXIT_USAGE
+    except DomainUnavailable as exc:
+        print(f'aff-sitl: replay failed: {exc}', file=sys.stderr)
+        return EXIT_FAILED
     except KeyboardInterrupt:
         print('\naff-sitl: replay interrupted', file=sys.stderr)
         return EXIT_INTERRUPTED
@@ -210,7 +216,7 @@ def replay_main(args):
 
 def plot_main(args):
     """``aff-sitl plot``: draw the figures; exit 2 (nothing written) on bad input."""
-    from . import baginput, plot
+    from aff_recording import baginput, plot
     labels = args.labels.split(',') if args.labels else None
     if labels and len(labels) != len(args.bags):
         print(f'aff-sitl: error: --labels: {len(labels)} labels for {len(args.bags)} bags',
@@ -255,7 +261,9 @@ def resolve_run(args, scenario, guidance, out_dir):
 
 def run_one(args, scenario, guidance, out_dir, label):
     """Resolve, run, summarise one graph; return (exit code, summary or None)."""
-    from . import orchestrator, summary
+    from aff_recording import summary
+
+    from . import orchestrator
     config = resolve_run(args, scenario, guidance, out_dir)
     if config is None:
         return EXIT_USAGE, None
@@ -286,7 +294,7 @@ def run_one(args, scenario, guidance, out_dir, label):
 
 def _draw(bags, out):
     """Draw the figures of a finished run; a plotting problem only warns."""
-    from . import plot
+    from aff_recording import plot
     try:
         plot.make_figures(bags, out)
     except Exception as exc:  # noqa: B902 -- the run itself succeeded
@@ -299,7 +307,7 @@ def main(argv=None):
     """Entry point of aff-sitl."""
     argv = sys.argv[1:] if argv is None else argv
     if argv and argv[0] == 'trim':
-        from .helicopter.cli import trim_main
+        from .trim_cli import trim_main
         return trim_main(argv[1:])
     args = build_parser().parse_args(argv)
     if args.command in ('plot', 'replay', 'resim'):
@@ -318,7 +326,9 @@ def main(argv=None):
 
 def demo_main(args, out):
     """``aff-sitl demo``: the paper scenario in the three modes, then their comparison."""
-    from . import demo, summary
+    from aff_recording import summary
+
+    from . import demo
     dirs = {mode: os.path.join(out, mode) for mode in demo.MODES}
     jobs = 1 if args.domain_id is not None else args.jobs  # one forced domain: one at a time
     if jobs == 1:

@@ -1,0 +1,1 @@
+"""What starts and drives a run: the graph table, run configuration, orchestrator, demo, resim, the in-process loop and the aff-sitl command."""

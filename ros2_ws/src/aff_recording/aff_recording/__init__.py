@@ -1,0 +1,1 @@
+"""Recording and analysis: the MCAP recorder node, bag reading and writing, replay, run summaries and the paper-style figures."""
