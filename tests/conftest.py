@@ -1,7 +1,7 @@
 """
 Fixtures in the launch_testing style, on top of the project's orchestrator.
 
-launch_testing itself is not installable here (ros2-environment.md), so these give the
+launch_testing itself is not installable here (docs/ros2-environment.md), so these give the
 same shape: start the graph through ``aff-sitl``, wait for it to be ready and for topics
 to carry messages, assert on behaviour read back from the recorded MCAP, and after
 shutdown check the exit codes and that no process of the run is left.

@@ -3,7 +3,7 @@ The paper's scenario on the point-mass follower, as a ROS 2 node graph, lockstep
 
 One ``aff-sitl demo`` run (the three guidance modes, 200 s each) is made per session;
 every assertion reads the recorded bags or the summaries computed from them. Acceptance
-numbers: paper-notes 6.3 (Figs. 9-11) and the node-graph issue.
+numbers: docs/paper-notes.md §6.3 (Figs. 9-11) and the node-graph issue.
 """
 
 import json

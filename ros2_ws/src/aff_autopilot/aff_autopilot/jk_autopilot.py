@@ -2,7 +2,7 @@
 Johnson-Kannan adaptive trajectory-tracking autopilot for the helicopter (ROS-free).
 
 Reconstruction of the GUST autopilot the paper uses (Moon et al. 2007 §IV, Eqs 16-23; Johnson
-and Kannan, JGCD 2005), following paper-notes §4.3-4.8. One :meth:`JkAutopilot.step` at the
+and Kannan, JGCD 2005), following docs/paper-notes.md §4.3-4.8. One :meth:`JkAutopilot.step` at the
 autopilot rate (100 Hz) does:
 
 Outer loop (translational, NED):
@@ -32,19 +32,19 @@ Inner loop (attitude, body FRD):
     ignore, makes 3 rad/s / zeta 0.9 limit-cycle with the 1 rad/s outer loop in hover, and the
     extra rate damping keeps a 2.9x pitch control-power error stable).
 
-Hedges (PCH, paper-notes §4.6), from a model of the servos (first-order lag, rate and
+Hedges (PCH, docs/paper-notes.md §4.6), from a model of the servos (first-order lag, rate and
 position limits) driven by the limited commands:
     alpha_h = B_hat (delta_m,des - delta_m_hat)
     a_h = a_des - a_hat,  a_hat = [0, 0, g] - (g - Z_dc (delta_c_hat - delta_c,trim)) n
 so the outer model is hedged by the *actual* attitude and the estimated collective.
 
-NN (paper-notes §4.7): one 18-5-7 SHL network (:class:`aff_common.nn.ShlNetwork`), input
+NN (docs/paper-notes.md §4.7): one 18-5-7 SHL network (:class:`aff_common.nn.ShlNetwork`), input
 [1, v_B/v_s (3), w/w_s (3), q (4), a_des/a_s (3), alpha_des/alpha_s (3), 0 (RPM channel)]
 with the previous step's pseudo-controls; output [a_ad (3, NED), alpha_ad (3, body), RPM (1,
 unused: ideal governor)]; training signal r = (e^T P B)^T per second-order block with
 e = reference model minus vehicle; e-modification kappa |e|; Frobenius-norm weight bounds.
 
-Wind-up guard (paper-notes §4.8): the position command is slid towards the vehicle so that
+Wind-up guard (docs/paper-notes.md §4.8): the position command is slid towards the vehicle so that
 |p_c - p| <= max_position_error (50 ft).
 
 Units: SI, NED world, FRD body, quaternions [w, x, y, z] body -> NED.
@@ -78,7 +78,7 @@ DEFAULT_SCHEDULE = (0.0, 2.5, 5.0, 7.5, 10.0, 12.5, 15.0, 20.0)
 @dataclasses.dataclass(frozen=True)
 class JkParams:
     """
-    Gains and switches of the Johnson-Kannan autopilot (paper-notes §4.4, §4.7 values).
+    Gains and switches of the Johnson-Kannan autopilot (docs/paper-notes.md §4.4, §4.7 values).
 
     Attributes
     ----------
@@ -629,7 +629,7 @@ class JkAutopilot:
         alpha_des = alpha_crm + alpha_pd - alpha_ad
         dm_des = trim_u[1:] + self._b_inv @ (alpha_des - plant.a_hat @ w)
 
-        # Limits, servo model and hedges (paper-notes §4.6).
+        # Limits, servo model and hedges (docs/paper-notes.md §4.6).
         u_des = np.concatenate(([col_des], dm_des))
         u = np.clip(u_des, plant.lower, plant.upper)
         u_hat = self._servo_model(u, dt)

@@ -2,13 +2,13 @@
 Trajectory tracker for the ``point_mass`` plant (ROS-free).
 
 The guidance law sends the paper's Eq. 23 trajectory command: integrated position P_com,
-velocity V_com and heading psi_com = lambda_A (paper-notes §4.8). The point-mass plant takes a
+velocity V_com and heading psi_com = lambda_A (docs/paper-notes.md §4.8). The point-mass plant takes a
 velocity and a heading command, so this autopilot only closes a proportional position loop around
 the velocity feed-forward:
 
     v = V_com + k_p * clip_norm(P_com - P, max_position_error)
 
-The clip is the 50 ft wind-up guard of paper-notes §4.8: a large position error (a saturated
+The clip is the 50 ft wind-up guard of docs/paper-notes.md §4.8: a large position error (a saturated
 plant, a hover start) cannot ask for more than ``k_p * max_position_error`` of correction.
 Horizontal only, NED [m], [m/s], headings [rad, from North, clockwise].
 """
@@ -32,7 +32,7 @@ class TrackerParams:
         Proportional gain k_p of the position loop [1/s], >= 0 (0 = velocity feed-forward only).
     max_position_error : float
         Position error magnitude beyond which the correction stops growing [m], > 0
-        (default 15.24 m = 50 ft, paper-notes §4.8).
+        (default 15.24 m = 50 ft, docs/paper-notes.md §4.8).
 
     """
 

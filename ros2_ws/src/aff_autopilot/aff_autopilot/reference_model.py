@@ -1,5 +1,5 @@
 """
-Hedged reference models of the Johnson-Kannan autopilot (paper-notes §4.4, §4.6). ROS-free.
+Hedged reference models of the Johnson-Kannan autopilot (docs/paper-notes.md §4.4, §4.6). ROS-free.
 
 * :class:`TranslationalReferenceModel`: per NED axis a second-order model with an acceleration
   limit (horizontal norm and vertical separately),
@@ -14,7 +14,7 @@ Hedged reference models of the Johnson-Kannan autopilot (paper-notes §4.4, §4.
       q_rm' = 1/2 q_rm (x) [0, w_rm],   w_rm' = alpha_crm - alpha_h.
 
 ``a_crm`` / ``alpha_crm`` (unhedged) is the feed-forward of the pseudo-control; the hedge only
-moves the model state (paper-notes §2.6 and §4.3).
+moves the model state (docs/paper-notes.md §2.6 and §4.3).
 """
 
 import math

@@ -96,7 +96,7 @@ def test_inversion_comes_from_the_plant_linearisation(model, hover, plant):
     np.testing.assert_allclose(plant.b_hat, inv.b_hat)
     assert plant.z_dc == inv.z_dc
     np.testing.assert_allclose(plant.trim_controls, hover.controls)
-    # paper-notes §4.5 table (revised §5.7 set): A_hat, B_hat, Z_dc.
+    # docs/paper-notes.md §4.5 table (revised §5.7 set): A_hat, B_hat, Z_dc.
     np.testing.assert_allclose(np.diag(plant.a_hat), [-32.0, -16.0, -0.5], rtol=0.05)
     np.testing.assert_allclose(np.abs(np.diag(plant.b_hat)), [22.0, 11.0, 45.0], rtol=0.05)
     assert plant.z_dc == pytest.approx(-89.0, rel=0.05)

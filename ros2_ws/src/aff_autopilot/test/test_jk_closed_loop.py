@@ -259,7 +259,7 @@ def test_simulate_flies_on_what_nav_fn_shows(model, plant):
 
 
 def test_sideways_flight_at_30_ft_s_with_the_nose_north(model, plant):
-    # Guidance variant (a) of paper-notes §4.8 can fly off the nose: 30 ft/s due East, heading
+    # Guidance variant (a) of docs/paper-notes.md §4.8 can fly off the nose: 30 ft/s due East, heading
     # North. The trim schedule sees no forward speed, so the NN has to learn the fin and
     # tail-rotor trim (without it the nose weathervanes ~50 deg and the error is metres).
     east = np.array([0.0, 1.0, 0.0])

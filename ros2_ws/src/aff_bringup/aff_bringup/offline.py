@@ -13,7 +13,7 @@ ROS lockstep graph, which follows exactly the same schedule:
   velocity and the current heading); (5) the plant integrates from t_k to t_{k+1} with the
   autopilot output.
 
-Default geometry (paper-notes 6.1): leader at (0, 0) heading North, follower at (-200 ft, 0)
+Default geometry (docs/paper-notes.md §6.1): leader at (0, 0) heading North, follower at (-200 ft, 0)
 heading North at the plant's altitude, 200 s of the paper's box scenario. Frames and units:
 NED [m], [m/s], headings [rad, from North, clockwise].
 """

@@ -31,7 +31,7 @@ def run():
 def test_attitudes_stay_within_the_paper_axes(run):
     t, _, roll, pitch, _ = run
     late = t > 15.0
-    # paper-notes 6.3 item 6: bank <= 15 deg in the turns (coordinated 9.3 deg plus the 3.8 deg
+    # docs/paper-notes.md §6.3 item 6: bank <= 15 deg in the turns (coordinated 9.3 deg plus the 3.8 deg
     # hover-trim roll), pitch <= 20 deg; the start-up transient is excluded.
     assert np.degrees(np.abs(roll[late])).max() <= 15.0
     assert np.degrees(np.abs(pitch[late])).max() <= 15.0

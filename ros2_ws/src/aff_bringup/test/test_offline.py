@@ -1,7 +1,7 @@
 """
 Closed loop of the cores (aff_bringup.offline): paper scenario, point mass, acceptance numbers.
 
-The thresholds are paper-notes Sec. 6.3 (feet, as in the paper). Each mode runs once per module.
+The thresholds are docs/paper-notes.md §6.3 (feet, as in the paper). Each mode runs once per module.
 """
 
 import math
@@ -90,7 +90,7 @@ def test_adaptive_weights_bounded_and_settled(runs):
 
 
 def test_heading_follows_the_los_outside_turn_starts(runs):
-    """paper-notes 6.3.5: |wrap(psi - lambda_A)| <= 10 deg except within 5 s of a turn start."""
+    """docs/paper-notes.md §6.3 item 5: |wrap(psi - lambda_A)| <= 10 deg except within 5 s of a turn start."""
     res = runs['adaptive']
     tg = res.t_guidance
     psi = res.follower_heading[::2]
@@ -103,7 +103,7 @@ def test_heading_follows_the_los_outside_turn_starts(runs):
 
 
 def test_acceleration_mode_is_bounded_and_reports_turn_peaks(runs, capsys):
-    """Fig. 12 comparison (a report, not a ranking; paper-notes 6.4)."""
+    """Fig. 12 comparison (a report, not a ranking; docs/paper-notes.md §6.4)."""
     acc, ada = runs['acceleration'], runs['adaptive']
     t = acc.t_guidance
     err_acc, err_ada = _range_error_ft(acc), _range_error_ft(ada)

@@ -1,7 +1,7 @@
 """
 Acceleration-command guidance baseline (paper Ref. [10], Fig. 12), reconstructed; ROS-free.
 
-Ref. [10] was not available; this is the reconstruction of paper-notes Sec. 3.2. Polar relative
+Ref. [10] was not available; this is the reconstruction of docs/paper-notes.md §3.2. Polar relative
 kinematics (exact, 2-D), with ``e_R = [cos l, sin l]``, ``e_l = [-sin l, cos l]``::
 
     R_ddot = R l_dot^2 + (a_L - a_F) . e_R
@@ -15,7 +15,7 @@ kinematics (exact, 2-D), with ``e_R = [cos l, sin l]``, ``e_l = [-sin l, cos l]`
   achieved, the pseudo-control being ``-a_F . e_R``).
 * ``R_dot``, ``l_dot`` and the achieved acceleration ``a_F`` come from first-order filtered
   derivatives ``s / (tau_f s + 1)`` of R, the unwrapped lambda_A and the own velocity (the
-  "error observer" of Ref. [10] replaced by the filtered-derivative option of paper-notes 3.2).
+  "error observer" of Ref. [10] replaced by the filtered-derivative option of docs/paper-notes.md §3.2).
 * NN (same SHL structure and gains as the velocity law) estimates ``a_L . e_R``; inputs
   ``[1, a_R(t-), a_R(t-d-), R(t), R(t-d), R(t-2d)]`` (n1 - 1 delayed pseudo-controls, like the
   notes' check), normalised by ``accel_norm`` and ``norm_range``. Training signal
@@ -48,7 +48,7 @@ from .interface import GuidanceLaw, GuidanceOutput
 
 class AccelerationGuidance(GuidanceLaw):
     """
-    Hedged acceleration-command guidance with an adaptive NN (paper-notes Sec. 3.2).
+    Hedged acceleration-command guidance with an adaptive NN (docs/paper-notes.md §3.2).
 
     A dropped LOS sample (``hold``, :class:`aff_guidance.interface.GuidanceLaw`) keeps v_com,
     integrates P_com and freezes everything else.

@@ -88,7 +88,7 @@ class GuidanceNode(SimNode):
                                    position_ne=nav.position_ned[:2],
                                    velocity_ne=nav.velocity_ned[:2], heading=nav.heading)
         out = self.law.step(t_ns / NS_PER_S, self.dt, meas)
-        if self._down is None:  # hold the initial altitude (paper-notes 4.8)
+        if self._down is None:  # hold the initial altitude (docs/paper-notes.md §4.8)
             self._down = float(nav.position_ned[2])
         down = self._down
         command = TrajectoryCommand([*out.position_cmd_ne, down], [*out.velocity_cmd_ne, 0.0],

@@ -2,11 +2,11 @@
 Parameters of the formation guidance laws (SI), with validation and feet conversion.
 
 Defaults are the paper's gains (Moon et al. 2007, Eqs. 24-26, Sec. V) and the design table of
-``paper-notes.md`` Sec. 2.10 / 3.2. The paper works in feet; the values below are the same
+``docs/paper-notes.md`` §2.10 / §3.2. The paper works in feet; the values below are the same
 numbers converted once to SI. Note ``gamma_v`` and ``k_v``: the V-update
 ``Vdot = -Gamma_V [2 mu e~ P W^T sigma' + k_V V]`` has ``e~ W`` (length^2) in its first term
 while V is unit-free, so the paper's law is unit-invariant only if ``Gamma_V`` scales with
-1/length^2 (paper-notes Sec. 2.9: ``0.5 / 0.3048**2`` in SI) **and** ``k_V`` with length^2
+1/length^2 (docs/paper-notes.md §2.9: ``0.5 / 0.3048**2`` in SI) **and** ``k_V`` with length^2
 (``0.1 * 0.3048**2`` in SI), keeping the damping rate ``Gamma_V k_V`` of the paper. (The
 W-update is invariant: ``k_W`` is in seconds.)
 """
@@ -80,7 +80,7 @@ class GuidanceParams:
     accel_limit : float
         Rate limit of the speed command / norm limit of the acceleration command [m/s^2].
     velocity_direction : str
-        Direction of the velocity command vector: ``'heading'`` (paper-notes 4.8 reading (a),
+        Direction of the velocity command vector: ``'heading'`` (docs/paper-notes.md §4.8 reading (a),
         along the current heading) or ``'los'`` (reading (b)).
     position_leash : float
         Max distance of the integrated position command from the own position [m]; 0 disables.
@@ -89,7 +89,7 @@ class GuidanceParams:
     literal_hedged_derivative : bool
         Use the hedged ``R_c_dot = h - V_h`` (previous V_h) as the Eq. 8 feed-forward instead
         of the unhedged h; the loop V_h -> R_c_dot -> V_com -> V_h has gain -1 and rings at
-        period 2 (paper-notes 0.2). Only for the PCH-trap test.
+        period 2 (docs/paper-notes.md §0.2). Only for the PCH-trap test.
     accel_omega_c, accel_zeta_c : float
         Second-order range reference model [rad/s], [-] (acceleration mode).
     accel_omega_n, accel_zeta : float

@@ -1,18 +1,18 @@
 """
 The paper's adaptive velocity-command guidance law (Moon et al. 2007, Sec. III), ROS-free.
 
-One :meth:`VelocityGuidance.step` per guidance tick (paper-notes Sec. 2.8):
+One :meth:`VelocityGuidance.step` per guidance tick (docs/paper-notes.md §2.8):
 
 * heading command ``psi_com = lambda_A`` (pure pursuit, Eq. 2), unwrapped;
 * command filter ``1/(tau s + 1)`` on R_com with unhedged derivative ``h = (R_com - R_c)/tau``;
 * error ``e = R - R_c`` (Eq. 6), ``c = cos(psi_F - lambda_A)``;
 * desired pseudo-control ``nu = -h + alpha e + V_ad`` and speed command ``V_com = nu / c`` (Eq. 8,
-  with the **unhedged** h: paper-notes trap 2);
+  with the **unhedged** h: docs/paper-notes.md §0.2);
 * SHL NN ``V_ad = W^T sigma_bar(V^T mu)`` (Eqs. 10-11) with
   ``mu = [1, u(t-), u(t-d-), ..., R(t), R(t-d), ...]`` normalised; u is the previous samples of the
   sent pseudo-control ``V_com_sat c`` (no algebraic loop);
 * update Eq. 12 with the **corrected sign**: training signal ``2 e~ P`` with ``e~ = R_c - R``
-  (paper-notes trap 1) and ``P = Q/(2 alpha)`` (Eq. 13); sigma-modification ``k_W, k_V``;
+  (docs/paper-notes.md §0.1) and ``P = Q/(2 alpha)`` (Eq. 13); sigma-modification ``k_W, k_V``;
 * Remark 1: if ``c < c_min`` (this includes ``c < -c_min``, facing away) the speed command is held
   at the previous sent value while the heading command turns the vehicle;
 * rate limit (``accel_limit``) and saturation ``[v_min, v_max]``;
@@ -20,15 +20,15 @@ One :meth:`VelocityGuidance.step` per guidance tick (paper-notes Sec. 2.8):
   whenever Eq. 8 defines ``V_com``, and it stays defined through Remark 1, where ``V_com`` is the
   held value. Hedged filter state (Eq. 15) ``R_c += (h - V_h) dt``. With this,
   ``e_dot = -alpha e - V_ad + V_L cos(psi_L - lambda_A)`` (Eq. 9) exactly, whatever the speed
-  lag, saturation or hold (paper-notes Sec. 2.6);
-* output (Eq. 23): velocity command ``V_com_sat`` along the current heading (paper-notes 4.8
+  lag, saturation or hold (docs/paper-notes.md §2.6);
+* output (Eq. 23): velocity command ``V_com_sat`` along the current heading (docs/paper-notes.md §4.8
   reading (a); ``velocity_direction='los'`` uses lambda_A), position command
   ``P_com += v_cmd dt`` (the output at tick k is P_com integrated up to t_k, then advanced),
   kept within ``position_leash`` of the own position.
 
 Mode ``'proportional'`` is the same law with the NN off (V_ad = 0; paper Fig. 9).
 ``literal_eq12_sign`` and ``literal_hedged_derivative`` reproduce the two traps of the printed
-paper (paper-notes 0.1, 0.2) for the tests only.
+paper (docs/paper-notes.md §0.1, §0.2) for the tests only.
 
 Dropped LOS sample: ``hold`` (:class:`aff_guidance.interface.GuidanceLaw`; also called by
 ``step`` when ``range`` or ``los_angle`` is NaN) keeps the last speed command along the current

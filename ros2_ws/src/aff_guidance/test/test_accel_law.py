@@ -1,4 +1,4 @@
-"""Acceleration-command baseline (paper-notes Sec. 3.2): first-step closed forms and limits."""
+"""Acceleration-command baseline (docs/paper-notes.md §3.2): first-step closed forms and limits."""
 
 import math
 

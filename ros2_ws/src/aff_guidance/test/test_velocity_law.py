@@ -1,4 +1,4 @@
-"""The paper's velocity-command guidance law against closed-form results (paper-notes Sec. 2)."""
+"""The paper's velocity-command guidance law against closed-form results (docs/paper-notes.md §2)."""
 
 import math
 
@@ -68,7 +68,7 @@ def test_filter_alone_is_the_discrete_exponential(mode):
 
 def test_hedge_makes_error_follow_eq9_exactly():
     """
-    Whatever the speed (lag, saturation, Remark 1 holds), e follows Eq. 9 (paper-notes 2.6).
+    Whatever the speed (lag, saturation, Remark 1 holds), e follows Eq. 9 (docs/paper-notes.md §2.6).
 
     The range is propagated with the exact Euler form of Eq. 5 from arbitrary follower
     speeds and headings and an arbitrary leader LOS speed.
@@ -111,7 +111,7 @@ def test_adaptive_nn_learns_leader_los_speed():
 
 
 def test_literal_eq12_sign_diverges_corrected_sign_converges():
-    """The sign trap (paper-notes 0.1): the printed sign with e = R - R_c makes W and e blow up."""
+    """The sign trap (docs/paper-notes.md §0.1): the printed sign with e = R - R_c makes W and e blow up."""
     good = ideal_loop(GuidanceParams(), 1500, lambda t: 30 * FT)
     bad = ideal_loop(GuidanceParams(literal_eq12_sign=True), 1500, lambda t: 30 * FT)
     assert max(o.signals['W_norm'] for o in good) < 10.0
@@ -248,7 +248,7 @@ def test_feet_yaml_and_si_yaml_give_identical_trajectories():
 
 
 def test_law_run_in_feet_equals_law_run_in_si():
-    """paper-notes 2.9: with Gamma_V scaled by 1/length^2 the law is unit-invariant."""
+    """docs/paper-notes.md §2.9: with Gamma_V scaled by 1/length^2 the law is unit-invariant."""
     feet_law = GuidanceParams.from_config(FEET, units='si')     # the paper's numbers, in feet
     si_law = GuidanceParams.from_config(FEET, units='ft')
     a = _outputs_array(ideal_loop(feet_law, 3000, _delta, unit=FT), scale=FT)
@@ -268,7 +268,7 @@ def test_unscaled_gamma_v_or_k_v_changes_the_result(key):
 
 
 def test_hedged_derivative_in_eq8_rings_at_period_two():
-    """The PCH trap (paper-notes 0.2): feeding h - V_h into Eq. 8 makes V_h alternate."""
+    """The PCH trap (docs/paper-notes.md §0.2): feeding h - V_h into Eq. 8 makes V_h alternate."""
     good = ideal_loop(GuidanceParams(), 250, lambda t: 30 * FT)
     bad = ideal_loop(GuidanceParams(literal_hedged_derivative=True), 250, lambda t: 30 * FT)
 

@@ -1,5 +1,5 @@
 """
-``aff-sitl plot``: the paper's figures (paper-notes §6.2) from one or several bags.
+``aff-sitl plot``: the paper's figures (docs/paper-notes.md §6.2) from one or several bags.
 
 Figures (PNG and SVG, feet by default, ``units='si'`` for metres; angles in degrees)::
 

@@ -21,7 +21,7 @@ from . import bag
 NN_WINDOW_S = (40.0, 140.0)
 """Window of the NN-vs-leader-LOS-velocity comparison (paper Fig. 11)."""
 SETTLE_S = 30.0
-"""Range-tracking metrics start after the initial transient (paper-notes 6.3)."""
+"""Range-tracking metrics start after the initial transient (docs/paper-notes.md §6.3)."""
 FINAL_WINDOW_S = 20.0
 """The last seconds of the run (in paper_box, the leader is at rest then)."""
 TURN_TAIL_S = 5.0
@@ -29,7 +29,7 @@ TURN_TAIL_S = 5.0
 ATTITUDE_AFTER_S = 15.0
 """Bank and pitch limits apply after the initial transient (paper §V: the large initial offset)."""
 TURN_ENTRY_S = 5.0
-"""The heading may lag lambda_A for this long after a turn starts (paper-notes 6.3)."""
+"""The heading may lag lambda_A for this long after a turn starts (docs/paper-notes.md §6.3)."""
 
 
 def _euler(msg):

@@ -2,7 +2,7 @@
 Passive line-of-sight sensor: range, azimuth and elevation of the leader (ROS-free).
 
 The paper's follower measures only the horizontal range R and the LOS angle lambda_A to the
-leader (paper-notes §1, Eq. 1; computed by :mod:`aff_common.los`). This core adds elevation
+leader (docs/paper-notes.md §1, Eq. 1; computed by :mod:`aff_common.los`). This core adds elevation
 (positive when the leader is above the follower), Gaussian noise, biases, random dropouts and a
 maximum range. The defaults are the paper's ideal measurement. Sampling rate, latency and
 field-of-view limits belong to the node, which calls :meth:`LosSensor.measure` at its own ticks.

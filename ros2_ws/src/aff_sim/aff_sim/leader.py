@@ -1,7 +1,7 @@
 """
 Scripted ground-vehicle leader: scenarios and their exact trajectory (ROS-free).
 
-The leader is the kinematic unicycle of paper-notes §5.8 (dx/dt = V cos psi, dy/dt = V sin psi)
+The leader is the kinematic unicycle of docs/paper-notes.md §5.8 (dx/dt = V cos psi, dy/dt = V sin psi)
 driven by a list of segments whose speed and turn rate are piecewise constant or linear. Every
 segment has a closed-form solution (polynomials for straight and accelerate, a circular arc for a
 constant-speed turn), so :meth:`LeaderTrajectory.state` is exact and does not depend on how often
@@ -152,7 +152,7 @@ class Scenario:
 
 def paper_box():
     """
-    Return the paper's box scenario (paper-notes §6.1).
+    Return the paper's box scenario (docs/paper-notes.md §6.1).
 
     Rest 0-5 s, accelerate at 2 ft/s^2 to 30 ft/s (5-20 s), then straight 20 s / right turn 90 deg
     in 9 s (10 deg/s), three times, a last straight 107-127 s, decelerate at 2 ft/s^2 (127-142 s)

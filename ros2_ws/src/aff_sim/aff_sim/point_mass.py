@@ -2,7 +2,7 @@
 Fidelity level ``point_mass``: the paper's guidance-design model of the follower (ROS-free).
 
 Moon et al. (2007) design the guidance law on a point-mass model whose velocity points along body
-x (paper-notes §1, §4.8). This plant is that model in the horizontal plane at constant altitude:
+x (docs/paper-notes.md §1, §4.8). This plant is that model in the horizontal plane at constant altitude:
 
 * the horizontal velocity vector follows its command through a first-order lag of time constant
   ``velocity_time_constant``, with the acceleration magnitude clipped to ``max_accel``;
@@ -36,7 +36,7 @@ class PointMassParams:
     Attributes
     ----------
     velocity_time_constant : float
-        Lag of the velocity response [s], > 0 (tau_v = 2 s as in the paper-notes [V] check).
+        Lag of the velocity response [s], > 0 (tau_v = 2 s as in the [V] check of docs/paper-notes.md §0.3).
     max_accel : float
         Limit on the horizontal acceleration magnitude [m/s^2], > 0.
     heading_time_constant : float

@@ -1,5 +1,5 @@
 """
-Linearised hover of the helicopter model against paper-notes §4.5/§5.7, the §5.9 signs, and
+Linearised hover of the helicopter model against docs/paper-notes.md §4.5/§5.7, the §5.9 signs, and
 step responses.
 
 Closed forms used (hover, quasi-static flapping): L_p = -tau_e (K_beta + T h)/I_xx,

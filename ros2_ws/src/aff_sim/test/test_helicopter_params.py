@@ -26,7 +26,7 @@ def test_shipped_sets_load_by_name_and_by_path():
     assert load_params() == rmax                                          # the default
     assert load_params(f'{PARAMS_DIR}/xcell.yaml') == load_params('xcell')
     xcell = load_params('xcell')
-    # Table 15.1 values carried over (paper-notes §5.6/§5.9).
+    # Table 15.1 values carried over (docs/paper-notes.md §5.6/§5.9).
     assert (xcell.body.mass, xcell.main_rotor.radius, xcell.main_rotor.omega) == (8.2, 0.775,
                                                                                   167.0)
     assert xcell.main_rotor.flap_time_constant == pytest.approx(16 / (0.8 * 167), rel=1e-3)

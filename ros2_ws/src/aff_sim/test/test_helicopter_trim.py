@@ -1,5 +1,5 @@
 """
-Trim of the helicopter model against paper-notes §5.6-5.7 and the equilibrium property.
+Trim of the helicopter model against docs/paper-notes.md §5.6-5.7 and the equilibrium property.
 
 The §5.7/§5.6 figures are hand derivations [D] from the same formulas *without* the fuselage
 download and, for the X-Cell, with eta_w = 1. So each set is checked twice:

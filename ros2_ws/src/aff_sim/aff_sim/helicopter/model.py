@@ -1,5 +1,5 @@
 """
-Nonlinear 6-DOF helicopter model, Gavrilets type (paper-notes §5.2-5.5, §5.9). ROS-free, SI.
+Nonlinear 6-DOF helicopter model, Gavrilets type (docs/paper-notes.md §5.2-5.5, §5.9). ROS-free, SI.
 
 Frames: position and world velocities NED; body axes FRD with the origin at the CG; the attitude
 quaternion ``[w, x, y, z]`` rotates body to NED (``aff_common.frames`` conventions).

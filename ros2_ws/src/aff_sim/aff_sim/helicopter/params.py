@@ -6,8 +6,8 @@ A parameter set is a YAML file with one mapping per section (``body``, ``main_ro
 ``atmosphere``) plus a ``name``. Every key of every section must be given: a set is a complete
 description of a vehicle, so a missing key is as much an error as an unknown one. Both raise
 :class:`aff_common.config.ConfigError` naming the key. Shipped sets live in ``params/``:
-``rmax`` (the R-Max-class set of paper-notes §5.7, the default) and ``xcell`` (Gavrilets'
-X-Cell 60, paper-notes §5.6/§5.9).
+``rmax`` (the R-Max-class set of docs/paper-notes.md §5.7, the default) and ``xcell`` (Gavrilets'
+X-Cell 60, docs/paper-notes.md §5.6/§5.9).
 
 Units are SI; angles in rad. Body axes are FRD with the origin at the centre of gravity;
 ``*_arm`` lengths are measured aft of the CG and ``*_height`` lengths above it.
@@ -100,7 +100,7 @@ class BodyParams:
 @dataclasses.dataclass(frozen=True)
 class MainRotorParams:
     """
-    Main rotor, Gavrilets-type (paper-notes §5.3, §5.9).
+    Main rotor, Gavrilets-type (docs/paper-notes.md §5.3, §5.9).
 
     Attributes
     ----------
@@ -172,7 +172,7 @@ class MainRotorParams:
 @dataclasses.dataclass(frozen=True)
 class TailRotorParams:
     """
-    Tail rotor, same thrust/inflow iteration as the main rotor (paper-notes §5.4, §5.9).
+    Tail rotor, same thrust/inflow iteration as the main rotor (docs/paper-notes.md §5.4, §5.9).
 
     Attributes
     ----------

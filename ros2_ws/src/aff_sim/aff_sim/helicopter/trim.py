@@ -8,7 +8,7 @@ Trim, linearisation, modes and the autopilot's inversion model (ROS-free).
 * ``linearize``: central finite differences of the 14-state model
   [north, east, down, u, v, w, roll, pitch, yaw, p, q, r, a1, b1] (Euler angles replace the
   quaternion; the servos are bypassed: the inputs are the actuator positions).
-* ``inversion_model``: paper-notes §4.5. The flapping is made quasi-static
+* ``inversion_model``: docs/paper-notes.md §4.5. The flapping is made quasi-static
   (a1, b1 algebraic) and the diagonal of the rate block gives
   A_hat = diag(L_p, M_q, N_r) and B_hat = diag(L_lat, M_lon, N_ped); Z_dc = dw/dt per rad of
   collective.
@@ -331,7 +331,7 @@ def modes(a, state_names=LINEAR_STATE_NAMES, n_dominant=2, zero_tol=1e-7):
 @dataclasses.dataclass(frozen=True)
 class InversionModel:
     """
-    Approximate inversion model for the autopilot (paper-notes §4.5).
+    Approximate inversion model for the autopilot (docs/paper-notes.md §4.5).
 
     Attributes
     ----------

@@ -1,4 +1,4 @@
-# R-Max-class helicopter (paper-notes §5.7, revised per §5.9). SI units, angles in rad.
+# R-Max-class helicopter (docs/paper-notes.md §5.7, revised per §5.9). SI units, angles in rad.
 # Tags: [spec] public or recalled data, [A] assumption, [D] derived. Not an identified model:
 # it is engineered to be self-consistent (hover trim ~8.3 deg collective, ~8.7 kW).
 name: rmax

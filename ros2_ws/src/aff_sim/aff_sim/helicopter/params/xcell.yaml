@@ -1,4 +1,4 @@
-# Gavrilets' X-Cell 60 SE (Handbook of UAVs 2015, ch. 15, Table 15.1; paper-notes §5.6, §5.9).
+# Gavrilets' X-Cell 60 SE (Handbook of UAVs 2015, ch. 15, Table 15.1; docs/paper-notes.md §5.6, §5.9).
 # SI units, angles in rad. Cyclic is normalised stick [-1, 1]: one unit is Gavrilets' full
 # cyclic (0.096 rad) times A_lon = B_lat = 4.2 rad/rad, i.e. 0.4032 rad of TPP tilt.
 name: xcell
