@@ -34,6 +34,7 @@ import time
 
 from aff_common.config import ConfigError
 from aff_common.ros.qos import DATA_QOS, LATCHED_QOS
+from aff_common.ros.simnode import spin
 from rcl_interfaces.msg import ParameterDescriptor
 import rclpy
 from rclpy.clock import Clock, ClockType
@@ -323,7 +324,7 @@ def main(args=None):
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda *_: node.request_stop())
     try:
-        rclpy.spin_until_future_complete(node, node.done)
+        spin(node, node.done)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
