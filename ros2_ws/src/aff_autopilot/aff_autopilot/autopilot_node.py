@@ -93,7 +93,10 @@ class AutopilotNode(SimNode):
             channels = self._helicopter(t_ns, nav)
         else:
             channels = self._point_mass(nav)
+        # The actuators first: the plant waits for them, nobody in the loop waits for the state.
         self._pub.publish(joint_state_from_channels(t_ns, channels))
+        if self.fidelity == 'helicopter':
+            self._publish_state(t_ns)
 
     def _point_mass(self, nav):
         c = self._command
@@ -117,6 +120,9 @@ class AutopilotNode(SimNode):
             c = self._command
             command = TrajectoryCommand(c.position_ned, c.velocity_ned, c.accel_ned, c.heading)
         self.jk.step(t_ns / NS_PER_S, self.dt, command, nav)
+        return self.jk.command_dict()
+
+    def _publish_state(self, t_ns):
         signals = {}
         for name in _SIGNALS:
             for axis, value in zip('xyz', self.jk.signals[name]):
@@ -126,7 +132,6 @@ class AutopilotNode(SimNode):
         signals['roll_des'] = self.jk.signals['roll_des']
         signals['pitch_des'] = self.jk.signals['pitch_des']
         self._state_pub.publish(joint_state_from_channels(t_ns, signals))
-        return self.jk.command_dict()
 
     _hold = None
 

@@ -143,11 +143,12 @@ class PlantNode(SimNode):
     def _publish_state(self, t_ns):
         self._t_ns = t_ns
         state = self.backend.vehicle_state()
+        # What the loop waits for first (odometry, the leader's clock), the rotor state last.
         self._odom_pub.publish(odometry_from_state(t_ns, 'follower/base_link', state))
+        self._clock_pub.publish(Clock(clock=ns_to_stamp(t_ns)))
         if self._rotor_pub is not None:
             self._rotor_pub.publish(joint_state_from_channels(
                 t_ns, self.backend.rotor_state(), 'follower/base_link'))
-        self._clock_pub.publish(Clock(clock=ns_to_stamp(t_ns)))
         if t_ns % NS_PER_S == 0:  # progress for the orchestrator, once per sim second
             self._status_pub.publish(String(data=f'running {t_ns / NS_PER_S:.0f}'))
 
