@@ -172,8 +172,14 @@ def summarize(bag_dir, run_result=None):
     }
     if run_result:
         wall = run_result.get('wall_time') or 0.0
+        plant = run_result.get('counters', {}).get('plant') or {}
+        # The loop's own figure: from the start to the last step, without the plant's final
+        # wait for delivery (which a short run would otherwise count against the loop).
+        loop_wall = plant.get('loop_wall_s') or wall
         report['wall_time_s'] = wall
-        report['real_time_factor'] = report['duration_s'] / wall if wall > 0 else None
+        report['loop_wall_time_s'] = loop_wall
+        report['drain_s'] = plant.get('drain_s')
+        report['real_time_factor'] = report['duration_s'] / loop_wall if loop_wall > 0 else None
         report['domain_id'] = run_result.get('domain_id')
         report['exit_codes'] = run_result.get('exit_codes', {})
         report['rejected_inputs'] = {
@@ -221,8 +227,10 @@ def format_table(report, label):
         f'({report["final_range_m"]:.2f} m)',
     ]
     if report.get('real_time_factor'):
+        drain = (f', then {report["drain_s"]:.1f} s delivery wait'
+                 if report.get('drain_s') is not None else '')
         lines.append(f'real-time factor achieved          {report["real_time_factor"]:7.1f}x '
-                     f'({report["wall_time_s"]:.1f} s wall)')
+                     f'({report["loop_wall_time_s"]:.1f} s wall for the loop{drain})')
     return '\n'.join(lines)
 
 

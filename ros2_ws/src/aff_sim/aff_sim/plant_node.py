@@ -132,6 +132,7 @@ class PlantNode(SimNode):
         if self._started:
             return
         self._started = True
+        self._loop_start = time.monotonic()
         self.get_logger().info(f'start: {self.fidelity}, {self.time_mode}, {self.duration} s')
         self._publish_state(0)
         if self.time_mode == 'realtime':
@@ -183,11 +184,22 @@ class PlantNode(SimNode):
     def _finish(self):
         if not self._finished:
             self._finished = True
+            drain_start = time.monotonic()
+            self._loop_wall_s = drain_start - self._loop_start
             # Everything of ours acknowledged first, so 'finished' means all was delivered.
             for pub in (self._clock_pub, self._odom_pub):
                 pub.wait_for_all_acked(Duration(seconds=5.0))
+            self._drain_s = time.monotonic() - drain_start
             self._status_pub.publish(String(data=f'finished {self._t_ns / NS_PER_S:.3f}'))
             self.get_logger().info(f'finished at t = {self._t_ns / NS_PER_S:.2f} s')
+
+
+    def report_counters(self, **extra):
+        """Add the loop's own wall time and the final delivery wait to the counters [s]."""
+        super().report_counters(loop_wall_s=self._loop_wall_s, drain_s=self._drain_s, **extra)
+
+    _loop_wall_s = None
+    _drain_s = None
 
 
 def main(args=None):
