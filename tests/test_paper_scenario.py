@@ -69,7 +69,7 @@ def test_every_process_exited_cleanly_and_none_is_left(demo):
 
 
 def test_bags_are_read_by_independent_readers(demo):
-    """rosbags (with metadata.yaml) and mcap_ros2 decode every recorded topic."""
+    """Both rosbags (with metadata.yaml) and mcap_ros2 decode every recorded topic."""
     bag_dir = os.path.join(demo[0], 'adaptive')
     typestore = get_typestore(Stores.ROS2_JAZZY)
     with Reader(bag_dir) as reader:

@@ -26,7 +26,7 @@ DURATION = 4.0
 
 @pytest.fixture(scope='module')
 def recorded(tmp_path_factory):
-    """A 4 s lockstep run of the whole graph (adaptive guidance)."""
+    """Record a 4 s lockstep run of the whole graph (adaptive guidance)."""
     out = tmp_path_factory.mktemp('recorded') / 'run'
     result = aff_sitl('run', '--duration', DURATION, '--out', out, '--guidance', 'adaptive')
     assert result.returncode == 0, result.stderr

@@ -14,7 +14,8 @@ setup(
     zip_safe=True,
     maintainer='AFF SITL developers',
     maintainer_email='aff-sitl@example.org',
-    description=('What starts and drives a run: the graph table, run configuration, orchestrator, demo, resim, the in-process loop and the aff-sitl command.'),
+    description=('What starts and drives a run: the graph table, run configuration, '
+                 'orchestrator, demo, resim, the in-process loop and the aff-sitl command.'),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

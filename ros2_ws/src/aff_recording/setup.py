@@ -14,7 +14,8 @@ setup(
     zip_safe=True,
     maintainer='AFF SITL developers',
     maintainer_email='aff-sitl@example.org',
-    description=('Recording and analysis: the MCAP recorder node, bag reading and writing, replay, run summaries and the paper-style figures.'),
+    description=('Recording and analysis: the MCAP recorder node, bag reading and writing, '
+                 'replay, run summaries and the paper-style figures.'),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

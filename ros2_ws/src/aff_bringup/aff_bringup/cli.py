@@ -61,7 +61,7 @@ def _add_run_flags(parser, demo=False):
     # The demo flies the highest fidelity there is; a single run defaults to the fast one.
     default_plant = 'helicopter' if demo else None
     parser.add_argument('--plant', default=default_plant, choices=('point_mass', 'helicopter'),
-                        help='follower fidelity: point_mass (the paper\'s guidance-design '
+                        help="follower fidelity: point_mass (the paper's guidance-design "
                              'model) or helicopter (6-DOF R-Max-class model flown by the '
                              'adaptive Johnson-Kannan autopilot); default: '
                              + ('helicopter' if demo else 'point_mass'))
@@ -141,7 +141,7 @@ def build_parser():
                         help='if /clock is not played from the bag, publish the bag time '
                              'on /clock at this rate (default 100; 0: off)')
     replay.add_argument('--domain-id', type=int, metavar='ID',
-                        help='ROS_DOMAIN_ID (default: the environment\'s, else a free one '
+                        help="ROS_DOMAIN_ID (default: the environment's, else a free one "
                              'of its own)')
     replay.add_argument('--wait-for-subscribers', action='store_true',
                         help="start once every played topic (and the player's own /clock) "

@@ -84,7 +84,7 @@ class AccelerationGuidance(GuidanceLaw):
         self._init_histories(0.0, meas.range)
 
     def _derivative(self, value, state, dt):
-        """Filtered derivative s/(tau s + 1), explicit Euler; return (rate, new state)."""
+        """Return (rate, new state) of the filtered derivative s/(tau s + 1), explicit Euler."""
         rate = (value - state) / self.params.accel_deriv_tau
         return rate, state + rate * dt
 

@@ -1,7 +1,9 @@
 """
-What every guidance law shares (ROS-free): measurement and output types, a delay line, and the
-base class with the common tick (LOS check, start-up, lambda_A unwrapping), NN input vector,
-position-command integration and LOS-dropout hold.
+What every guidance law shares (ROS-free).
+
+Measurement and output types, a delay line, and the base class with the common tick (LOS check,
+start-up, lambda_A unwrapping), NN input vector, position-command integration and LOS-dropout
+hold.
 
 Frames and units: world NED horizontal ``(North, East)`` [m], [m/s], [m/s^2]; angles
 [rad, from North, clockwise].

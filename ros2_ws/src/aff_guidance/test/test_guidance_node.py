@@ -1,6 +1,7 @@
 """
-The guidance node in-process, with its own rclpy context and domain: lockstep behaviour,
-the command equals the core law's, and NaN inputs are rejected and counted.
+The guidance node in-process, with its own rclpy context and domain.
+
+Lockstep behaviour, the command equals the core law's, and NaN inputs are rejected and counted.
 """
 
 import math

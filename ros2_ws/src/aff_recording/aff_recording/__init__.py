@@ -1,1 +1,7 @@
-"""Recording and analysis: the MCAP recorder node, bag reading and writing, replay, run summaries and the paper-style figures."""
+"""
+Recording and analysis.
+
+The MCAP recorder node, bag reading and writing, replay, run summaries and the paper-style
+figures.
+
+"""

@@ -246,7 +246,7 @@ def fig_nn_output(runs, units):
         ax.plot(s['t'], s['leader_los_velocity'] / scale, color='black', lw=1.1, ls='--',
                 label='V_L cos(\u03c8_L - \u03bb) leader velocity along the LOS')
     ax.set_xlabel('time [s]')
-    ax.set_title('Fig. 11: NN output and the leader\'s velocity along the LOS')
+    ax.set_title("Fig. 11: NN output and the leader's velocity along the LOS")
     _finish_axes(ax, f'velocity [{speed}]')
     return fig, bool(drawn)
 

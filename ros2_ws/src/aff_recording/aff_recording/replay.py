@@ -99,7 +99,7 @@ def replay_environment(domain_id=None, environ=None):
 
 
 class Progress:
-    """One status line: bag time, messages sent, wall pace (``\\r`` on a terminal)."""
+    """One status line: bag time, messages sent, wall pace (a carriage return on a terminal)."""
 
     def __init__(self, stream, total):
         self.stream = stream

@@ -98,7 +98,7 @@ class Scenario:
         if isinstance(config, dict):
             check_keys(section, config, ('segments', 'description'))
             if 'segments' not in config:
-                raise ConfigError(f'{section}: missing key \'segments\' (a list of segments)')
+                raise ConfigError(f"{section}: missing key 'segments' (a list of segments)")
             config = config['segments']
         if not isinstance(config, (list, tuple)) or not config:
             raise ConfigError(f'{section}.segments: expected a non-empty list, got {config!r}')
@@ -107,7 +107,7 @@ class Scenario:
         for i, item in enumerate(config):
             where = f'{section}.segments[{i}]'
             if not isinstance(item, dict):
-                raise ConfigError(f'{where}: expected a mapping with a \'kind\', got {item!r}')
+                raise ConfigError(f"{where}: expected a mapping with a 'kind', got {item!r}")
             if 'kind' not in item:
                 raise ConfigError(f'{where}: missing key \'kind\' (one of: {", ".join(KINDS)})')
             kind = check_choice(where, 'kind', item['kind'], KINDS)
@@ -130,7 +130,7 @@ class Scenario:
                 given = [key for key in _RATE_KEYS if key in item]
                 if len(given) != 1:
                     raise ConfigError(
-                        f'{where} (turn): give exactly one of \'rate\' [rad/s] or '
+                        f"{where} (turn): give exactly one of 'rate' [rad/s] or "
                         f'\'rate_deg_s\' [deg/s], got {given or "neither"}')
                 rate = check_number(where, given[0], item[given[0]])
                 if given[0] == 'rate_deg_s':
@@ -202,7 +202,7 @@ def load_scenario(name_or_path):
     except (OSError, yaml.YAMLError) as exc:
         raise ConfigError(f'scenario: cannot read {path}: {exc}') from None
     if not isinstance(content, dict):
-        raise ConfigError(f'scenario {path}: expected a mapping with a \'segments:\' list')
+        raise ConfigError(f"scenario {path}: expected a mapping with a 'segments:' list")
     return Scenario.from_config(content, section=f'scenario {path}')
 
 

@@ -1,6 +1,5 @@
 """
-Linearised hover of the helicopter model against paper-notes §4.5/§5.7, the §5.9 signs, and
-step responses.
+Linearised hover of the helicopter model: paper-notes §4.5/§5.7, the §5.9 signs, steps.
 
 Closed forms used (hover, quasi-static flapping): L_p = -tau_e (K_beta + T h)/I_xx,
 M_q = -tau_e (K_beta + T h)/I_yy, Z_w = -(rho Omega R pi R^2/m) 2 a sigma lambda0/(16 lambda0 +

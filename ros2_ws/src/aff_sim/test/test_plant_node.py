@@ -1,7 +1,8 @@
 """
-The plant node in-process (own context and domain), both fidelities, in lockstep:
-it waits for /sim/start, then advances exactly one step per actuator command, holds the
-last valid command when one is rejected, and the helicopter hovers on its trim controls.
+The plant node in-process (own context and domain), both fidelities, in lockstep.
+
+It waits for /sim/start, then advances exactly one step per actuator command, holds the last
+valid command when one is rejected, and the helicopter hovers on its trim controls.
 """
 
 import math
