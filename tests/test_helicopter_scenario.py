@@ -12,7 +12,8 @@ import pytest
 
 from conftest import DEMO_MODES as MODES, processes_of, run_demo
 
-pytestmark = pytest.mark.timeout(3600)  # the module fixture runs three 200 s scenarios
+# The module fixture runs three 200 s scenarios.
+pytestmark = [pytest.mark.graph, pytest.mark.timeout(3600)]
 
 
 @pytest.fixture(scope='module')

@@ -37,6 +37,7 @@ def payloads(bag_dir):
     return result
 
 
+@pytest.mark.graph
 def test_lockstep_is_deterministic_and_parallel_runs_do_not_cross_talk(tmp_path,
                                                                        launch_run):
     """Three runs at once: the same seed twice gives identical payloads, another seed not."""
@@ -63,6 +64,7 @@ def _bag_message_count(bag_dir):
         return reader.message_count
 
 
+@pytest.mark.graph
 def test_ctrl_c_finalises_the_bag_and_leaves_no_process(launch_run):
     """SIGINT mid-run: exit 130, a readable bag with what was recorded, no orphans."""
     run = launch_run('--duration', 200)
@@ -76,6 +78,7 @@ def test_ctrl_c_finalises_the_bag_and_leaves_no_process(launch_run):
     assert processes_of(run.out_dir) == []
 
 
+@pytest.mark.graph
 def test_a_node_crash_stops_the_run_naming_the_node(launch_run):
     """A node killed mid-run: exit 1 naming it, the bag still finalised, no orphans."""
     run = launch_run('--duration', 200)
@@ -141,6 +144,7 @@ def _wait_until_flying(demo, mode):
         assert flying.wait(60.0), f'the {mode} autopilot never published'
 
 
+@pytest.mark.graph
 def test_demo_runs_the_modes_at_once_and_ctrl_c_finalises_every_bag(launch_run):
     """The three modes fly in parallel, each in its own domain; Ctrl-C ends them all."""
     demo = launch_run('--plant', 'point_mass', name='demo', command='demo')
@@ -159,6 +163,7 @@ def test_demo_runs_the_modes_at_once_and_ctrl_c_finalises_every_bag(launch_run):
     assert processes_of(demo.out_dir) == []
 
 
+@pytest.mark.graph
 def test_a_failing_demo_run_stops_the_others_and_is_named(launch_run):
     """A node of one mode dies: exit 1 naming the mode, the other runs stopped, no orphans."""
     demo = launch_run('--plant', 'point_mass', name='demo', command='demo')
@@ -186,6 +191,7 @@ def test_bad_demo_configuration_is_said_once_and_starts_nothing(tmp_path):
     assert not (tmp_path / 'never').exists()
 
 
+@pytest.mark.graph
 def test_demo_gives_the_same_bags_in_parallel_and_one_after_another(tmp_path):
     """--jobs 3 and --jobs 1 record identical payloads for each mode (lockstep)."""
     args = ('--plant', 'point_mass', '--duration', 4, '--no-plot')

@@ -19,7 +19,8 @@ from aff_bringup.graph import recorded_topics
 
 from conftest import DEMO_MODES as MODES, processes_of, run_demo
 
-pytestmark = pytest.mark.timeout(3600)  # the module fixture runs three 200 s scenarios
+# The module fixture runs three 200 s scenarios.
+pytestmark = [pytest.mark.graph, pytest.mark.timeout(3600)]
 
 
 @pytest.fixture(scope='module')

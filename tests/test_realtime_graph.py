@@ -10,6 +10,7 @@ import math
 import os
 
 from nav_msgs.msg import Odometry
+import pytest
 from rosgraph_msgs.msg import Clock
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
@@ -19,6 +20,7 @@ from aff_recording.bag import message_counts, read_messages
 from conftest import processes_of, WaitForTopics
 
 
+@pytest.mark.graph
 def test_realtime_graph_publishes_paced_topics_and_shuts_down_cleanly(launch_run):
     run = launch_run('--mode', 'realtime', '--realtime-factor', 2.0, '--duration', 8)
     run.wait_until_started()  # ReadyToTest

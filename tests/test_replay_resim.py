@@ -99,6 +99,7 @@ def _replay_and_listen(recorded, topics, *args):
 
 
 @pytest.mark.parametrize('subset', ['all', 'window'])
+@pytest.mark.graph
 def test_replay_delivers_the_recorded_payloads_in_order(recorded, subset):
     counts = bag.message_counts(recorded)
     if subset == 'all':
@@ -126,6 +127,7 @@ def test_replay_delivers_the_recorded_payloads_in_order(recorded, subset):
         assert len(expected['/follower/guidance/state']) == 76
 
 
+@pytest.mark.graph
 def test_replay_loop_repeats_the_window_until_interrupted(recorded):
     topic = '/follower/guidance/state'
     expected = _recorded_payloads(recorded, [topic], end=1.0)[topic]
@@ -146,6 +148,7 @@ def test_replay_loop_repeats_the_window_until_interrupted(recorded):
     assert got[:3 * len(expected)] == expected * 3
 
 
+@pytest.mark.graph
 def test_replay_publishes_its_own_clock_when_the_bag_clock_is_not_played(recorded):
     from rosgraph_msgs.msg import Clock
     from rclpy.serialization import deserialize_message
@@ -170,6 +173,7 @@ def test_replay_publishes_its_own_clock_when_the_bag_clock_is_not_played(recorde
         k * 20_000_000 for k in range(101)]  # the bag time on a 50 Hz grid, 0 .. 2 s
 
 
+@pytest.mark.graph
 def test_replay_offers_the_recorded_qos(recorded):
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
     from aff_recording import replay
@@ -186,6 +190,7 @@ def test_replay_offers_the_recorded_qos(recorded):
     (['--start', 99.0], 'no message of the chosen topics'),
     (['--rate', 0], '--rate: must be a number > 0'),
 ])
+@pytest.mark.graph
 def test_replay_bad_arguments_exit_2(recorded, args, message):
     result = aff_sitl('replay', recorded, *args)
     assert result.returncode == 2
@@ -223,6 +228,7 @@ def copy_bag(src, dst, change=None, skip=(), metadata=True):
 
 @pytest.mark.parametrize('nodes', ['guidance', 'guidance,autopilot', 'plant,navigation',
                                    'plant,leader,los_sensor,navigation,guidance,autopilot'])
+@pytest.mark.graph
 def test_resim_with_the_same_code_and_config_is_bit_identical(recorded, nodes, tmp_path):
     result = aff_sitl('resim', recorded, '--nodes', nodes, cwd=tmp_path)
     assert result.returncode == 0, result.stdout + result.stderr
@@ -245,6 +251,7 @@ def graph_nodes(names):
     return [n for n in graph.NODES if n.name in names.split(',')]
 
 
+@pytest.mark.graph
 def test_resim_reports_the_first_divergence_field_and_values(recorded, tmp_path):
     from rclpy.serialization import deserialize_message, serialize_message
     from sensor_msgs.msg import JointState
@@ -271,6 +278,7 @@ def test_resim_reports_the_first_divergence_field_and_values(recorded, tmp_path)
     assert f'{"/follower/guidance/state":<30}{n:>9}{n:>8}{n - 2:>10}' in result.stdout
 
 
+@pytest.mark.graph
 def test_resim_set_writes_a_new_bag_and_a_comparison(recorded, tmp_path):
     out = tmp_path / 'alpha'
     result = aff_sitl('resim', recorded, '--nodes', 'guidance', '--set', 'guidance.alpha=0.5',
@@ -301,6 +309,7 @@ def test_resim_set_writes_a_new_bag_and_a_comparison(recorded, tmp_path):
 @pytest.mark.parametrize('case', ['unknown_node', 'set_not_rerun', 'set_unknown_param',
                                   'set_schedule', 'set_bad_value', 'no_config', 'no_topic',
                                   'missing', 'not_mcap'])
+@pytest.mark.graph
 def test_resim_bad_input_exits_2_and_writes_nothing(recorded, case, tmp_path):
     path, args = recorded, ['--nodes', 'guidance']
     expected = {
@@ -343,6 +352,7 @@ def test_resim_bad_input_exits_2_and_writes_nothing(recorded, case, tmp_path):
     assert sorted(os.listdir(tmp_path)) == before
 
 
+@pytest.mark.graph
 def test_resim_of_a_truncated_bag_compares_the_recovered_part(recorded, tmp_path):
     src = bag.open_bag(recorded).mcap_path
     data = src.read_bytes()
@@ -365,6 +375,7 @@ def test_resim_of_a_truncated_bag_compares_the_recovered_part(recorded, tmp_path
         in result.stdout
 
 
+@pytest.mark.graph
 def test_resim_alpha_study_gives_the_proportional_offset_v_over_alpha(tmp_path):
     """Closed loop on the recorded leader: the no-NN range offset is V_L / alpha (Fig. 9)."""
     import numpy as np
@@ -389,12 +400,14 @@ def test_resim_alpha_study_gives_the_proportional_offset_v_over_alpha(tmp_path):
     assert metrics['rerun']['final_range_ft'] != metrics['recorded']['final_range_ft']
 
 
+@pytest.mark.graph
 def test_run_draws_its_figures_by_default(recorded):
     names = sorted(os.listdir(recorded / 'figures'))
     assert names == sorted(f'{n}.{e}' for n in ('fig08_trajectory', 'fig10_panels_run',
                                                 'fig11_nn_output') for e in ('png', 'svg'))
 
 
+@pytest.mark.graph
 def test_resim_of_a_helicopter_bag_compares_its_extra_outputs(tmp_path):
     run = tmp_path / 'heli'
     result = aff_sitl('run', '--duration', 1, '--plant', 'helicopter', '--no-plot',
