@@ -8,7 +8,6 @@
   <license>Apache-2.0</license>
 
   <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-scipy</exec_depend>
   <exec_depend>aff_common</exec_depend>
   <exec_depend>aff_sim</exec_depend>
   <exec_depend>rclpy</exec_depend>
@@ -17,7 +16,6 @@
   <exec_depend>trajectory_msgs</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
-  <test_depend>aff_guidance</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

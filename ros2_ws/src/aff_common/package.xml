@@ -3,13 +3,15 @@
 <package format="3">
   <name>aff_common</name>
   <version>0.1.0</version>
-  <description>ROS-free shared math for the AFF SITL: units, frames, quaternions, LOS geometry, SHL neural network.</description>
+  <description>Shared code of the AFF SITL: ROS-free math (units, frames, quaternions, LOS geometry, SHL neural network, configuration checks) and aff_common.ros, the one message-conversion boundary and the SimNode base.</description>
   <maintainer email="aff-sitl@example.org">AFF SITL developers</maintainer>
   <license>Apache-2.0</license>
 
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>

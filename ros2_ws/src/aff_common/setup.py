@@ -14,8 +14,9 @@ setup(
     zip_safe=True,
     maintainer='AFF SITL developers',
     maintainer_email='aff-sitl@example.org',
-    description=('ROS-free shared math for the AFF SITL: units, frames, quaternions, LOS '
-                 'geometry, SHL neural network.'),
+    description=('Shared code of the AFF SITL: ROS-free math (units, frames, quaternions, LOS '
+                 'geometry, SHL neural network, configuration checks) and aff_common.ros, the '
+                 'one message-conversion boundary and the SimNode base.'),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
