@@ -18,12 +18,14 @@ import sys
 import tempfile
 import time
 
+from aff_common.choices import PLANT_FIDELITIES
+
 
 def main():
     """Run both and print the figures."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--duration', type=float, default=200.0, help='simulated time [s]')
-    parser.add_argument('--plant', choices=('point_mass', 'helicopter'), default='point_mass',
+    parser.add_argument('--plant', choices=PLANT_FIDELITIES, default='point_mass',
                         help='follower fidelity (default point_mass)')
     args = parser.parse_args()
 

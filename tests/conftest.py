@@ -17,6 +17,8 @@ import time
 
 import pytest
 
+from aff_common.choices import GUIDANCE_MODES
+
 AFF_SITL = [sys.executable, '-m', 'aff_bringup.cli']
 
 
@@ -26,7 +28,7 @@ def aff_sitl(*args, timeout=900, **kwargs):
                           timeout=timeout, stdin=subprocess.DEVNULL, **kwargs)
 
 
-DEMO_MODES = ('adaptive', 'proportional', 'acceleration')
+DEMO_MODES = GUIDANCE_MODES
 
 
 def run_demo(out, *args):

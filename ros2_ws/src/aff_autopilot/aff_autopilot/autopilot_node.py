@@ -28,6 +28,7 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
+from aff_common.choices import PLANT_FIDELITIES
 from aff_common.config import check_choice
 from aff_common.ros.conversions import (command_from_trajectory, joint_state_from_channels,
                                         state_from_odometry)
@@ -37,7 +38,7 @@ from aff_common.schema import NodeSchema
 from .jk_autopilot import JkParams
 from .point_mass_tracker import PointMassTracker, TrackerParams
 
-FIDELITIES = ('point_mass', 'helicopter')
+FIDELITIES = PLANT_FIDELITIES
 _SIGNALS = ('a_crm', 'a_pd', 'a_ad', 'a_des', 'a_h', 'alpha_crm', 'alpha_pd', 'alpha_ad',
             'alpha_des', 'alpha_h')
 

@@ -19,6 +19,7 @@ import os
 import signal
 import sys
 
+from aff_common.choices import GUIDANCE_MODES, PLANT_FIDELITIES, TIME_MODES
 from aff_common.config import ConfigError
 
 EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 1, 2, 130
@@ -54,18 +55,18 @@ def _add_run_flags(parser, demo=False):
                             help='leader scenario: paper_box (the paper, default) or a YAML '
                                  'file with a segments: list')
         parser.add_argument('--guidance', default=None,
-                            choices=('adaptive', 'proportional', 'acceleration'),
+                            choices=GUIDANCE_MODES,
                             help='guidance law: adaptive (paper, NN + PCH; default), '
                                  'proportional (no NN, Fig. 9), acceleration (Ref. [10], '
                                  'Fig. 12)')
     # The demo flies the highest fidelity there is; a single run defaults to the fast one.
     default_plant = 'helicopter' if demo else None
-    parser.add_argument('--plant', default=default_plant, choices=('point_mass', 'helicopter'),
+    parser.add_argument('--plant', default=default_plant, choices=PLANT_FIDELITIES,
                         help="follower fidelity: point_mass (the paper's guidance-design "
                              'model) or helicopter (6-DOF R-Max-class model flown by the '
                              'adaptive Johnson-Kannan autopilot); default: '
                              + ('helicopter' if demo else 'point_mass'))
-    parser.add_argument('--mode', default='lockstep', choices=('lockstep', 'realtime'),
+    parser.add_argument('--mode', default='lockstep', choices=TIME_MODES,
                         help='lockstep: deterministic, as fast as the graph goes (default); '
                              'realtime: paced by the wall clock')
     parser.add_argument('--realtime-factor', type=float, default=None, metavar='X',

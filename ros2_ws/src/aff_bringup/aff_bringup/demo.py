@@ -18,9 +18,11 @@ import sys
 import threading
 import time
 
+from aff_common.choices import GUIDANCE_MODES
+
 from .orchestrator import die_with_parent
 
-MODES = ('adaptive', 'proportional', 'acceleration')
+MODES = GUIDANCE_MODES
 CHILD_GRACE_S = 120.0  # a child stops its nodes one by one, each with its own escalation
 
 

@@ -14,14 +14,11 @@ import os
 import yaml
 
 from aff_autopilot.jk_autopilot import PAPER_LOOP as JK_PAPER_LOOP
+from aff_common.choices import GUIDANCE_MODES, PLANT_FIDELITIES, TIME_MODES
 from aff_common.config import check_choice, ConfigError
 from aff_common.ros.simnode import period_ns
 
 from . import graph
-
-TIME_MODES = ('lockstep', 'realtime')
-PLANTS = ('point_mass', 'helicopter')
-GUIDANCE_MODES = ('adaptive', 'proportional', 'acceleration')
 
 
 def _schemas():
@@ -117,7 +114,8 @@ def resolve(config_file=None, scenario=None, plant=None, guidance=None, time_mod
     if scenario is not None:
         params['leader']['scenario'] = scenario
     if plant is not None:
-        params['plant']['fidelity'] = check_choice('--plant', 'value', plant, PLANTS)
+        params['plant']['fidelity'] = check_choice('--plant', 'value', plant,
+                                                          PLANT_FIDELITIES)
     if guidance is not None:
         params['guidance']['mode'] = check_choice('--guidance', 'value', guidance,
                                                   GUIDANCE_MODES)

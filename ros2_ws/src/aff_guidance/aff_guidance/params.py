@@ -15,11 +15,12 @@ import dataclasses
 
 import numpy as np
 
+from aff_common.choices import GUIDANCE_MODES
 from aff_common.config import check_choice, check_keys, check_number, ConfigError
 from aff_common.units import FT
 
 SECTION = 'guidance'
-MODES = ('adaptive', 'proportional', 'acceleration')
+MODES = GUIDANCE_MODES
 VELOCITY_DIRECTIONS = ('heading', 'los')
 UNITS = ('si', 'ft')
 

@@ -26,6 +26,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
+from aff_common.choices import PLANT_FIDELITIES
 from aff_common.config import check_choice, check_number, ConfigError
 from aff_common.ros.conversions import (channels_from_joint_state, joint_state_from_channels,
                                         ns_to_stamp, odometry_from_state)
@@ -38,7 +39,7 @@ from .helicopter.model import DivergenceError
 from .plant_backends import HelicopterBackend, PointMassBackend
 from .point_mass import PointMassParams, PointMassPlant
 
-FIDELITIES = ('point_mass', 'helicopter')
+FIDELITIES = PLANT_FIDELITIES
 
 
 SCHEMA = NodeSchema('plant', {

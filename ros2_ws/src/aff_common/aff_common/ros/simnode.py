@@ -45,6 +45,7 @@ from std_msgs.msg import String
 
 from .conversions import stamp_to_ns
 from .qos import DATA_QOS, LATCHED_QOS
+from ..choices import STAMP_RULES, TIME_MODES
 from ..config import ConfigError
 
 NS_PER_S = 1_000_000_000
@@ -65,6 +66,9 @@ def period_ns(rate_hz):
 
 class _Input:
     def __init__(self, topic, convert, stamp_rule, producer_period, stamp_of):
+        if stamp_rule not in STAMP_RULES:  # anything else would silently act as 'previous'
+            raise ValueError(f'{topic}: stamp rule {stamp_rule!r} is not one of '
+                             f'{", ".join(STAMP_RULES)}')
         self.topic = topic
         self.convert = convert
         self.stamp_rule = stamp_rule
@@ -104,9 +108,9 @@ class SimNode(Node):
             'time_mode', 'lockstep', ParameterDescriptor(
                 description='lockstep (deterministic, the schedule sets time) or realtime',
                 read_only=True)).value
-        if self.time_mode not in ('lockstep', 'realtime'):
+        if self.time_mode not in TIME_MODES:
             raise ConfigError(f'{name}.time_mode: {self.time_mode!r} is not allowed; '
-                              'choose one of: lockstep, realtime')
+                              f'choose one of: {", ".join(TIME_MODES)}')
         self.rate_hz = self.declare_parameter(
             'rate_hz', float(default_rate_hz), ParameterDescriptor(
                 description='tick rate of this node [Hz]', read_only=True)).value
