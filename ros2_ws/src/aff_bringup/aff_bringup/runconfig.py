@@ -98,10 +98,6 @@ class RunConfig:
         self.seed = seed
         self.duration = params['plant'].get('duration', 200.0)
 
-    def parameter_file(self, node):
-        """Return the ROS 2 parameter-file mapping of ``node``."""
-        return {node: {'ros__parameters': self.params[node]}}
-
 
 def resolve(config_file=None, scenario=None, plant=None, guidance=None, time_mode='lockstep',
             duration=None, seed=0, realtime_factor=None):

@@ -49,11 +49,6 @@ def quat_multiply(q1, q2):
     ])
 
 
-def quat_conjugate(q):
-    """Return the conjugate (the inverse of a unit quaternion)."""
-    return np.array([q[0], -q[1], -q[2], -q[3]])
-
-
 def quat_normalize(q):
     """Return ``q`` scaled to unit norm, with a non-negative scalar part."""
     q = np.asarray(q, dtype=float)
@@ -101,11 +96,6 @@ def quat_to_euler(q):
     return roll, pitch, yaw
 
 
-def quat_rotate(q, v):
-    """Rotate body vector ``v`` into the world frame with quaternion ``q``."""
-    return quat_to_dcm(q) @ np.asarray(v, dtype=float)
-
-
 # The constant rotation between the ENU/FLU and NED/FRD attitude conventions:
 # q_enu_flu = Q_ENU_NED * q_ned_frd * Q_FLU_FRD (both are 180-degree rotations).
 _Q_ENU_NED = np.array([0.0, np.sqrt(0.5), np.sqrt(0.5), 0.0])
@@ -123,9 +113,6 @@ quat_enu_flu_to_ned_frd = quat_ned_frd_to_enu_flu  # both rotations are their ow
 def yaw_enu_to_heading(yaw_enu):
     """Convert an ENU yaw (from East, CCW) to a NED heading (from North, CW) [rad]."""
     return np.pi / 2 - yaw_enu
-
-
-heading_to_yaw_enu = yaw_enu_to_heading
 
 
 def wrap_angle(a):

@@ -11,13 +11,3 @@ FT = 0.3048
 
 G0 = 9.80665
 """Standard gravity [m/s^2]."""
-
-
-def ft_to_m(x):
-    """Convert feet to metres (works on floats and numpy arrays)."""
-    return x * FT
-
-
-def m_to_ft(x):
-    """Convert metres to feet (works on floats and numpy arrays)."""
-    return x / FT

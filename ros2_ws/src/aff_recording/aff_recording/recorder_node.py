@@ -51,7 +51,6 @@ from std_msgs.msg import String
 from .bag import (BagWriter, cdr_leading_stamp_ns, first_field_type, get_message_class,
                   normalize_type, qos_profiles_yaml)
 
-CLOCK_TOPIC = '/clock'
 STATUS_TOPIC = '/sim/status'
 READY_TOPIC = '/sim/ready'
 FINISHED = 'finished'

@@ -130,7 +130,6 @@ class SimNode(Node):
         self._outputs = {}
         self._next_tick = 0
         self._ready_pub = self.create_publisher(String, '/sim/ready', LATCHED_QOS)
-        self._ready = False
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._ready_timer = None
 
@@ -254,7 +253,6 @@ class SimNode(Node):
         if any(item.subscription.get_publisher_count() < 1 for item in self._inputs):
             return
         self._ready_pub.publish(String(data=self.get_name()))
-        self._ready = True
         self._ready_timer.cancel()
 
     def report_counters(self, **extra):
