@@ -19,7 +19,7 @@ import os
 import signal
 import sys
 
-from aff_common.choices import GUIDANCE_MODES, PLANT_FIDELITIES, TIME_MODES
+from aff_common.choices import GUIDANCE_MODES, PLANT_FIDELITIES, TIME_MODES, UNIT_SYSTEMS
 from aff_common.config import ConfigError
 
 EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 1, 2, 130
@@ -118,7 +118,7 @@ def build_parser():
                       help='bag directory or .mcap file (several: overlaid)')
     plot.add_argument('--out', metavar='DIR',
                       help='figure directory (default: <first BAG>/figures)')
-    plot.add_argument('--units', default='ft', choices=('ft', 'si'),
+    plot.add_argument('--units', default='ft', choices=UNIT_SYSTEMS,
                       help='ft: feet, as the paper (default); si: metres')
     plot.add_argument('--labels', metavar='A,B,...',
                       help='legend labels, one per bag (default: the bag names)')

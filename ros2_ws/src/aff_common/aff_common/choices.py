@@ -12,6 +12,9 @@ PLANT_FIDELITIES = ('point_mass', 'helicopter')
 # The guidance law: guidance.mode, aff-sitl run --guidance; the demo flies them in this order.
 GUIDANCE_MODES = ('adaptive', 'proportional', 'acceleration')
 
+# Unit systems of a parameter file (guidance.units) and of the figures (aff-sitl plot --units).
+UNIT_SYSTEMS = ('si', 'ft')
+
 # How a node is clocked: the time_mode parameter, aff-sitl --mode.
 TIME_MODES = ('lockstep', 'realtime')
 

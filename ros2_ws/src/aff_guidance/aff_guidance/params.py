@@ -15,14 +15,14 @@ import dataclasses
 
 import numpy as np
 
-from aff_common.choices import GUIDANCE_MODES
+from aff_common.choices import GUIDANCE_MODES, UNIT_SYSTEMS
 from aff_common.config import check_choice, check_keys, check_number, ConfigError
 from aff_common.units import FT
 
 SECTION = 'guidance'
 MODES = GUIDANCE_MODES
 VELOCITY_DIRECTIONS = ('heading', 'los')
-UNITS = ('si', 'ft')
+UNITS = UNIT_SYSTEMS
 
 # Fields converted by from_config(units='ft'), by dimension.
 _LENGTH = ('range_cmd', 'norm_range', 'position_leash')
