@@ -4,7 +4,9 @@ The autopilot node (the paper's primary flight computer).
 Ticks at its rate (default 100 Hz) on ``/follower/nav/odom`` (same tick) and
 ``/follower/guidance/command`` (the newest command stamped strictly before the tick: a
 real computer's one-sample delay, which also lets guidance and autopilot run in
-parallel) and publishes ``/follower/actuators`` (sensor_msgs/JointState).
+parallel) and publishes ``/follower/actuators`` (sensor_msgs/JointState). The names are
+relative (``nav/odom``, ``guidance/command``, ``actuators``); the graph starts the node in
+``/follower``.
 
 ``fidelity`` selects the law, matching the plant:
 
@@ -72,23 +74,23 @@ class AutopilotNode(SimNode):
             from .jk_autopilot import JkAutopilot, JkPlantModel
             model = HelicopterModel(load_params(SCHEMA.scalar(values, 'helicopter_params')))
             self.jk = JkAutopilot(jk, JkPlantModel.from_helicopter(model))
-            self._state_pub = self.add_output('/follower/autopilot/state', JointState)
+            self._state_pub = self.add_output('autopilot/state', JointState)
         else:
             self.tracker = PointMassTracker(tracker)
         self._command = None  # the guidance command in force (None before the first)
-        self._pub = self.add_output('/follower/actuators', JointState)
-        self.add_input('/follower/guidance/command', MultiDOFJointTrajectory,
+        self._pub = self.add_output('actuators', JointState)
+        self.add_input('guidance/command', MultiDOFJointTrajectory,
                        command_from_trajectory, 'previous',
                        SCHEMA.scalar(values, 'command_rate_hz'))
-        self.add_input('/follower/nav/odom', Odometry, state_from_odometry)
+        self.add_input('nav/odom', Odometry, state_from_odometry)
         self.start_schedule()
 
     def on_tick(self, t_ns, inputs):
         """Publish the actuator command of tick t."""
-        nav = self.held(inputs, '/follower/nav/odom')
+        nav = self.held(inputs, 'nav/odom')
         if nav is None:  # only if the very first sample was rejected
             return
-        self._command = self.held(inputs, '/follower/guidance/command')
+        self._command = self.held(inputs, 'guidance/command')
         if self.fidelity == 'helicopter':
             channels = self._helicopter(t_ns, nav)
         else:

@@ -1,10 +1,16 @@
 """
 The node graph of a run: which node publishes and reads which topic, at which rate.
 
-The orchestrator derives everything from this one table: the processes it starts, the
-subscriber counts of the start-up handshake, the recorder's topic list and the rate
-checks of lockstep (a consumer that needs a producer's sample at exactly its own tick
-must tick on a multiple of the producer's period).
+The orchestrator derives everything from this one table: the processes it starts (with
+their namespaces and remappings), the subscriber counts of the start-up handshake, the
+recorder's topic list and the rate checks of lockstep (a consumer that needs a producer's
+sample at exactly its own tick must tick on a multiple of the producer's period).
+
+Nodes name their topics relative to their namespace, as ROS 2 nodes do: the follower's
+nodes run in ``/follower`` (``odom`` is ``/follower/odom``), the leader in ``/leader``.
+The LOS sensor's ``leader/odom`` is the vehicle it measures, remapped to ``/leader/odom``.
+Here each node is listed with the names its code uses; the table resolves them to the
+fully-qualified names that the handshake, the recorder and the bag use.
 """
 
 TOPIC_TYPES = {
@@ -32,47 +38,119 @@ def recorded_topics(fidelity):
             if fidelity == 'helicopter' or t not in HELICOPTER_ONLY}
 
 
-class NodeSpec:
-    """One process of the graph."""
+FOLLOWER_NS = '/follower'
+LEADER_NS = '/leader'
 
-    def __init__(self, name, module, default_rate_hz, outputs, inputs):
+
+def resolve_name(name, namespace):
+    """Return the fully-qualified name of topic or node ``name`` in ``namespace`` (as rcl)."""
+    return name if name.startswith('/') else namespace.rstrip('/') + '/' + name
+
+
+class NodeSpec:
+    """
+    One process of the graph.
+
+    Parameters
+    ----------
+    name, module : str
+        The node's name and the module that runs it (``python -m module``).
+    default_rate_hz : float
+        Its tick rate unless configured [Hz].
+    outputs : list of str
+        Topics it publishes, named as in its code (relative or global).
+    inputs : dict
+        ``{topic: 'same' | 'latest' | 'previous'}``, named as in its code.
+    namespace : str
+        The namespace it is started in (``-r __ns:=``).
+    remaps : dict
+        ``{name in its code: name in the graph}``, standard ``-r from:=to`` remappings.
+
+    Attributes ``outputs`` and ``inputs`` hold the fully-qualified names (remapped, in the
+    namespace); ``local_outputs`` and ``local_inputs`` the names of the node's code.
+
+    """
+
+    def __init__(self, name, module, default_rate_hz, outputs, inputs, namespace='/',
+                 remaps=None):
         self.name = name
         self.module = module
         self.default_rate_hz = default_rate_hz
-        self.outputs = outputs
-        self.inputs = inputs  # {topic: 'same' | 'latest' | 'previous'}
+        self.namespace = namespace
+        self.remaps = dict(remaps or {})
+        self.local_outputs = list(outputs)
+        self.local_inputs = dict(inputs)
+        self.outputs = [self.resolve(t) for t in outputs]
+        self.inputs = {self.resolve(t): rule for t, rule in inputs.items()}
+
+    @property
+    def fqn(self):
+        """The fully-qualified node name, e.g. ``/follower/guidance``."""
+        return resolve_name(self.name, self.namespace)
+
+    def resolve(self, topic):
+        """Return the fully-qualified name of the node's ``topic`` (remapped, in its namespace)."""
+        return resolve_name(self.remaps.get(topic, topic), self.namespace)
+
+    def ros_arguments(self):
+        """Return the ``--ros-args`` rules that place the node: name, namespace, remappings."""
+        args = ['-r', f'__node:={self.name}', '-r', f'__ns:={self.namespace}']
+        for source, target in self.remaps.items():
+            args += ['-r', f'{source}:={target}']
+        return args
+
+    def in_namespace(self, namespace):
+        """Return this node placed in another ``namespace`` (e.g. a second follower)."""
+        return NodeSpec(self.name, self.module, self.default_rate_hz, self.local_outputs,
+                        self.local_inputs, namespace, self.remaps)
 
 
 NODES = [
-    NodeSpec('plant', 'aff_sim.plant_node', 100.0,
-             ['/clock', '/follower/odom', '/follower/rotor_state'],
-             {'/follower/actuators': 'same'}),
-    NodeSpec('leader', 'aff_sim.leader_node', 50.0, ['/leader/odom'], {'/clock': 'same'}),
-    NodeSpec('los_sensor', 'aff_sensors.los_sensor_node', 50.0, ['/follower/los'],
-             {'/leader/odom': 'same', '/follower/odom': 'same'}),
-    NodeSpec('navigation', 'aff_sensors.navigation_node', 100.0, ['/follower/nav/odom'],
-             {'/follower/odom': 'same'}),
+    NodeSpec('plant', 'aff_sim.plant_node', 100.0, ['/clock', 'odom', 'rotor_state'],
+             {'actuators': 'same'}, FOLLOWER_NS),
+    NodeSpec('leader', 'aff_sim.leader_node', 50.0, ['odom'], {'/clock': 'same'}, LEADER_NS),
+    NodeSpec('los_sensor', 'aff_sensors.los_sensor_node', 50.0, ['los'],
+             {'leader/odom': 'same', 'odom': 'same'}, FOLLOWER_NS,
+             {'leader/odom': '/leader/odom'}),
+    NodeSpec('navigation', 'aff_sensors.navigation_node', 100.0, ['nav/odom'],
+             {'odom': 'same'}, FOLLOWER_NS),
     NodeSpec('guidance', 'aff_guidance.guidance_node', 50.0,
-             ['/follower/guidance/command', '/follower/guidance/state'],
-             {'/follower/los': 'latest', '/follower/nav/odom': 'same'}),
+             ['guidance/command', 'guidance/state'],
+             {'los': 'latest', 'nav/odom': 'same'}, FOLLOWER_NS),
     NodeSpec('autopilot', 'aff_autopilot.autopilot_node', 100.0,
-             ['/follower/actuators', '/follower/autopilot/state'],
-             {'/follower/guidance/command': 'previous', '/follower/nav/odom': 'same'}),
+             ['actuators', 'autopilot/state'],
+             {'guidance/command': 'previous', 'nav/odom': 'same'}, FOLLOWER_NS),
 ]
 RECORDER = NodeSpec('recorder', 'aff_recording.recorder_node', 0.0, [], {})
 NODE_NAMES = [n.name for n in NODES]
 
 
-def producer_of(topic):
-    """Return the NodeSpec that publishes ``topic``."""
-    return next(n for n in NODES if topic in n.outputs)
+def follower_nodes(namespace=FOLLOWER_NS):
+    """Return the follower's NodeSpecs (all but the leader) placed in ``namespace``."""
+    return [n.in_namespace(namespace) for n in NODES if n.namespace == FOLLOWER_NS]
 
 
-def expected_subscribers(node):
-    """Return ``['topic=count', ...]`` for the handshake of ``node`` (the recorder counts)."""
+def output_types(node):
+    """Return ``{topic: type}`` of what ``node`` (in any namespace) may publish."""
+    placed = next(n for n in NODES if n.name == node.name)
+    return {topic: TOPIC_TYPES[default]
+            for topic, default in zip(node.outputs, placed.outputs)}
+
+
+def producer_of(topic, nodes=NODES):
+    """Return the NodeSpec of ``nodes`` that publishes ``topic``."""
+    return next(n for n in nodes if topic in n.outputs)
+
+
+def expected_subscribers(node, nodes=NODES):
+    """
+    Return ``['topic=count', ...]`` for the handshake of ``node`` (the recorder counts).
+
+    ``nodes`` is the graph it runs in; a topic's count is its readers there plus one.
+    """
     counts = []
     for topic in node.outputs:
-        readers = sum(topic in other.inputs for other in NODES) + 1  # + recorder
+        readers = sum(topic in other.inputs for other in nodes) + 1  # + recorder
         counts.append(f'{topic}={readers}')
     return counts
 

@@ -4,7 +4,8 @@ The orchestrator of a run: starts the graph, watches it, stops it, and summarise
 One run = one ROS domain of its own (a free ``ROS_DOMAIN_ID``, held by a lock file so
 that parallel runs never share one), DDS discovery on loopback unless the user set
 ``ROS_AUTOMATIC_DISCOVERY_RANGE``, one OS process per node started with standard
-``--ros-args --params-file``, the recorder first. The clock starts when every node has
+``--ros-args`` (its name, namespace and remappings from :mod:`aff_bringup.graph`, and
+``--params-file``), the recorder first. The clock starts when every node has
 reported its publishers matched (``/sim/ready``). The run ends when the recorder has
 drained the plant's 'finished' and closed the bag, on Ctrl-C, or when a node dies; in
 every case the nodes get SIGINT, then SIGTERM, then SIGKILL, the recorder last, so the
@@ -59,13 +60,13 @@ def lease_domain(requested=None):
 
 
 class Process:
-    """One node process, its log file, and how to stop it."""
+    """One node process (of a graph.NodeSpec), its log file, and how to stop it."""
 
-    def __init__(self, name, module, params_file, log_path, env):
-        self.name = name
+    def __init__(self, spec, params_file, log_path, env):
+        self.name = spec.name
         self.log_path = log_path
         self._log = open(log_path, 'w')
-        cmd = [sys.executable, '-m', module, '--ros-args', '-r', f'__node:={name}',
+        cmd = [sys.executable, '-m', spec.module, '--ros-args', *spec.ros_arguments(),
                '--params-file', params_file]
         self.popen = subprocess.Popen(cmd, env=env, stdin=subprocess.DEVNULL,
                                       stdout=self._log, stderr=subprocess.STDOUT,
@@ -190,11 +191,18 @@ class Progress:
             self.stream.flush()
 
 
-def write_param_file(param_dir, name, mapping):
-    """Write the ROS 2 parameter file ``<param_dir>/<name>.yaml``; return its path."""
-    path = os.path.join(param_dir, f'{name}.yaml')
+def write_param_file(param_dir, spec, params):
+    """
+    Write the ROS 2 parameter file ``<param_dir>/<node name>.yaml``; return its path.
+
+    Keyed by the node's fully-qualified name (``/follower/guidance:``, as ``ros2 param
+    dump`` writes): rcl matches the key against the full name, so a bare ``guidance:``
+    would silently not apply to a node in a namespace.
+    """
+    path = os.path.join(param_dir, f'{spec.name}.yaml')
+    params = {k: list(v) if isinstance(v, tuple) else v for k, v in params.items()}
     with open(path, 'w', encoding='utf-8') as f:
-        yaml.safe_dump(mapping, f, sort_keys=False)
+        yaml.safe_dump({spec.fqn: {'ros__parameters': params}}, f, sort_keys=False)
     return path
 
 
@@ -250,17 +258,14 @@ def run_graph(run_config, out_dir, label='run', metadata=None, domain_id=None,
     environment = ros_environment(env)
     environment.__enter__()
 
-    def write_params(name, mapping):
-        return write_param_file(param_dir, name, mapping)
-
-    recorder_params = {'recorder': {'ros__parameters': {
+    recorder_params = {
         'output_dir': os.path.abspath(out_dir),
         'topics': [f'{t}:{ty}' for t, ty in graph.recorded_topics(run_config.fidelity).items()],
         'discover_all': False,
         'metadata_json': json.dumps(metadata or {}),
         # Lockstep: the bag is complete only with every topic's last tick in it.
         'end_stamp_tolerance_s': 0.25 if run_config.time_mode == 'lockstep' else 0.0,
-    }}}
+    }
     processes = {}
     monitor = None
     result = {'domain_id': lease.domain_id, 'exit_codes': {}, 'counters': {}}
@@ -269,16 +274,14 @@ def run_graph(run_config, out_dir, label='run', metadata=None, domain_id=None,
     try:
         monitor = Monitor()
         processes['recorder'] = Process(
-            'recorder', graph.RECORDER.module, write_params('recorder', recorder_params),
+            graph.RECORDER, write_param_file(param_dir, graph.RECORDER, recorder_params),
             os.path.join(log_dir, 'recorder.log'), env)
         for node in graph.NODES:
-            params = {k: list(v) if isinstance(v, tuple) else v
-                      for k, v in run_config.params[node.name].items()}
             processes[node.name] = Process(
-                node.name, node.module, write_params(node.name, {node.name: {
-                    'ros__parameters': params}}),
+                node, write_param_file(param_dir, node, run_config.params[node.name]),
                 os.path.join(log_dir, f'{node.name}.log'), env)
-        names = ['recorder'] + graph.NODE_NAMES
+        # Nodes report ready by full name; the recorder (in /) by its name.
+        names = [graph.RECORDER.name] + [n.fqn for n in graph.NODES]
         wait_until_ready(monitor, processes, names)
         stream.write(f'[{label}] graph connected ({len(names)} processes, ROS_DOMAIN_ID '
                      f'{lease.domain_id}); clock started\n')

@@ -297,17 +297,16 @@ def rerun(opened, plan, types, log_dir, stream=sys.stdout):
     env = orchestrator.run_environment(lease.domain_id, log_dir)
     processes, monitor = {}, None
     names = [n.name for n in plan.nodes]
+    ready_names = [n.fqn for n in plan.nodes]
     try:
         with orchestrator.ros_environment(env):
             monitor = orchestrator.Monitor()
             collector = _Collector(monitor, plan, types)
             for node in plan.nodes:
-                path = orchestrator.write_param_file(param_dir, node.name, {
-                    node.name: {'ros__parameters': plan.params[node.name]}})
+                path = orchestrator.write_param_file(param_dir, node, plan.params[node.name])
                 processes[node.name] = orchestrator.Process(
-                    node.name, node.module, path, os.path.join(log_dir, f'{node.name}.log'),
-                    env)
-            orchestrator.wait_until_ready(monitor, processes, names)
+                    node, path, os.path.join(log_dir, f'{node.name}.log'), env)
+            orchestrator.wait_until_ready(monitor, processes, ready_names)
             # Volatile topics: play only once each re-run reader has matched.
             deadline = time.monotonic() + orchestrator.READY_TIMEOUT_S
             while any(p.get_subscription_count() < plan.consumers[t]

@@ -102,8 +102,9 @@ class RunConfig:
         self.duration = params['plant'].get('duration', 200.0)
 
     def parameter_file(self, node):
-        """Return the ROS 2 parameter-file mapping of ``node``."""
-        return {node: {'ros__parameters': self.params[node]}}
+        """Return the ROS 2 parameter-file mapping of ``node``, keyed by its full name."""
+        spec = next(n for n in graph.NODES if n.name == node)
+        return {spec.fqn: {'ros__parameters': self.params[node]}}
 
 
 def resolve(config_file=None, scenario=None, plant=None, guidance=None, time_mode='lockstep',

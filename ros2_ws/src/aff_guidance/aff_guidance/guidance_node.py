@@ -12,6 +12,9 @@ proportional or acceleration; :mod:`aff_guidance.velocity_law`,
 * ``/follower/guidance/state``: sensor_msgs/JointState whose ``name``/``position`` are the
   law's internal signals in SI (R, R_c, R_com, e, V_ad, V_h, V_com, W_norm, ...).
 
+Topic names are relative (``los``, ``nav/odom``, ``guidance/...``); the graph starts the
+node in ``/follower``, which gives the names above.
+
 Parameters: the fields of :class:`aff_guidance.params.GuidanceParams`, in the units of
 ``units`` (``si`` or the paper's ``ft``; converted once, here), and ``los_rate_hz``.
 """
@@ -70,18 +73,18 @@ class GuidanceNode(SimNode):
         self.law = make_guidance(self.params)
         self.dt = self.period_ns / NS_PER_S
         self.los_missing = 0
-        self._cmd_pub = self.add_output('/follower/guidance/command', MultiDOFJointTrajectory)
-        self._state_pub = self.add_output('/follower/guidance/state', JointState)
-        self.add_input('/follower/los', PointStamped, _los_from_point, 'latest', los_rate)
-        self.add_input('/follower/nav/odom', Odometry, state_from_odometry)
+        self._cmd_pub = self.add_output('guidance/command', MultiDOFJointTrajectory)
+        self._state_pub = self.add_output('guidance/state', JointState)
+        self.add_input('los', PointStamped, _los_from_point, 'latest', los_rate)
+        self.add_input('nav/odom', Odometry, state_from_odometry)
         self.start_schedule()
 
     def on_tick(self, t_ns, inputs):
         """Run one guidance step and publish its command and signals."""
-        nav = self.held(inputs, '/follower/nav/odom')
+        nav = self.held(inputs, 'nav/odom')
         if nav is None:  # only if the very first sample was rejected
             return
-        los = inputs['/follower/los'] or _NO_LOS
+        los = inputs['los'] or _NO_LOS
         if not math.isfinite(los[0]):
             self.los_missing += 1
         meas = GuidanceMeasurement(range=los[0], los_angle=los[1],

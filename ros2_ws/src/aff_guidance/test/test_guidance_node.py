@@ -34,7 +34,7 @@ class Harness:
         self.lease = DomainLease()
         self.context = rclpy.context.Context()
         rclpy.init(context=self.context, domain_id=self.lease.domain_id)
-        self.node = GuidanceNode(context=self.context)
+        self.node = GuidanceNode(context=self.context, namespace='/follower')
         self.peer = rclpy.create_node('guidance_test_peer', context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)

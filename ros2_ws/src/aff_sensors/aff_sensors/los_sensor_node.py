@@ -7,6 +7,11 @@ relative to the follower in ``follower/level`` (follower-centred, axes of ``map`
 built from the noisy range, azimuth and elevation. A dropped sample is published with NaN
 coordinates, an explicit "no measurement this tick" that keeps lockstep going.
 
+The names are relative: in its namespace (``/follower``) the node reads its own ``odom``
+and publishes ``los``; ``leader/odom`` is the vehicle it measures, which the graph remaps
+to ``/leader/odom`` (``-r leader/odom:=/leader/odom``), so another follower can be told
+to measure any vehicle without a change here.
+
 Parameters: ``seed``, ``preset`` (a name of :data:`aff_sensors.los_sensor.LOS_PRESETS`,
 default ``ideal`` = the paper's ideal measurement) and the fields of
 :class:`aff_sensors.los_sensor.LosSensorParams` (override the preset).
@@ -43,14 +48,14 @@ class LosSensorNode(SimNode):
     def __init__(self, **kwargs):
         super().__init__('los_sensor', 50.0, **kwargs)
         self.sensor = LosSensor(*build(self.declare_schema(SCHEMA)))
-        self._pub = self.add_output('/follower/los', PointStamped)
-        self.add_input('/leader/odom', Odometry, state_from_odometry)
-        self.add_input('/follower/odom', Odometry, state_from_odometry)
+        self._pub = self.add_output('los', PointStamped)
+        self.add_input('leader/odom', Odometry, state_from_odometry)
+        self.add_input('odom', Odometry, state_from_odometry)
         self.start_schedule()
 
     def on_tick(self, t_ns, inputs):
         """Publish the measurement of tick t (NaN if dropped or if a truth was rejected)."""
-        leader, follower = inputs['/leader/odom'], inputs['/follower/odom']
+        leader, follower = inputs['leader/odom'], inputs['odom']
         relative = None
         if leader is not None and follower is not None:
             m = self.sensor.measure(leader.position_ned, follower.position_ned)

@@ -3,7 +3,8 @@ The own-ship navigation node: what the follower knows of itself.
 
 Ticks at its rate (default 100 Hz) on ``/follower/odom`` (truth) and publishes
 ``/follower/nav/odom`` (nav_msgs/Odometry): truth plus seeded noise
-(:mod:`aff_sensors.navigation`; an IMU/GPS/magnetometer filter comes later).
+(:mod:`aff_sensors.navigation`; an IMU/GPS/magnetometer filter comes later). The names
+are relative (``odom``, ``nav/odom``); the graph starts the node in ``/follower``.
 """
 
 from nav_msgs.msg import Odometry
@@ -31,13 +32,13 @@ class NavigationNode(SimNode):
     def __init__(self, **kwargs):
         super().__init__('navigation', 100.0, **kwargs)
         self.navigation = Navigation(*build(self.declare_schema(SCHEMA)))
-        self._pub = self.add_output('/follower/nav/odom', Odometry)
-        self.add_input('/follower/odom', Odometry, state_from_odometry)
+        self._pub = self.add_output('nav/odom', Odometry)
+        self.add_input('odom', Odometry, state_from_odometry)
         self.start_schedule()
 
     def on_tick(self, t_ns, inputs):
         """Publish the estimate of tick t (from the last valid truth if this one was rejected)."""
-        truth = self.held(inputs, '/follower/odom')
+        truth = self.held(inputs, 'odom')
         if truth is None:  # only if the very first sample was rejected
             return
         roll, pitch, heading = quat_to_euler(truth.quaternion)

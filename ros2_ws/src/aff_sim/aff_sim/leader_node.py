@@ -1,5 +1,6 @@
 """
-The leader node: the scripted ground vehicle's truth on ``/leader/odom``.
+The leader node: the scripted ground vehicle's truth on ``odom`` (``/leader/odom``: the
+graph starts it in ``/leader``).
 
 Ticks on ``/clock`` at its own rate (default 50 Hz) and publishes the exact
 closed-form state of :class:`aff_sim.leader.LeaderTrajectory` (map ENU, twist in the
@@ -49,7 +50,7 @@ class LeaderNode(SimNode):
     def __init__(self, **kwargs):
         super().__init__('leader', 50.0, **kwargs)
         self.trajectory = build(self.declare_schema(SCHEMA))
-        self._pub = self.add_output('/leader/odom', Odometry)
+        self._pub = self.add_output('odom', Odometry)
         self.add_input('/clock', Clock, lambda m: True, 'same',
                        stamp_of=lambda m: stamp_to_ns(m.clock))
         self.start_schedule()

@@ -7,6 +7,8 @@ Two fidelity levels behind the same topics (:mod:`aff_sim.plant_backends`):
 
 Topics
 ------
+Relative names but ``/clock`` and ``/sim/*`` (global); shown as in the graph, which starts
+the node in ``/follower``.
 out ``/clock`` (rosgraph_msgs/Clock), ``/follower/odom`` (nav_msgs/Odometry, map ENU,
 twist in ``follower/base_link`` FLU), ``/follower/rotor_state`` (helicopter only,
 sensor_msgs/JointState: flapping, servo positions, thrust, torque, power, command
@@ -113,11 +115,11 @@ class PlantNode(SimNode):
         self._t_ns = 0
 
         self._clock_pub = self.add_output('/clock', Clock)
-        self._odom_pub = self.add_output('/follower/odom', Odometry)
-        self._rotor_pub = (self.add_output('/follower/rotor_state', JointState)
+        self._odom_pub = self.add_output('odom', Odometry)
+        self._rotor_pub = (self.add_output('rotor_state', JointState)
                            if cfg.fidelity == 'helicopter' else None)
         self._status_pub = self.create_publisher(String, '/sim/status', LATCHED_QOS)
-        self.add_input('/follower/actuators', JointState,
+        self.add_input('actuators', JointState,
                        lambda m: channels_from_joint_state(m, self.backend.channels))
         self.create_subscription(String, '/sim/start', self._on_start, LATCHED_QOS)
         self.start_schedule()
@@ -168,7 +170,7 @@ class PlantNode(SimNode):
 
     def on_tick(self, t_ns, inputs):
         """Lockstep: the actuator command of tick t arrived; integrate to t + dt."""
-        return self._advance(t_ns, inputs['/follower/actuators'])
+        return self._advance(t_ns, inputs['actuators'])
 
     def _on_wall_timer(self):
         if self._finished:

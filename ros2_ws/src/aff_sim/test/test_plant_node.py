@@ -28,7 +28,7 @@ class Harness:
         self.lease = DomainLease()
         self.context = rclpy.context.Context()
         rclpy.init(context=self.context, domain_id=self.lease.domain_id)
-        self.node = PlantNode(context=self.context, parameter_overrides=[
+        self.node = PlantNode(context=self.context, namespace='/follower', parameter_overrides=[
             Parameter('fidelity', value=fidelity), Parameter('duration', value=1.0)])
         self.peer = rclpy.create_node('plant_test_peer', context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)

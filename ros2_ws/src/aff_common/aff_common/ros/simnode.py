@@ -21,9 +21,17 @@ tick with the latest input of each topic, as on a real flight computer.
 Start-up handshake
 ------------------
 Once every publisher has matched the number of subscribers the orchestrator expects
-(parameter ``expected_subscribers``) and every input sees a publisher, the node
-publishes its name on ``/sim/ready``. The orchestrator starts the clock when all nodes
-are ready, so no sample is lost to discovery.
+(parameter ``expected_subscribers``, by fully-qualified topic name) and every input sees
+a publisher, the node publishes its fully-qualified name (``/follower/guidance``) on
+``/sim/ready``. The orchestrator starts the clock when all nodes are ready, so no sample
+is lost to discovery.
+
+Names
+-----
+Nodes give their topics relative names (``odom``, ``nav/odom``), placed by the namespace
+they are started in (``-r __ns:=/follower``); ``/clock`` and the ``/sim/*`` run control
+stay global. ``on_tick`` gets its inputs keyed by the names the node gave; the rejection
+counters and the handshake use the resolved names (``/follower/nav/odom``).
 """
 
 from collections import Counter
@@ -65,7 +73,8 @@ def period_ns(rate_hz):
 
 class _Input:
     def __init__(self, topic, convert, stamp_rule, producer_period, stamp_of):
-        self.topic = topic
+        self.topic = topic  # as the node gave it; resolved_name once subscribed
+        self.resolved_name = topic
         self.convert = convert
         self.stamp_rule = stamp_rule
         self.producer_period = producer_period
@@ -172,12 +181,13 @@ class SimNode(Node):
         item = _Input(topic, convert, stamp_rule, producer, stamp_of)
         item.subscription = self.create_subscription(
             msg_type, topic, lambda msg, item=item: self._on_message(item, msg), DATA_QOS)
+        item.resolved_name = item.subscription.topic_name
         self._inputs.append(item)
 
     def add_output(self, topic, msg_type):
         """Create a data publisher; the start-up handshake waits for its subscribers."""
         pub = self.create_publisher(msg_type, topic, DATA_QOS)
-        self._outputs[topic] = pub
+        self._outputs[pub.topic_name] = pub  # the handshake counts are by resolved name
         return pub
 
     def start_schedule(self):
@@ -204,10 +214,10 @@ class SimNode(Node):
     def _on_message(self, item, msg):
         value = item.convert(msg)
         if value is None:
-            self.rejected[item.topic] += 1
+            self.rejected[item.resolved_name] += 1
             self.get_logger().warn(
-                f'rejected a message on {item.topic} (non-finite or malformed); '
-                f'{self.rejected[item.topic]} so far', throttle_duration_sec=5.0)
+                f'rejected a message on {item.resolved_name} (non-finite or malformed); '
+                f'{self.rejected[item.resolved_name]} so far', throttle_duration_sec=5.0)
         if self.time_mode == 'realtime':
             if value is not None:
                 item.latest, item.has_latest = value, True
@@ -249,7 +259,8 @@ class SimNode(Node):
                 return
         if any(item.subscription.get_publisher_count() < 1 for item in self._inputs):
             return
-        self._ready_pub.publish(String(data=self.get_name()))
+        # The full name: two namespaces may each run a node of this name.
+        self._ready_pub.publish(String(data=self.get_fully_qualified_name()))
         self._ready = True
         self._ready_timer.cancel()
 
