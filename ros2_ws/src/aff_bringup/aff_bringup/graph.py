@@ -130,11 +130,12 @@ def follower_nodes(namespace=FOLLOWER_NS):
     return [n.in_namespace(namespace) for n in NODES if n.namespace == FOLLOWER_NS]
 
 
-def output_types(node):
-    """Return ``{topic: type}`` of what ``node`` (in any namespace) may publish."""
+def output_types(node, fidelity):
+    """Return ``{topic: type}`` of what ``node`` (in any namespace) publishes with a plant."""
     placed = next(n for n in NODES if n.name == node.name)
-    return {topic: TOPIC_TYPES[default]
-            for topic, default in zip(node.outputs, placed.outputs)}
+    recorded = recorded_topics(fidelity)
+    return {topic: recorded[default]
+            for topic, default in zip(node.outputs, placed.outputs) if default in recorded}
 
 
 def producer_of(topic, nodes=NODES):
