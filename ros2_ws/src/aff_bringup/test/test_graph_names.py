@@ -1,0 +1,68 @@
+"""
+The graph table places each node by name, namespace and remapping, and the parameter file
+the orchestrator writes reaches the node so placed (rcl matches a file's keys against the
+node's full name: a key that does not match is silently ignored).
+"""
+
+import importlib
+
+import pytest
+import rclpy
+
+from aff_bringup import graph, orchestrator, runconfig
+from aff_common.ros.domain import DomainLease
+from aff_common.ros.simnode import SimNode
+
+# Not the graph's data: the run control, the logs, and rclpy's own.
+CONTROL = {'/sim/ready', '/sim/status', '/sim/start', '/rosout', '/parameter_events'}
+
+
+def node_class(spec):
+    """Return the SimNode subclass that ``python -m spec.module`` runs."""
+    module = importlib.import_module(spec.module)
+    return next(v for v in vars(module).values() if isinstance(v, type)
+                and issubclass(v, SimNode) and v.__module__ == module.__name__)
+
+
+def plain(value):
+    """Return a parameter value as the YAML file holds it (arrays as lists)."""
+    return list(value) if not isinstance(value, str) and hasattr(value, '__len__') else value
+
+
+def test_the_table_resolves_to_the_recorded_names():
+    produced = [t for n in graph.NODES for t in n.outputs]
+    assert sorted(produced) == sorted(t for t in graph.TOPIC_TYPES if t != '/sim/status')
+    assert all(t in produced for n in graph.NODES for t in n.inputs)
+    los = graph.producer_of('/follower/los')
+    assert los.inputs == {'/leader/odom': 'same', '/follower/odom': 'same'}
+    assert los.ros_arguments() == ['-r', '__node:=los_sensor', '-r', '__ns:=/follower',
+                                   '-r', 'leader/odom:=/leader/odom']
+    assert [n.fqn for n in graph.follower_nodes('/follower_2')] == [
+        '/follower_2/plant', '/follower_2/los_sensor', '/follower_2/navigation',
+        '/follower_2/guidance', '/follower_2/autopilot']
+    assert graph.producer_of('/follower_2/los', graph.follower_nodes('/follower_2')).inputs \
+        == {'/leader/odom': 'same', '/follower_2/odom': 'same'}
+
+
+@pytest.mark.parametrize('spec', graph.NODES, ids=graph.NODE_NAMES)
+def test_the_orchestrators_parameter_file_reaches_the_placed_node(tmp_path, spec):
+    # Non-default values everywhere: seeds, mode, duration, and every handshake count.
+    config = runconfig.resolve(seed=4, guidance='proportional', duration=7.0)
+    values = config.params[spec.name]
+    path = orchestrator.write_param_file(str(tmp_path), spec, values)
+    lease = DomainLease()
+    context = rclpy.context.Context()
+    rclpy.init(args=['node', '--ros-args', *spec.ros_arguments(), '--params-file', path],
+               context=context, domain_id=lease.domain_id)
+    try:
+        node = node_class(spec)(context=context)
+        assert node.get_fully_qualified_name() == spec.fqn
+        for key, value in values.items():
+            assert plain(node.get_parameter(key).value) == plain(value), key
+        assert {p.topic_name for p in node.publishers} - CONTROL == set(
+            graph.output_types(spec, 'point_mass'))
+        assert {s.topic_name for s in node.subscriptions} - CONTROL == set(spec.inputs)
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
+        lease.release()
