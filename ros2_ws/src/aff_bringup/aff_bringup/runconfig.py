@@ -54,7 +54,9 @@ def load_parameter_file(path):
     """
     Read a ROS 2 parameter file of overrides; return ``{node: {param: value}}``.
 
-    Raises ConfigError for a missing or unreadable file, an unknown node name, or a node
+    A node is keyed by its name (``guidance``) or by its full name in the graph
+    (``/follower/guidance``, as in the run's own ``params/`` files). Raises ConfigError for
+    a missing or unreadable file, an unknown node name, a node given twice, or a node
     entry without ``ros__parameters``.
     """
     if not os.path.isfile(path):
@@ -66,10 +68,14 @@ def load_parameter_file(path):
         raise ConfigError(f'--config {path}: not a readable YAML file ({exc})') from None
     if not isinstance(content, dict):
         raise ConfigError(f'--config {path}: expected a mapping of node names')
+    full_names = {n.fqn.lstrip('/'): n.name for n in graph.NODES}
     overrides = {}
-    for node, entry in content.items():
-        node = str(node).lstrip('/')
+    for key, entry in content.items():
+        node = str(key).lstrip('/')
+        node = full_names.get(node, node)
         check_choice('--config', 'node name', node, graph.NODE_NAMES)
+        if node in overrides:
+            raise ConfigError(f'--config {path}: {key}: {node} is given twice')
         if not isinstance(entry, dict) or not isinstance(entry.get('ros__parameters'), dict):
             raise ConfigError(f'--config {path}: {node}: expected "ros__parameters:" mapping')
         if set(entry) != {'ros__parameters'}:

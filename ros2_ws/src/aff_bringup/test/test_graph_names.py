@@ -66,3 +66,23 @@ def test_the_orchestrators_parameter_file_reaches_the_placed_node(tmp_path, spec
     finally:
         rclpy.try_shutdown(context=context)
         lease.release()
+
+
+def test_a_config_file_may_key_nodes_by_name_or_full_name(tmp_path):
+    short, full = tmp_path / 'short.yaml', tmp_path / 'full.yaml'
+    short.write_text('guidance:\n  ros__parameters: {alpha: 0.4}\n'
+                     'leader:\n  ros__parameters: {initial_east: 3.0}\n')
+    full.write_text('/follower/guidance:\n  ros__parameters: {alpha: 0.4}\n'
+                    'leader/leader:\n  ros__parameters: {initial_east: 3.0}\n')
+    expected = {'guidance': {'alpha': 0.4}, 'leader': {'initial_east': 3.0}}
+    assert runconfig.load_parameter_file(str(short)) == expected
+    assert runconfig.load_parameter_file(str(full)) == expected
+    # A run's own parameter file, as written for the node, reads back as its values.
+    written = orchestrator.write_param_file(str(tmp_path), graph.producer_of(
+        '/follower/los'), {'seed': 11, 'preset': 'noisy'})
+    assert runconfig.load_parameter_file(written) == {'los_sensor': {'seed': 11,
+                                                                     'preset': 'noisy'}}
+    twice = tmp_path / 'twice.yaml'
+    twice.write_text(short.read_text() + full.read_text())
+    with pytest.raises(runconfig.ConfigError, match='guidance is given twice'):
+        runconfig.load_parameter_file(str(twice))
