@@ -148,11 +148,23 @@ def test_two_followers_in_one_domain_do_not_cross_talk(tmp_path):
         graphs['both'] = Graph(str(tmp_path / 'both'), leader + follower_1 + follower_2)
         for g in graphs.values():
             g.wait_until_ready()
+
+        deadline = time.monotonic() + 120.0
+        pending = dict(graphs)
+        while pending:
+            assert time.monotonic() < deadline, {name: (g.finished, g.counts())
+                                                 for name, g in pending.items()}
+            for name, g in list(pending.items()):
+                if g.done(expected):
+                    del pending[name]
+        for g in graphs.values():  # outputs already on their way
+            g.monitor.spin(0.1)
         both = graphs['both']
-        # Matching: each namespace's topics connect its own nodes (and the collector) only.
+        # Matching (the run is over: discovery has long settled): each namespace's topics
+        # connect its own nodes (and the collector) only.
         collector = '/aff_sitl_orchestrator'
         for namespace in (graph.FOLLOWER_NS, SECOND):
-            own = sorted(spec.fqn for spec, _ in placed_follower(namespace, first))
+            own = [spec.fqn for spec in graph.follower_nodes(namespace)]
             for spec in graph.follower_nodes(namespace):
                 for topic in graph.output_types(spec, 'point_mass'):
                     if topic == '/clock':  # global: both plants publish it
@@ -166,17 +178,6 @@ def test_two_followers_in_one_domain_do_not_cross_talk(tmp_path):
         assert pubs == ['/leader/leader']
         assert sorted(subs) == sorted([collector, '/follower/los_sensor',
                                        SECOND + '/los_sensor'])
-
-        deadline = time.monotonic() + 120.0
-        pending = dict(graphs)
-        while pending:
-            assert time.monotonic() < deadline, {name: (g.finished, g.counts())
-                                                 for name, g in pending.items()}
-            for name, g in list(pending.items()):
-                if g.done(expected):
-                    del pending[name]
-        for g in graphs.values():  # outputs already on their way
-            g.monitor.spin(0.1)
     finally:
         for g in graphs.values():
             g.close()
@@ -187,7 +188,7 @@ def test_two_followers_in_one_domain_do_not_cross_talk(tmp_path):
         assert len(received[topic]) == count, topic
         # Beside the other follower, each publishes exactly what it publishes alone.
         assert received[topic] == alone[topic], f'{topic} changed beside the other follower'
-    assert received['/leader/odom'] == graphs['alone_2'].received['/leader/odom']
+    assert received['/leader/odom'] == graphs['alone_1'].received['/leader/odom']
     # ...and the two are different flights, so the equalities above are not trivial.
     for spec in graph.follower_nodes():
         for topic in spec.outputs:
