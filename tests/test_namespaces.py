@@ -31,6 +31,11 @@ navigation:
 """
 
 
+def full_names(endpoints):
+    """Return the sorted full names of the nodes of rclpy TopicEndpointInfos."""
+    return sorted(graph.resolve_name(e.node_name, e.node_namespace) for e in endpoints)
+
+
 class Graph:
     """Node processes in a ROS domain of their own, their outputs collected raw."""
 
@@ -100,10 +105,8 @@ class Graph:
     def endpoints(self, topic):
         """Return the full names of the nodes publishing and subscribing ``topic``."""
         node = self.monitor.node
-        def names(infos):
-            return sorted(graph.resolve_name(i.node_name, i.node_namespace) for i in infos)
-        return (names(node.get_publishers_info_by_topic(topic)),
-                names(node.get_subscriptions_info_by_topic(topic)))
+        return (full_names(node.get_publishers_info_by_topic(topic)),
+                full_names(node.get_subscriptions_info_by_topic(topic)))
 
     def close(self):
         """Stop the processes (SIGINT, SIGTERM, SIGKILL) and release the domain."""
