@@ -1,7 +1,8 @@
 """
-The graph table places each node by name, namespace and remapping, and the parameter file
-the orchestrator writes reaches the node so placed (rcl matches a file's keys against the
-node's full name: a key that does not match is silently ignored).
+The graph table places each node, and the parameter file the orchestrator writes reaches it.
+
+Nodes are placed by name, namespace and remapping; rcl matches a file's keys against the
+node's full name, and a key that does not match is silently ignored.
 """
 
 import importlib

@@ -1,6 +1,7 @@
 """
-The leader node: the scripted ground vehicle's truth on ``odom`` (``/leader/odom``: the
-graph starts it in ``/leader``).
+The leader node: the scripted ground vehicle's truth on ``odom``.
+
+The graph starts it in ``/leader``, so it publishes ``/leader/odom``.
 
 Ticks on ``/clock`` at its own rate (default 50 Hz) and publishes the exact
 closed-form state of :class:`aff_sim.leader.LeaderTrajectory` (map ENU, twist in the
