@@ -7,7 +7,8 @@ import pytest
 
 from aff_common import frames, los
 from aff_common.ros.conversions import (command_from_trajectory, odometry_from_state,
-                                        state_from_odometry, TrajectoryCommand, VehicleState)
+                                        state_from_odometry, TrajectoryCommand)
+from aff_common.state import VehicleState
 
 
 def test_enu_ned_swap_is_its_own_inverse():

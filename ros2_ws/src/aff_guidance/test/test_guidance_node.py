@@ -16,8 +16,9 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from aff_common.frames import quat_from_euler
 from aff_common.ros.conversions import (command_from_trajectory, odometry_from_state,
-                                        point_from_relative_position, VehicleState)
+                                        point_from_relative_position)
 from aff_common.ros.qos import DATA_QOS
+from aff_common.state import VehicleState
 from aff_guidance.guidance import make_guidance
 from aff_guidance.guidance_node import GuidanceNode
 from aff_guidance.interface import GuidanceMeasurement

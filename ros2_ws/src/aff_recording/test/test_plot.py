@@ -18,7 +18,8 @@ from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 
 from aff_common.frames import quat_from_euler
-from aff_common.ros.conversions import ns_to_stamp, odometry_from_state, VehicleState
+from aff_common.ros.conversions import ns_to_stamp, odometry_from_state
+from aff_common.state import VehicleState
 from aff_common.units import FT
 from aff_recording import bag, baginput, plot
 

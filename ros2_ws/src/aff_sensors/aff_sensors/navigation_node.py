@@ -9,9 +9,10 @@ Ticks at its rate (default 100 Hz) on ``/follower/odom`` (truth) and publishes
 from nav_msgs.msg import Odometry
 
 from aff_common.frames import quat_from_euler, quat_to_euler
-from aff_common.ros.conversions import VehicleState, odometry_from_state, state_from_odometry
+from aff_common.ros.conversions import odometry_from_state, state_from_odometry
 from aff_common.ros.simnode import SimNode, run_node
 from aff_common.schema import NodeSchema
+from aff_common.state import VehicleState
 
 from .navigation import Navigation, NavigationParams
 

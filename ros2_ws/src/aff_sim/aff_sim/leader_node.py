@@ -16,9 +16,10 @@ from rosgraph_msgs.msg import Clock
 
 from aff_common.config import check_number
 from aff_common.frames import quat_from_euler
-from aff_common.ros.conversions import VehicleState, odometry_from_state, stamp_to_ns
+from aff_common.ros.conversions import odometry_from_state, stamp_to_ns
 from aff_common.ros.simnode import NS_PER_S, SimNode, run_node
 from aff_common.schema import NodeSchema
+from aff_common.state import VehicleState
 
 from .leader import LeaderTrajectory, load_scenario, SCENARIOS
 

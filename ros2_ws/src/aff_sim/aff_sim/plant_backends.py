@@ -8,9 +8,9 @@ node does the ROS side; these classes never see a message.
 
 import numpy as np
 
-from aff_common.frames import quat_from_euler, quat_to_dcm
-from aff_common.ros.conversions import VehicleState
+from aff_common.state import VehicleState
 
+from .helicopter.model import A1, ACT, B1, POS, vehicle_state
 from .point_mass import PointMassPlant
 
 
@@ -36,10 +36,10 @@ class PointMassBackend:
                         command['heading'], dt)
 
     def vehicle_state(self):
-        """Return the VehicleState (level attitude at the heading)."""
+        """Return the VehicleState (level attitude at the heading, kept exact)."""
         m = self.model
-        return VehicleState(m.position_ned, m.velocity_ned,
-                            quat_from_euler(0.0, 0.0, m.heading), (0.0, 0.0, m.yaw_rate))
+        return VehicleState.from_euler(m.position_ned, m.velocity_ned, (0.0, 0.0, m.heading),
+                                       (0.0, 0.0, m.yaw_rate))
 
     def rotor_state(self):
         """No rotor: nothing to publish."""
@@ -61,16 +61,25 @@ class HelicopterBackend:
 
     def __init__(self, params_name, wind_params, north, east, altitude, heading):
         from .helicopter import HelicopterModel, load_params, trim
-        self.model = HelicopterModel(load_params(params_name), wind=wind_params)
-        tr = trim(self.model, speed=0.0, heading=heading, altitude=altitude)
-        self.trim = tr
-        x = np.array(tr.state, dtype=float)
-        x[0:3] = (north, east, -altitude)
-        self.x = x
+        model = HelicopterModel(load_params(params_name), wind=wind_params)
+        x = np.array(trim(model, speed=0.0, heading=heading, altitude=altitude).state)
+        x[POS] = (north, east, -altitude)
+        self._start(model, x)
+
+    @classmethod
+    def from_state(cls, model, x0):
+        """Return a backend flying ``model`` from the state vector ``x0`` (for studies)."""
+        backend = cls.__new__(cls)
+        backend._start(model, np.array(x0, dtype=float))
+        return backend
+
+    def _start(self, model, x):
+        self.model, self.x = model, x
+        self._hold = dict(zip(self.channels, (float(v) for v in x[ACT])))
 
     def hold_command(self):
-        """Before any command: the hover trim controls."""
-        return dict(zip(self.channels, (float(v) for v in self.trim.controls)))
+        """Before any command: the servo positions at the start (the hover trim controls)."""
+        return self._hold
 
     def step(self, command, dt):
         """Advance by ``dt`` [s] (RK4, 2 ms sub-steps inside the model)."""
@@ -78,18 +87,15 @@ class HelicopterBackend:
 
     def vehicle_state(self):
         """Return the VehicleState of the rigid body."""
-        x = self.x
-        q = x[6:10]
-        return VehicleState(x[0:3], quat_to_dcm(q) @ x[3:6], q, x[10:13])
+        return vehicle_state(self.x)
 
     def rotor_state(self):
         """Return the rotor and actuator channels for analysis (SI)."""
         out = self.model.outputs(self.x)
         x = self.x
         return {
-            'a1': x[13], 'b1': x[14],
-            'servo_collective': x[15], 'servo_lateral_cyclic': x[16],
-            'servo_longitudinal_cyclic': x[17], 'servo_pedal': x[18],
+            'a1': x[A1], 'b1': x[B1],
+            **{f'servo_{name}': value for name, value in zip(self.channels, x[ACT])},
             'thrust_main': out['thrust_main'], 'thrust_tail': out['thrust_tail'],
             'torque_main': out['torque_main'], 'power': out['power'],
             'command_faults': float(sum(self.model.command_faults.values())),

@@ -16,6 +16,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
 from .. import frames
+from ..state import VehicleState
 
 WORLD_FRAME = 'map'
 
@@ -37,38 +38,6 @@ def _finite(values):
 
 
 # --- odometry ---------------------------------------------------------------------------
-
-class VehicleState:
-    """
-    Vehicle state in the cores' conventions.
-
-    Attributes
-    ----------
-    position_ned : ndarray (3,)  [m; NED]
-    velocity_ned : ndarray (3,)  [m/s; NED]
-    quaternion : ndarray (4,)    [w, x, y, z; body FRD -> NED]
-    rates_frd : ndarray (3,)     [rad/s; body FRD]
-
-    """
-
-    __slots__ = ('position_ned', 'velocity_ned', 'quaternion', 'rates_frd')
-
-    def __init__(self, position_ned, velocity_ned, quaternion, rates_frd):
-        self.position_ned = np.asarray(position_ned, dtype=float)
-        self.velocity_ned = np.asarray(velocity_ned, dtype=float)
-        self.quaternion = np.asarray(quaternion, dtype=float)
-        self.rates_frd = np.asarray(rates_frd, dtype=float)
-
-    @property
-    def euler(self):
-        """Return (roll, pitch, heading) [rad; ZYX, NED/FRD]."""
-        return frames.quat_to_euler(self.quaternion)
-
-    @property
-    def heading(self):
-        """Return the heading [rad, from North, clockwise]."""
-        return self.euler[2]
-
 
 def odometry_from_state(t_ns, child_frame, state):
     """Return a nav_msgs/Odometry (map ENU, twist in the FLU child frame) of a VehicleState."""

@@ -20,7 +20,7 @@ from .atmosphere import DrydenTurbulence, isa_density, Wind, WindParams
 from .model import (
     A1, ACT, B1, DivergenceError, HelicopterModel, HelicopterState, INPUT_NAMES, N_INPUTS,
     N_STATES, pack_state, POS, QUAT, RATES, STATE_NAMES, state_from_euler, state_summary,
-    STEP_MAX, unpack_state, VEL,
+    STEP_MAX, unpack_state, VEL, vehicle_state,
 )
 from .params import available_params, DEFAULT_PARAMS, HelicopterParams, load_params
 from .trim import (
@@ -35,5 +35,5 @@ __all__ = [
     'inversion_model', 'isa_density', 'LINEAR_INPUT_NAMES', 'LINEAR_STATE_NAMES', 'linearize',
     'load_params', 'Mode', 'modes', 'N_INPUTS', 'N_STATES', 'pack_state', 'quasi_static',
     'STATE_NAMES', 'state_from_euler', 'state_summary', 'STEP_MAX', 'trim', 'TrimError',
-    'TrimResult', 'unpack_state', 'Wind', 'WindParams',
+    'TrimResult', 'unpack_state', 'vehicle_state', 'Wind', 'WindParams',
 ]

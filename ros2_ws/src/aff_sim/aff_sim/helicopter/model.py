@@ -4,7 +4,8 @@ Nonlinear 6-DOF helicopter model, Gavrilets type (paper-notes §5.2-5.5, §5.9).
 Frames: position and world velocities NED; body axes FRD with the origin at the CG; the attitude
 quaternion ``[w, x, y, z]`` rotates body to NED (``aff_common.frames`` conventions).
 
-State vector ``x`` (``N_STATES = 19``; index constants below; ``unpack_state``/``pack_state``):
+State vector ``x`` (``N_STATES = 19``; index constants below; ``unpack_state``/``pack_state``;
+``vehicle_state`` gives the rigid body as the cores' VehicleState):
 
 ====  ==========  ===============================================================
 0-2   position    [m; NED]
@@ -37,7 +38,8 @@ import math
 
 import numpy as np
 
-from aff_common.frames import quat_from_euler, quat_to_euler
+from aff_common.frames import quat_from_euler, quat_to_dcm, quat_to_euler
+from aff_common.state import VehicleState
 from aff_common.units import G0
 
 from .atmosphere import isa_density, Wind, WindParams
@@ -46,6 +48,7 @@ from .params import HelicopterParams
 N_STATES = 19
 N_INPUTS = 4
 POS = slice(0, 3)
+DOWN = 2
 VEL = slice(3, 6)
 QUAT = slice(6, 10)
 RATES = slice(10, 13)
@@ -160,6 +163,12 @@ def pack_state(position_ned=(0.0, 0.0, 0.0), velocity_body=(0.0, 0.0, 0.0),
 def state_from_euler(roll, pitch, yaw, **parts):
     """Return a state vector with the attitude given as ZYX Euler angles [rad]."""
     return pack_state(quaternion=quat_from_euler(roll, pitch, yaw), **parts)
+
+
+def vehicle_state(x):
+    """Return the rigid-body :class:`aff_common.state.VehicleState` of state vector ``x``."""
+    q = x[QUAT]
+    return VehicleState(x[POS], quat_to_dcm(q) @ x[VEL], q, x[RATES])
 
 
 def _inflow(theta_term, k, mu2, muz, eta, ct_max, lam, tol):
@@ -494,7 +503,7 @@ class HelicopterModel:
         del t
         xs = np.asarray(x, dtype=float).tolist()
         return np.array(self._deriv(xs, np.asarray(u, dtype=float).tolist(), self.wind_ned(),
-                                    self.density(xs[2])))
+                                    self.density(xs[DOWN])))
 
     def outputs(self, x, u=None, wind=None):
         """
@@ -507,13 +516,13 @@ class HelicopterModel:
         ``u`` defaults to the actuator positions, ``wind`` to the current wind [m/s; NED].
         """
         x = np.asarray(x, dtype=float).tolist()
-        u = x[15:19] if u is None else list(u)
+        u = x[ACT] if u is None else list(u)
         aux = {}
         was = self.aerodynamics
         self.aerodynamics = True
         try:
             self._deriv(x, u, self.wind_ned() if wind is None else tuple(wind),
-                        self.density(x[2]), aux)
+                        self.density(x[DOWN]), aux)
         finally:
             self.aerodynamics = was
         aux['power'] = aux['power_main'] + aux['power_tail']
@@ -535,7 +544,7 @@ class HelicopterModel:
             if not math.isfinite(value):
                 self.command_faults['nonfinite'] += 1
                 self.command_faults['nonfinite:' + name] += 1
-                value = x[15 + i]
+                value = x[ACT.start + i]
             if value < self._lower[i] or value > self._upper[i]:
                 self.command_faults['clipped'] += 1
                 self.command_faults['clipped:' + name] += 1
@@ -587,7 +596,7 @@ class HelicopterModel:
         h2, h6 = 0.5 * h, h / 6.0
         for _ in range(n):
             wind = self.wind_ned()
-            rho = self.density(xs[2])
+            rho = self.density(xs[DOWN])
             k1 = deriv(xs, u, wind, rho, None, None, 0.0, tol)
             k2 = deriv(xs, u, wind, rho, None, k1, h2, tol)
             k3 = deriv(xs, u, wind, rho, None, k2, h2, tol)
@@ -596,19 +605,19 @@ class HelicopterModel:
             total = sum(xs)
             if total - total != 0.0:  # NaN or Inf somewhere
                 raise DivergenceError('non-finite state', xs)
-            qw, qx, qy, qz = xs[6:10]
+            qw, qx, qy, qz = xs[QUAT]
             norm = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
             if norm < 1e-6:
                 raise DivergenceError('zero quaternion', xs)
             if qw < 0.0:
                 norm = -norm
-            xs[6:10] = [qw / norm, qx / norm, qy / norm, qz / norm]
-            p, q, r = xs[10:13]
+            xs[QUAT] = [qw / norm, qx / norm, qy / norm, qz / norm]
+            p, q, r = xs[RATES]
             if not (-MAX_RATE < p < MAX_RATE and -MAX_RATE < q < MAX_RATE
                     and -MAX_RATE < r < MAX_RATE and -MAX_FLAP < xs[A1] < MAX_FLAP
                     and -MAX_FLAP < xs[B1] < MAX_FLAP):
                 self._check(xs)
-            u_, v_, w_ = xs[3:6]
+            u_, v_, w_ = xs[VEL]
             if u_ * u_ + v_ * v_ + w_ * w_ > MAX_SPEED * MAX_SPEED:
                 self._check(xs)
             if self.wind is not None:
@@ -620,10 +629,10 @@ class HelicopterModel:
         """Raise DivergenceError if ``xs`` is non-finite or absurd."""
         if not math.isfinite(sum(xs)):
             raise DivergenceError('non-finite state', xs)
-        p, q, r = xs[10:13]
+        p, q, r = xs[RATES]
         if max(abs(p), abs(q), abs(r)) > MAX_RATE:
             raise DivergenceError(f'body rate above {MAX_RATE} rad/s', xs)
-        u, v, w = xs[3:6]
+        u, v, w = xs[VEL]
         if u * u + v * v + w * w > MAX_SPEED * MAX_SPEED:
             raise DivergenceError(f'speed above {MAX_SPEED} m/s', xs)
         if max(abs(xs[A1]), abs(xs[B1])) > MAX_FLAP:

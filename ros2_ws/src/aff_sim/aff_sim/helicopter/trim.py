@@ -21,11 +21,14 @@ import numpy as np
 
 from aff_common.frames import euler_rates, quat_from_euler, quat_to_dcm
 
-from .model import HelicopterModel, INPUT_NAMES, pack_state
+from .model import A1, ACT, B1, DOWN, HelicopterModel, INPUT_NAMES, pack_state, POS, RATES, VEL
 
 LINEAR_STATE_NAMES = ('north', 'east', 'down', 'u', 'v', 'w', 'roll', 'pitch', 'yaw',
                       'p', 'q', 'r', 'a1', 'b1')
 """State names of the linear model (units m, m/s, rad, rad/s; NED / body FRD)."""
+# Its layout: the model's with Euler angles for the quaternion and without the servos.
+_R_POS, _R_VEL, _R_EULER, _R_RATES, _R_A1, _R_B1 = (slice(0, 3), slice(3, 6), slice(6, 9),
+                                                   slice(9, 12), 12, 13)
 
 LINEAR_INPUT_NAMES = INPUT_NAMES
 """Input names of the linear model (collective [rad], cyclic [-1, 1], pedal [rad])."""
@@ -161,11 +164,11 @@ def trim(model: HelicopterModel, speed=0.0, heading=0.0, tol=1e-9, max_iter=50, 
     if not math.isfinite(altitude):
         raise ValueError(f'trim: altitude must be finite [m], got {altitude!r}')
     rho = model.density(-altitude)
-    idx = [3, 4, 5, 10, 11, 12, 13, 14]
+    idx = np.r_[VEL, RATES, A1, B1]  # the states trim makes steady
 
     def residual(z):
         x = _trim_state(speed, heading, altitude, z)
-        u = x[15:19].tolist()
+        u = x[ACT].tolist()
         return np.array(derivs(x.tolist(), u, wind, rho))[idx]
 
     # Start from momentum-theory-ish guesses: hover collective and pedal of a typical rotor.
@@ -204,7 +207,7 @@ def trim(model: HelicopterModel, speed=0.0, heading=0.0, tol=1e-9, max_iter=50, 
                         f'iterations (max residual {np.max(np.abs(f)):.3g})')
     x = _trim_state(speed, heading, altitude, z)
     out = model.outputs(x, wind=wind)
-    controls = x[15:19].copy()
+    controls = x[ACT].copy()
     act = model.params.actuators
     within = all(lo - 1e-12 <= c <= hi + 1e-12 for c, lo, hi in zip(controls, act.lower,
                                                                      act.upper))
@@ -221,13 +224,13 @@ def trim(model: HelicopterModel, speed=0.0, heading=0.0, tol=1e-9, max_iter=50, 
 
 def _reduced_derivatives(model, xr, ur, wind):
     """Return d/dt of the 14-state Euler-angle model at (xr, ur)."""
-    roll, pitch, yaw = xr[6:9]
-    x = pack_state(position_ned=xr[0:3], velocity_body=xr[3:6],
-                   quaternion=quat_from_euler(roll, pitch, yaw), rates_body=xr[9:12],
-                   a1=xr[12], b1=xr[13], actuators=ur)
-    d = model._deriv(x.tolist(), list(ur), wind, model.density(xr[2]))
-    return np.array(d[0:6] + [float(v) for v in euler_rates(roll, pitch, xr[9:12])]
-                    + d[10:15])
+    roll, pitch, yaw = xr[_R_EULER]
+    x = pack_state(position_ned=xr[_R_POS], velocity_body=xr[_R_VEL],
+                   quaternion=quat_from_euler(roll, pitch, yaw), rates_body=xr[_R_RATES],
+                   a1=xr[_R_A1], b1=xr[_R_B1], actuators=ur)
+    d = model._deriv(x.tolist(), list(ur), wind, model.density(x[DOWN]))
+    return np.array(d[POS] + d[VEL] + [float(v) for v in euler_rates(roll, pitch, xr[_R_RATES])]
+                    + d[RATES] + [d[A1], d[B1]])
 
 
 def linearize(model: HelicopterModel, trim_result: TrimResult):
@@ -244,9 +247,9 @@ def linearize(model: HelicopterModel, trim_result: TrimResult):
 
     """
     x = trim_result.state
-    xr0 = np.concatenate([x[0:6], [trim_result.roll, trim_result.pitch, trim_result.yaw],
-                          x[10:15]])
-    ur0 = x[15:19].copy()
+    xr0 = np.concatenate([x[POS], x[VEL], [trim_result.roll, trim_result.pitch, trim_result.yaw],
+                          x[RATES], [x[A1], x[B1]]])
+    ur0 = x[ACT].copy()
     wind = model.steady_wind_ned()
     n, m = len(xr0), len(ur0)
     a = np.empty((n, n))
