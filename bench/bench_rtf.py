@@ -5,8 +5,8 @@ Runs the paper scenario (adaptive guidance; point-mass plant, or ``--plant helic
 twice on this machine:
 (1) the full ROS 2 node graph in lockstep through ``aff-sitl run`` (seven processes,
 recorded to MCAP), and (2) the same closed loop, same schedule, in one process from the
-ROS-free cores (``aff_bringup.offline``): the floor that the middleware adds to. Prints both
-real-time factors and their ratio. Usage: ``make bench`` or
+ROS-free cores (``aff_bringup.loop.fly_formation``): the floor that the middleware adds to.
+Prints both real-time factors and their ratio. Usage: ``make bench`` or
 ``.venv/bin/python bench/bench_rtf.py [--duration 200] [--plant helicopter]``.
 """
 
@@ -27,12 +27,11 @@ def main():
                         help='follower fidelity (default point_mass)')
     args = parser.parse_args()
 
-    from aff_bringup.offline import run_offline, run_offline_helicopter
-    loop = run_offline_helicopter if args.plant == 'helicopter' else run_offline
+    from aff_bringup.loop import fly_formation
     print(f'[bench] cores alone, one process: {args.duration:.0f} s of the paper scenario, '
           f'{args.plant} ...', flush=True)
     wall, cpu = time.perf_counter(), time.process_time()
-    loop(duration=args.duration)
+    fly_formation(args.plant, args.duration)
     wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
     floor = args.duration / wall
 

@@ -190,7 +190,7 @@ PAPER_LOOP = {'nn_q_outer': 0.2}
 """JkParams values for the paper's full loop (guidance -> this autopilot -> helicopter): a
 lighter outer-loop weight in the NN training signal removes a 1.6 s pitch/roll limit cycle
 that the outer NN drives through the rotor lag (docs/jk-autopilot.md). ``aff-sitl --plant
-helicopter`` and aff_bringup.offline.run_offline_helicopter fly with them."""
+helicopter`` and aff_bringup.loop.fly_formation fly with them."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -373,30 +373,6 @@ class TrajectoryCommand:
     heading_rate: float = 0.0
 
 
-@dataclasses.dataclass(frozen=True)
-class NavState:
-    """
-    Navigation solution the autopilot works from.
-
-    Attributes
-    ----------
-    position_ned : array_like, shape (3,)
-        [m; NED].
-    velocity_ned : array_like, shape (3,)
-        [m/s; NED].
-    quaternion : array_like, shape (4,)
-        [w, x, y, z], body FRD -> NED.
-    rates_frd : array_like, shape (3,)
-        p, q, r [rad/s; body FRD].
-
-    """
-
-    position_ned: typing.Sequence[float]
-    velocity_ned: typing.Sequence[float]
-    quaternion: typing.Sequence[float]
-    rates_frd: typing.Sequence[float]
-
-
 def _vector(name, value, n):
     v = np.asarray(value, dtype=float).reshape(-1)
     # The sum is finite only if every element is (cheaper than np.all(np.isfinite(v))).
@@ -481,7 +457,7 @@ class JkAutopilot:
 
         Parameters
         ----------
-        nav_state : NavState (or any object with its attributes)
+        nav_state : aff_common.state.VehicleState (or any object with its attributes)
             The vehicle state the reference models start from.
         actuators : array_like, shape (4,), optional
             Servo positions (``CHANNELS`` order); hover trim by default.
@@ -544,7 +520,7 @@ class JkAutopilot:
             Tick period [s] (0.01 at 100 Hz), > 0.
         command : TrajectoryCommand (or any object with its attributes)
             Trajectory command (paper Eq. 23), NED SI.
-        nav_state : NavState (or any object with its attributes)
+        nav_state : aff_common.state.VehicleState (or any object with its attributes)
             Navigation state, NED / FRD SI.
 
         Returns
@@ -677,5 +653,5 @@ def attitude_euler(quaternion):
     return tuple(float(a) for a in quat_to_euler(quaternion))
 
 
-__all__ = ['attitude_euler', 'CHANNELS', 'JkAutopilot', 'JkParams', 'JkPlantModel', 'NavState',
+__all__ = ['attitude_euler', 'CHANNELS', 'JkAutopilot', 'JkParams', 'JkPlantModel',
            'TrajectoryCommand']

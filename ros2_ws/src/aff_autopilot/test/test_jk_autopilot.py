@@ -5,13 +5,13 @@ import math
 import numpy as np
 import pytest
 
-from aff_autopilot.jk_autopilot import (CHANNELS, JkAutopilot, JkParams, JkPlantModel, NavState,
+from aff_autopilot.jk_autopilot import (CHANNELS, JkAutopilot, JkParams, JkPlantModel,
                                         TrajectoryCommand)
 from aff_autopilot.reference_model import (AttitudeReferenceModel, quat_error, quat_integrate,
                                            TranslationalReferenceModel)
 from aff_common.config import ConfigError
-from aff_common.frames import quat_from_euler, quat_to_dcm
-from aff_sim.helicopter import HelicopterModel, inversion_model, load_params, trim
+from aff_common.frames import quat_from_euler
+from aff_sim.helicopter import HelicopterModel, inversion_model, load_params, trim, vehicle_state
 
 
 @pytest.fixture(scope='module')
@@ -30,11 +30,7 @@ def plant(model):
 
 
 def hover_nav(tr, **changes):
-    x = tr.state
-    parts = dict(position_ned=x[0:3], velocity_ned=quat_to_dcm(x[6:10]) @ x[3:6],
-                 quaternion=x[6:10], rates_frd=x[10:13])
-    parts.update(changes)
-    return NavState(**parts)
+    return vehicle_state(tr.state).replace(**changes)
 
 
 # ------------------------------------------------------------------ reference models

@@ -1,7 +1,7 @@
 """
 The paper loop with the helicopter: guidance (50 Hz) -> JK autopilot (100 Hz) -> 6-DOF plant.
 
-Flown in one process by aff_bringup.offline.run_offline_helicopter, on the ROS graph's schedule
+Flown in one process by aff_bringup.loop.fly_formation, on the ROS graph's schedule
 (the guidance tick at t uses the state at t; the autopilot flies each guidance command from
 the next tick on, a one-sample delay) and with the graph's autopilot values
 (jk_autopilot.PAPER_LOOP). 70 s of the paper's box scenario cover the hover start, the
@@ -18,14 +18,15 @@ import pytest
 
 from aff_common.frames import wrap_angle
 from aff_common.units import FT
-from aff_bringup.offline import run_offline_helicopter
+from aff_bringup.loop import fly_formation
 
 
 @pytest.fixture(scope='module')
 def run():
     """Per guidance tick: t [s], R [m], roll, pitch [rad], heading - LOS angle [rad]."""
-    r = run_offline_helicopter(duration=70.0)
-    return r['t'], r['range'], r['roll'], r['pitch'], wrap_angle(r['heading'] - r['los_angle'])
+    r = fly_formation('helicopter', 70.0)
+    roll, pitch, heading = r.at_guidance_ticks(r.follower_euler).T
+    return r.t_guidance, r.range, roll, pitch, wrap_angle(heading - r.los_azimuth)
 
 
 def test_attitudes_stay_within_the_paper_axes(run):

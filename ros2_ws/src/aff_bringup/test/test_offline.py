@@ -1,5 +1,6 @@
 """
-Closed loop of the cores (aff_bringup.offline): paper scenario, point mass, acceptance numbers.
+Closed loop of the cores (aff_bringup.loop.fly_formation): paper scenario, point mass, acceptance
+numbers.
 
 The thresholds are paper-notes Sec. 6.3 (feet, as in the paper). Each mode runs once per module.
 """
@@ -14,7 +15,7 @@ from aff_common.frames import wrap_angle
 from aff_common.units import FT
 from aff_guidance.params import GuidanceParams
 from aff_sensors.los_sensor import LOS_PRESETS, LosSensorParams
-from aff_bringup.offline import run_offline
+from aff_bringup.loop import fly_formation
 
 STRAIGHT_LEGS = ((20.0, 40.0), (49.0, 69.0), (78.0, 98.0), (107.0, 127.0))   # 30 ft/s, no turn
 TURNS = ((40.0, 49.0), (69.0, 78.0), (98.0, 107.0))
@@ -22,12 +23,12 @@ TURNS = ((40.0, 49.0), (69.0, 78.0), (98.0, 107.0))
 
 @pytest.fixture(scope='module')
 def runs():
-    return {mode: run_offline(GuidanceParams(mode=mode))
+    return {mode: fly_formation('point_mass', guidance=GuidanceParams(mode=mode))
             for mode in ('adaptive', 'proportional', 'acceleration')}
 
 
 def _range_error_ft(res):
-    return (res.signals['R'] - res.signals['R_com']) / FT
+    return (res.guidance['R'] - res.range_cmd) / FT
 
 
 def _window(t, a, b):
@@ -37,7 +38,7 @@ def _window(t, a, b):
 def test_leader_is_at_30_fts_on_the_straight_legs(runs):
     res = runs['adaptive']
     for a, b in STRAIGHT_LEGS:
-        w = _window(res.t, a, b)
+        w = _window(res.t_guidance, a, b)
         np.testing.assert_allclose(res.leader_speed[w] / FT, 30.0, atol=1e-9)
 
 
@@ -49,7 +50,7 @@ def test_proportional_offset_is_about_v_l_over_alpha(runs):
     for a, b in STRAIGHT_LEGS:
         legs |= _window(res.t_guidance, a, b)
     assert 100.0 <= err[legs].mean() <= 140.0
-    assert np.all(res.signals['V_ad'] == 0.0)
+    assert np.all(res.V_ad == 0.0)
 
 
 def test_adaptive_tracks_the_commanded_range(runs):
@@ -66,7 +67,7 @@ def test_adaptive_nn_cancels_the_leader_los_velocity(runs):
     """Fig. 11: RMS(V_ad - V_L cos(psi_L - lambda_A)) <= 3 ft/s over 40-140 s."""
     res = runs['adaptive']
     w = _window(res.t_guidance, 40.0, 140.0)
-    miss = (res.signals['V_ad'] - res.true_los_velocity)[w] / FT
+    miss = (res.V_ad - res.true_los_velocity)[w] / FT
     assert np.sqrt(np.mean(miss ** 2)) <= 3.0
     assert np.abs(res.true_los_velocity[w]).max() / FT > 25.0     # the target is not trivial
 
@@ -75,12 +76,12 @@ def test_adaptive_hedged_error_is_small(runs):
     """PCH done right: RMS(R - R_c) <= 2 ft for t > 30 s (Eq. 9 with V_ad ~ Delta)."""
     res = runs['adaptive']
     late = res.t_guidance > 30.0
-    assert np.sqrt(np.mean(((res.signals['R'] - res.signals['R_c'])[late] / FT) ** 2)) <= 2.0
+    assert np.sqrt(np.mean(((res.guidance['R'] - res.guidance['R_c'])[late] / FT) ** 2)) <= 2.0
 
 
 def test_adaptive_weights_bounded_and_settled(runs):
     res = runs['adaptive']
-    s, t = res.signals, res.t_guidance
+    s, t = res.guidance, res.t_guidance
     assert np.all(np.isfinite(s['W_norm'])) and s['W_norm'].max() < 20.0
     assert s['V_norm'].max() < 20.0
     # Leader at rest: the target is 0 and sigma-modification leaks the weights towards 0.
@@ -93,12 +94,12 @@ def test_heading_follows_the_los_outside_turn_starts(runs):
     """paper-notes 6.3.5: |wrap(psi - lambda_A)| <= 10 deg except within 5 s of a turn start."""
     res = runs['adaptive']
     tg = res.t_guidance
-    psi = res.follower_heading[::2]
+    psi = res.at_guidance_ticks(res.follower_euler)[:, 2]
     ok = np.ones(tg.size, bool)
     for a, _ in TURNS:
         ok &= ~_window(tg, a, a + 5.0)
     ok &= tg > 5.0
-    off = np.degrees(np.abs(wrap_angle(psi - res.signals['lambda'])))
+    off = np.degrees(np.abs(wrap_angle(psi - res.guidance['lambda'])))
     assert off[ok].max() <= 10.0
 
 
@@ -124,19 +125,18 @@ def test_schedule_one_sample_command_delay(runs):
     """Autopilot at t_k uses the command stamped strictly before t_k; k = 0 holds position."""
     res = runs['adaptive']
     tracker = PointMassTracker(TrackerParams())
-    p0 = res.follower_position[0]
-    v, h = tracker.step(p0, np.zeros(2), res.follower_heading[0], p0, res.follower_velocity[0],
-                        res.follower_heading[0])
-    np.testing.assert_array_equal(res.plant_velocity_cmd[0], v)
-    assert res.plant_heading_cmd[0] == res.follower_heading[0]
+    p0, heading = res.follower_position[0], res.follower_euler[:, 2]
+    v, h = tracker.step(p0, np.zeros(2), heading[0], p0, res.follower_velocity[0], heading[0])
+    np.testing.assert_array_equal(res.actuators[0, :2], v)
+    assert res.actuators[0, 2] == heading[0]
     for k in (1, 2, 3, 4, 777, 778, 19999):
         j = (k - 1) // 2                         # latest guidance tick t_j < t_k
         assert res.t_guidance[j] < res.t[k] <= res.t_guidance[j] + 0.02 + 1e-12
-        v, h = tracker.step(res.position_cmd[j], res.velocity_cmd[j], res.heading_cmd[j],
-                            res.follower_position[k], res.follower_velocity[k],
-                            res.follower_heading[k])
-        np.testing.assert_array_equal(res.plant_velocity_cmd[k], v)
-        assert res.plant_heading_cmd[k] == h
+        v, h = tracker.step(res.guidance_position_cmd[j], res.guidance_velocity_cmd[j],
+                            res.guidance_heading_cmd[j], res.follower_position[k],
+                            res.follower_velocity[k], heading[k])
+        np.testing.assert_array_equal(res.actuators[k, :2], v)
+        assert res.actuators[k, 2] == h
 
 
 def test_ticks_are_integer_multiples(runs):
@@ -150,24 +150,24 @@ def test_signals_present(runs):
     need = {'R', 'R_c', 'R_com', 'e', 'V_ad', 'V_h', 'V_com', 'V_com_sat', 'cos_term',
             'W_norm', 'V_norm', 'remark1'}
     for res in runs.values():
-        assert need <= set(res.signals)
+        assert need <= set(res.guidance)
 
 
 def test_noisy_sensor_run_is_deterministic_and_seed_dependent():
     los = LosSensorParams.from_config(LOS_PRESETS['noisy'])
-    a = run_offline(los=los, duration=20.0)
-    b = run_offline(los=los, duration=20.0)
-    c = run_offline(los=los, duration=20.0, los_seed=99)
+    a = fly_formation(duration=20.0, los=los)
+    b = fly_formation(duration=20.0, los=los)
+    c = fly_formation(duration=20.0, los=los, los_seed=99)
     np.testing.assert_array_equal(a.follower_position, b.follower_position)
-    np.testing.assert_array_equal(a.signals['V_ad'], b.signals['V_ad'])
+    np.testing.assert_array_equal(a.V_ad, b.V_ad)
     assert np.abs(a.follower_position - c.follower_position).max() > 1e-6
 
 
 def test_adaptive_with_dropouts_still_meets_tracking():
-    res = run_offline(los=LosSensorParams.from_config({'dropout_probability': 0.2}))
-    held = res.signals['hold'] == 1.0
+    res = fly_formation(los=LosSensorParams.from_config({'dropout_probability': 0.2}))
+    held = res.guidance['hold'] == 1.0
     assert 0.15 < held.mean() < 0.25
     t = res.t_guidance
-    err = (res.true_range - res.signals['R_com']) / FT
+    err = (res.range - res.range_cmd) / FT
     assert np.abs(err[t > 30.0]).max() <= 20.0
-    assert math.isfinite(res.signals['W_norm'].max())
+    assert math.isfinite(res.guidance['W_norm'].max())

@@ -1,5 +1,5 @@
 """
-The one entry point the guidance node and the offline loop use (ROS-free).
+The one entry point the guidance node and the in-process loop use (ROS-free).
 
 ``law = make_guidance(params)`` then, every guidance tick, ``out = law.step(t, dt, meas)``
 with a :class:`GuidanceMeasurement` (a NaN range/LOS angle means the sample was dropped: the

@@ -46,21 +46,12 @@ from std_msgs.msg import String
 from .conversions import stamp_to_ns
 from .qos import DATA_QOS, LATCHED_QOS
 from ..config import ConfigError
-
-NS_PER_S = 1_000_000_000
+from ..lockstep import needed_stamp, NS_PER_S, period_ns  # noqa: F401 (nodes import them here)
 
 _PARAMETER_TYPES = {
     bool: Parameter.Type.BOOL, int: Parameter.Type.INTEGER, float: Parameter.Type.DOUBLE,
     str: Parameter.Type.STRING, tuple: Parameter.Type.DOUBLE_ARRAY,
 }
-
-
-def period_ns(rate_hz):
-    """Return the tick period [ns] of a rate [Hz], which must give a whole number of ns."""
-    period = round(NS_PER_S / rate_hz)
-    if abs(period * rate_hz - NS_PER_S) > 1e-6 * NS_PER_S:
-        raise ConfigError(f'rate {rate_hz} Hz does not give a whole number of nanoseconds')
-    return period
 
 
 class _Input:
@@ -77,13 +68,7 @@ class _Input:
 
     def needed_stamp(self, t_ns):
         """Return the producer stamp this input needs at tick t, or None if none exists."""
-        if self.stamp_rule == 'same':
-            return t_ns
-        p = self.producer_period
-        if self.stamp_rule == 'latest':
-            return (t_ns // p) * p
-        stamp = ((t_ns - 1) // p) * p  # 'previous': strictly before t
-        return stamp if stamp >= 0 else None
+        return needed_stamp(self.stamp_rule, t_ns, self.producer_period)
 
 
 def _header_stamp(msg):

@@ -1,8 +1,9 @@
 """
 Closed loop: the Johnson-Kannan autopilot (100 Hz) flying the R-Max-class helicopter core.
 
-In process, no ROS: ``aff_autopilot.closed_loop.simulate`` holds each command over the 10 ms
-plant step (RK4 sub-stepped at 2 ms, a 500 Hz plant). Targets from the issue: hover RMS, step
+In process, no ROS: ``aff_bringup.loop.fly_autopilot`` (the graph's plant, navigation and
+autopilot, a command source in place of guidance) holds each command over the 10 ms plant step
+(RK4 sub-stepped at 2 ms, a 500 Hz plant). Targets from the issue: hover RMS, step
 overshoot and settling, coordinated-turn tracking, NN benefit under model error, PCH under
 collective saturation. Simulated times are kept short; the longest test says so.
 """
@@ -13,10 +14,10 @@ import math
 import numpy as np
 import pytest
 
-from aff_autopilot.closed_loop import simulate
 from aff_autopilot.jk_autopilot import JkAutopilot, JkParams, JkPlantModel, TrajectoryCommand
+from aff_bringup.loop import fly_autopilot
 from aff_common.units import FT, G0
-from aff_sim.helicopter import HelicopterModel, load_params, trim, Wind, WindParams
+from aff_sim.helicopter import HelicopterModel, load_params, QUAT, trim, VEL, Wind, WindParams
 
 V_TURN = 30.0 * FT                 # [m/s] 30 ft/s
 TURN_RATE = math.radians(10.0)     # [rad/s]
@@ -39,7 +40,7 @@ def plant(model):
 
 def hold(position):
     cmd = TrajectoryCommand(tuple(position), (0.0, 0.0, 0.0))
-    return lambda t, nav: cmd
+    return lambda t: cmd
 
 
 def rms(v):
@@ -79,7 +80,7 @@ class TurnPath:
                 tau = t - t0
                 return p0 + self._offset(tau, psi0, rate), psi0 + rate * tau, rate
 
-    def command(self, t, nav=None):
+    def command(self, t):
         p, psi, rate = self.at(t)
         c, s = math.cos(psi), math.sin(psi)
         return TrajectoryCommand((p[0], p[1], 0.0), (V_TURN * c, V_TURN * s, 0.0),
@@ -90,11 +91,11 @@ def fly_turns(autopilot, model, duration=None):
     """Fly the turn path from trim at V_TURN; return (run, path, cross-track, speed error)."""
     path = TurnPath()
     x0 = trim(model, speed=V_TURN).state
-    run = simulate(autopilot, model, path.command, duration or path.duration, x0)
+    run = fly_autopilot(autopilot, model, path.command, duration or path.duration, x0)
     psi = run.heading_cmd
-    err = run.position[:, :2] - run.position_cmd[:, :2]
+    err = run.follower_position[:, :2] - run.position_cmd[:, :2]
     cross = err[:, 0] * -np.sin(psi) + err[:, 1] * np.cos(psi)
-    speed = np.hypot(run.velocity[:, 0], run.velocity[:, 1]) - V_TURN
+    speed = np.hypot(run.follower_velocity[:, 0], run.follower_velocity[:, 1]) - V_TURN
     return run, path, cross, speed
 
 
@@ -103,14 +104,14 @@ def test_hover_hold_still_air(model, plant):
     # Start disturbed: 0.5 m/s sideways and 3 deg of extra roll; 60 s of hover hold.
     ap = JkAutopilot(JkParams(), plant)
     x0 = trim(model).state.copy()
-    x0[4] += 0.5
-    x0[6:10] = np.array([math.cos(0.5 * math.radians(6.75)), math.sin(0.5 * math.radians(6.75)),
+    x0[VEL][1] += 0.5
+    x0[QUAT] = np.array([math.cos(0.5 * math.radians(6.75)), math.sin(0.5 * math.radians(6.75)),
                          0.0, 0.0])
-    run = simulate(ap, model, hold((0.0, 0.0, 0.0)), 60.0, x0)
-    error = run.position - run.position_cmd
+    run = fly_autopilot(ap, model, hold((0.0, 0.0, 0.0)), 60.0, x0)
+    error = run.follower_position - run.position_cmd
     assert rms(error) <= 0.3
     assert np.abs(error[run.t > 30.0]).max() < 0.05    # and it has settled
-    assert np.all(np.isfinite(run.u))
+    assert np.all(np.isfinite(run.actuators))
     assert model.command_faults['clipped'] == 0
 
 
@@ -120,8 +121,8 @@ def test_hover_hold_in_wind_and_turbulence(params, plant):
                            sigma_v=1.5, sigma_w=1.0, seed=7))
     windy = HelicopterModel(params, wind)
     ap = JkAutopilot(JkParams(), plant)
-    run = simulate(ap, windy, hold((0.0, 0.0, 0.0)), 60.0, trim(windy).state)
-    error = run.position - run.position_cmd
+    run = fly_autopilot(ap, windy, hold((0.0, 0.0, 0.0)), 60.0, trim(windy).state)
+    error = run.follower_position - run.position_cmd
     assert rms(error) <= 1.0
     assert ap.nn.w_norm <= ap.params.nn_w_max
 
@@ -130,16 +131,16 @@ def test_hover_hold_in_wind_and_turbulence(params, plant):
 @pytest.mark.parametrize('target, axis', [((10.0, 0.0, 0.0), 0), ((0.0, 0.0, -5.0), 2)])
 def test_step_response(model, plant, target, axis):
     ap = JkAutopilot(JkParams(), plant)
-    run = simulate(ap, model, hold(target), 20.0, trim(model).state)
+    run = fly_autopilot(ap, model, hold(target), 20.0, trim(model).state)
     size = abs(target[axis])
-    progress = run.position[:, axis] * math.copysign(1.0, target[axis])
+    progress = run.follower_position[:, axis] * math.copysign(1.0, target[axis])
     overshoot = progress.max() - size
     assert overshoot <= 0.10 * size
     assert progress[run.t >= 5.0].min() > 0.8 * size          # and it got there
     late = run.t >= 10.0
-    assert np.abs(run.position[late] - np.array(target)).max() <= 0.02 * size
-    assert np.abs(run.velocity[late]).max() <= 0.05           # no oscillation left
-    assert np.abs(run.euler[late, 2]).max() < math.radians(1.0)  # heading held
+    assert np.abs(run.follower_position[late] - np.array(target)).max() <= 0.02 * size
+    assert np.abs(run.follower_velocity[late]).max() <= 0.05           # no oscillation left
+    assert np.abs(run.follower_euler[late, 2]).max() < math.radians(1.0)  # heading held
 
 
 # ------------------------------------------------------------------ coordinated turns
@@ -149,17 +150,17 @@ def test_coordinated_turns_at_30_ft_s(model, plant):
     run, path, cross, speed = fly_turns(ap, model)
     assert rms(cross) <= 1.0
     assert rms(speed) <= 0.3
-    assert np.abs(run.position[:, 2]).max() < 0.5
+    assert np.abs(run.follower_position[:, 2]).max() < 0.5
     # Bank: steady part of each turn (after 3 s in it) against the straight leg before it.
     coordinated = math.atan(V_TURN * TURN_RATE / G0)
     turns = [s for s in path.segments if s[3] > 0.0]
     for t0, t1, _, _, _ in turns:
-        bank = run.euler[run.window(t0 + 3.0, t1), 0].mean()
-        level = run.euler[run.window(t0 - 3.0, t0), 0].mean()
+        bank = run.follower_euler[run.window(t0 + 3.0, t1), 0].mean()
+        level = run.follower_euler[run.window(t0 - 3.0, t0), 0].mean()
         assert bank - level == pytest.approx(coordinated, abs=math.radians(1.0))
     # Heading follows psi = course (paper Eq. 23 with psi = lambda).
     late = run.t > 5.0
-    heading_error = np.angle(np.exp(1j * (run.euler[late, 2] - run.heading_cmd[late])))
+    heading_error = np.angle(np.exp(1j * (run.follower_euler[late, 2] - run.heading_cmd[late])))
     assert np.abs(heading_error).max() < math.radians(5.0)
 
 
@@ -175,7 +176,7 @@ def test_nn_halves_the_tracking_error_under_model_error(params, plant):
     for nn in (False, True):
         ap = JkAutopilot(JkParams(nn_enabled=nn), bad_plant)
         run, _, _, _ = fly_turns(ap, heavy)
-        errors[nn] = rms(run.position - run.position_cmd)
+        errors[nn] = rms(run.follower_position - run.position_cmd)
         nets[nn] = ap
     assert errors[True] * 2.0 <= errors[False]
     assert errors[True] < 0.6
@@ -194,14 +195,14 @@ def test_collective_saturation_does_not_wind_up_the_weights(params):
     peak = {}
     for hedge in (True, False):
         ap = JkAutopilot(JkParams(hedge=hedge), plant)
-        run = simulate(ap, limited, hold((0.0, 0.0, -10.0)), 20.0, hover.state)
-        saturated = np.mean(run.u[:, 0] >= act.collective_max - 1e-12)
+        run = fly_autopilot(ap, limited, hold((0.0, 0.0, -10.0)), 20.0, hover.state)
+        saturated = np.mean(run.actuators[:, 0] >= act.collective_max - 1e-12)
         assert saturated > 0.2
-        peak[hedge] = run.signals['nn_w_norm'].max()
+        peak[hedge] = run.autopilot['nn_w_norm'].max()
         if hedge:
             # The reference model waits for the vehicle: small error, and it still climbs.
-            assert np.abs(run.signals['p_rm'] - run.position).max() < 0.3
-            assert run.position[-1, 2] == pytest.approx(-10.0, abs=0.2)
+            assert np.abs(run.autopilot['p_rm'] - run.follower_position).max() < 0.3
+            assert run.follower_position[-1, 2] == pytest.approx(-10.0, abs=0.2)
     assert peak[True] < 2.0
     assert peak[False] > 5.0 * peak[True]
 
@@ -214,20 +215,21 @@ def test_eq23_command_from_hover_with_the_windup_guard(model, plant):
     lam = math.radians(45.0)
     axis = np.array([math.cos(lam), math.sin(lam), 0.0])
 
-    def command(t, nav):
+    def command(t):
         v = V_TURN if t >= 1.0 else 0.0
         p = (30.0 + V_TURN * max(t - 1.0, 0.0)) * axis
         return TrajectoryCommand(tuple(p), tuple(v * axis), heading=lam)
 
     ap = JkAutopilot(JkParams(), plant)
-    run = simulate(ap, model, command, 30.0, trim(model).state)
-    guard = run.signals['guard_active']
+    run = fly_autopilot(ap, model, command, 30.0, trim(model).state)
+    guard = run.autopilot['guard_active']
     assert guard[:100].all() and not guard[run.t > 20.0].any()
     late = run.t > 22.0
-    speed = run.velocity[late] @ axis
+    speed = run.follower_velocity[late] @ axis
     assert np.abs(speed - V_TURN).max() < 0.2
-    assert np.abs(run.position[late] - run.position_cmd[late]).max() < 0.3
-    assert np.abs(np.angle(np.exp(1j * (run.euler[late, 2] - lam)))).max() < math.radians(2.0)
+    assert np.abs(run.follower_position[late] - run.position_cmd[late]).max() < 0.3
+    heading_error = np.angle(np.exp(1j * (run.follower_euler[late, 2] - lam)))
+    assert np.abs(heading_error).max() < math.radians(2.0)
 
 
 @pytest.mark.parametrize('heading_deg', [179.0, -179.0])
@@ -237,24 +239,25 @@ def test_pirouette_in_hover_holds_position(model, plant, heading_deg):
     psi = math.radians(heading_deg)
     cmd = TrajectoryCommand((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), heading=psi)
     ap = JkAutopilot(JkParams(), plant)
-    run = simulate(ap, model, lambda t, nav: cmd, 10.0, trim(model).state)
-    yaw_rate = run.state[:, 12]
+    run = fly_autopilot(ap, model, lambda t: cmd, 10.0, trim(model).state)
+    yaw_rate = run.follower_rates[:, 2]
     assert np.sign(yaw_rate[np.argmax(np.abs(yaw_rate))]) == math.copysign(1.0, heading_deg)
     assert np.abs(yaw_rate).max() < 0.75
-    assert np.abs(run.position).max() < 0.3
+    assert np.abs(run.follower_position).max() < 0.3
     late = run.t > 7.0
-    assert np.abs(np.angle(np.exp(1j * (run.euler[late, 2] - psi)))).max() < math.radians(1.0)
+    heading_error = np.angle(np.exp(1j * (run.follower_euler[late, 2] - psi)))
+    assert np.abs(heading_error).max() < math.radians(1.0)
 
 
-def test_simulate_flies_on_what_nav_fn_shows(model, plant):
+def test_the_autopilot_flies_on_what_nav_fn_shows(model, plant):
     # A navigation bias of 1 m North: the autopilot holds the *seen* position, so the truth
     # settles 1 m South of the command.
     def biased(t, nav):
-        return dataclasses.replace(nav, position_ned=nav.position_ned + np.array([1.0, 0, 0]))
+        return nav.replace(position_ned=nav.position_ned + np.array([1.0, 0, 0]))
 
     ap = JkAutopilot(JkParams(), plant)
-    run = simulate(ap, model, hold((0.0, 0.0, 0.0)), 15.0, trim(model).state, nav_fn=biased)
-    np.testing.assert_allclose(run.position[-1], [-1.0, 0.0, 0.0], atol=0.05)
+    run = fly_autopilot(ap, model, hold((0.0, 0.0, 0.0)), 15.0, trim(model).state, nav_fn=biased)
+    np.testing.assert_allclose(run.follower_position[-1], [-1.0, 0.0, 0.0], atol=0.05)
     np.testing.assert_allclose(run.position_cmd[-1], 0.0)
 
 
@@ -264,14 +267,14 @@ def test_sideways_flight_at_30_ft_s_with_the_nose_north(model, plant):
     # tail-rotor trim (without it the nose weathervanes ~50 deg and the error is metres).
     east = np.array([0.0, 1.0, 0.0])
 
-    def command(t, nav):
+    def command(t):
         ramp = min(t / 5.0, 1.0)
         along = 0.5 * V_TURN * t * t / 5.0 if t < 5.0 else V_TURN * (t - 2.5)
         return TrajectoryCommand(tuple(along * east), tuple(ramp * V_TURN * east),
                                  tuple((V_TURN / 5.0 if t < 5.0 else 0.0) * east), 0.0)
 
     ap = JkAutopilot(JkParams(), plant)
-    run = simulate(ap, model, command, 30.0, trim(model).state)
+    run = fly_autopilot(ap, model, command, 30.0, trim(model).state)
     late = run.t > 15.0
-    assert rms(run.position[late] - run.position_cmd[late]) < 0.1
-    assert np.abs(run.euler[late, 2]).max() < math.radians(2.0)
+    assert rms(run.follower_position[late] - run.position_cmd[late]) < 0.1
+    assert np.abs(run.follower_euler[late, 2]).max() < math.radians(2.0)
