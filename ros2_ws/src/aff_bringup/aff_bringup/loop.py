@@ -183,8 +183,10 @@ def _run(stages, initial, end_ns):
             inputs = {}
             for topic, rule, producer_period in stage.inputs:
                 stamp = needed_stamp(rule, t, producer_period)
-                samples = store.get(topic, ())
-                inputs[topic] = next((v for s, v in reversed(samples) if s == stamp), None)
+                inputs[topic] = None
+                for s, v in store.get(topic, ()):
+                    if s == stamp:
+                        inputs[topic] = v
             for topic, value in stage.step(t, inputs).items():
                 samples = store.setdefault(topic, [])
                 samples.append((t + stage.shift, value))
@@ -421,9 +423,7 @@ def fly_formation(fidelity='point_mass', duration=200.0, *, rates=None, guidance
     rows, signals = [], []
 
     def leader_step(t, inputs):
-        s = leader.state(t / NS_PER_S)
-        return {LEADER: VehicleState.from_euler(s.position_ned, s.velocity_ned,
-                                                (0.0, 0.0, s.heading), (0.0, 0.0, s.yaw_rate))}
+        return {LEADER: leader.state(t / NS_PER_S)}  # the LOS sensor needs its position only
 
     def los_step(t, inputs):
         m = sensor.measure(inputs[LEADER].position_ned, inputs[ODOM].position_ned)
