@@ -17,7 +17,9 @@ rates, so it cannot drift from the ROS lockstep graph:
 The cores are the nodes' own: leader trajectory, LOS sensor, navigation, guidance law,
 autopilot (point-mass tracker or Johnson-Kannan) and the plant backends of
 :mod:`aff_sim.plant_backends`. What the graph adds on top is the message conversion (ENU/FLU,
-a LOS sample as a relative position), which changes results in the last digits only.
+a LOS sample as a relative position), which can change the last digits (checked: 20 s of the
+point-mass graph and of this loop agree bit for bit; the helicopter's navigation node rebuilds
+the attitude from Euler angles).
 
 Two entry points: :func:`fly_formation`, the paper's loop (leader, LOS sensor, navigation,
 guidance, autopilot, plant) for both fidelities, and :func:`fly_autopilot`, an autopilot flying
@@ -277,6 +279,7 @@ def _plant_stage(spec, period, backend):
 
 
 def _navigation_stage(spec, period, navigation, recorder, nav_fn=None):
+    """Navigation: records the truth of tick t and reports the estimate (or ``nav_fn``'s)."""
     def step(t, inputs):
         truth = inputs[ODOM]
         recorder.follower(t / NS_PER_S, truth)
@@ -395,6 +398,7 @@ def fly_formation(fidelity='point_mass', duration=200.0, *, rates=None, guidance
     from aff_guidance.guidance import GuidanceMeasurement, GuidanceParams, make_guidance
     from aff_sensors.los_sensor import LosSensor, LosSensorParams
     from aff_sensors.navigation import Navigation, NavigationParams
+    from aff_sim.helicopter import WindParams
     from aff_sim.leader import LeaderTrajectory, paper_box
     from aff_sim.plant_backends import HelicopterBackend, PointMassBackend
     from aff_sim.point_mass import PointMassParams
@@ -409,8 +413,8 @@ def fly_formation(fidelity='point_mass', duration=200.0, *, rates=None, guidance
     nav = Navigation(navigation or NavigationParams(), nav_seed)
     north, east = follower_position_ne
     if fidelity == 'helicopter':
-        backend = HelicopterBackend(helicopter_params, wind, north, east, altitude,
-                                    follower_heading)
+        backend = HelicopterBackend(helicopter_params, wind or WindParams(), north, east,
+                                    altitude, follower_heading)
         autopilot = _jk_autopilot(jk, helicopter_params)
     elif fidelity == 'point_mass':
         backend = PointMassBackend(point_mass or PointMassParams(), north, east,
@@ -422,8 +426,16 @@ def fly_formation(fidelity='point_mass', duration=200.0, *, rates=None, guidance
     recorder = _Recorder()
     rows, signals = [], []
 
+    last_leader = [None, None]
+
+    def leader_at(t):
+        # The guidance record usually wants the leader state of the same instant: compute once.
+        if last_leader[0] != t:
+            last_leader[:] = t, leader.state(t / NS_PER_S)
+        return last_leader[1]
+
     def leader_step(t, inputs):
-        return {LEADER: leader.state(t / NS_PER_S)}  # the LOS sensor needs its position only
+        return {LEADER: leader_at(t)}  # the LOS sensor needs its position only
 
     def los_step(t, inputs):
         m = sensor.measure(inputs[LEADER].position_ned, inputs[ODOM].position_ned)
@@ -440,7 +452,7 @@ def fly_formation(fidelity='point_mass', duration=200.0, *, rates=None, guidance
         if not down:  # hold the initial altitude (paper-notes 4.8), as the node does
             down.append(float(nav_state.position_ned[2]))
         # Truth for the record, at the guidance tick.
-        s = leader.state(t / NS_PER_S)
+        s = leader_at(t)
         truth = recorder.truth.position_ned
         dn, de = s.position_ned[0] - truth[0], s.position_ned[1] - truth[1]
         rows.append((t / NS_PER_S, *s.position_ned, *s.velocity_ned, s.speed, s.heading,
