@@ -11,7 +11,8 @@ from aff_autopilot.reference_model import (AttitudeReferenceModel, quat_error, q
                                            TranslationalReferenceModel)
 from aff_common.config import ConfigError
 from aff_common.frames import quat_from_euler
-from aff_sim.helicopter import HelicopterModel, inversion_model, load_params, trim, vehicle_state
+from aff_sim.helicopter import (HelicopterModel, inversion_model, load_params, POS, trim,
+                                 vehicle_state)
 
 
 @pytest.fixture(scope='module')
@@ -129,7 +130,7 @@ def test_plant_model_rejects_bad_data(plant, changes, words):
 def test_hover_hold_at_trim_commands_trim_with_zero_hedges(plant, hover):
     ap = JkAutopilot(JkParams(), plant)
     nav = hover_nav(hover)
-    u = ap.step(0.0, 0.01, TrajectoryCommand(hover.state[0:3], (0, 0, 0)), nav)
+    u = ap.step(0.0, 0.01, TrajectoryCommand(hover.state[POS], (0, 0, 0)), nav)
     np.testing.assert_allclose(u, hover.controls, atol=1e-6)
     s = ap.signals
     np.testing.assert_allclose(s['a_h'], 0.0, atol=1e-6)

@@ -18,7 +18,8 @@ import pytest
 
 from aff_common.frames import quat_to_dcm, quat_to_euler
 from aff_sim.helicopter import (
-    HelicopterModel, inversion_model, LINEAR_STATE_NAMES, linearize, load_params, modes, trim,
+    A1, ACT, B1, HelicopterModel, inversion_model, LINEAR_STATE_NAMES, linearize, load_params,
+    modes, QUAT, RATES, trim, VEL,
 )
 
 IDX = {name: i for i, name in enumerate(LINEAR_STATE_NAMES)}
@@ -136,7 +137,7 @@ def test_hover_modes_are_all_stable_or_neutral_except_none_fast(hover):
 def _flap_equilibrium(model, x, u):
     """Steady (a1, b1) with everything else frozen: the flap equations are linear in a1, b1."""
     x = x.copy()
-    x[13:15] = 0.0
+    x[A1:B1 + 1] = 0.0
     d = model.derivatives(0.0, x, u)
     tau = model.params.main_rotor.flap_time_constant
     return tau * d[13], tau * d[14]
@@ -147,8 +148,8 @@ def test_rotor_flaps_away_from_the_incoming_air(hover):
     u0 = tr.controls.copy()
     u0[1:3] = 0.0
     x = tr.state.copy()
-    x[15:19] = u0
-    x[3:6] = 0.0
+    x[ACT] = u0
+    x[VEL] = 0.0
     a1_0, b1_0 = _flap_equilibrium(model, x, u0)
     assert abs(a1_0) < 1e-12 and abs(b1_0) < 1e-12
     x_side = x.copy()
@@ -189,7 +190,7 @@ def test_pitch_rate_meets_a_damping_stabiliser_moment(speed):
     with_ht, without = HelicopterModel(params), HelicopterModel(no_ht)
     tr = trim(with_ht, speed=speed)
     x = tr.state.copy()
-    x[11] = 0.5                           # q > 0: nose pitching up
+    x[RATES][1] = 0.5                     # q > 0: nose pitching up
     m_with = with_ht.outputs(x)['moment_body'][1]
     m_without = without.outputs(x)['moment_body'][1]
     assert m_with - m_without < 0.0       # the stabiliser pushes the nose down
@@ -218,11 +219,11 @@ def test_collective_step_climbs(hover):
     # Early on: the vertical acceleration is Z_dc times the servo's collective increment.
     x = run[0.3]
     d = model.derivatives(0.0, x, tr.controls + [step, 0, 0, 0])
-    predicted = z_dc * (x[15] - tr.controls[0]) + z_w * x[5]
+    predicted = z_dc * (x[ACT][0] - tr.controls[0]) + z_w * x[VEL][2]
     assert d[5] < 0.0
     assert d[5] == pytest.approx(predicted, rel=0.1)
     # After 3 s: the first-order heave response (time constant 1/|Z_w| ~ 2 s).
-    v_down = (quat_to_dcm(run[3.0][6:10]) @ run[3.0][3:6])[2]
+    v_down = (quat_to_dcm(run[3.0][QUAT]) @ run[3.0][VEL])[2]
     expected = -(z_dc * step / z_w) * (1.0 - math.exp(z_w * 3.0))
     assert v_down < 0.0                   # climbing
     assert v_down == pytest.approx(expected, rel=0.15)
@@ -236,9 +237,9 @@ def test_forward_cyclic_pitches_nose_down_and_accelerates_forward(hover):
     q_qs = -inv.b_hat[1, 1] * stick / inv.a_hat[1, 1]      # quasi-steady pitch rate
     assert q_qs < 0.0
     assert run[0.5][11] == pytest.approx(q_qs, rel=0.3)
-    pitch = quat_to_euler(run[1.0][6:10])[1]
+    pitch = quat_to_euler(run[1.0][QUAT])[1]
     assert pitch < math.radians(-1.0)
-    v_north = [(quat_to_dcm(run[t][6:10]) @ run[t][3:6])[0] for t in (1.0, 2.0)]
+    v_north = [(quat_to_dcm(run[t][QUAT]) @ run[t][VEL])[0] for t in (1.0, 2.0)]
     assert 0.0 < v_north[0] < v_north[1]
     # Forward acceleration ~ g x pitch once the disc and body have tilted.
     assert v_north[1] == pytest.approx(0.62, rel=0.3)

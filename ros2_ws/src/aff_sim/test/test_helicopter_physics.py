@@ -11,8 +11,8 @@ from aff_common.frames import (
 )
 from aff_common.units import G0
 from aff_sim.helicopter import (
-    DivergenceError, HelicopterModel, load_params, pack_state, state_from_euler, trim,
-    unpack_state,
+    ACT, DivergenceError, HelicopterModel, load_params, pack_state, POS, QUAT, RATES,
+    state_from_euler, trim, unpack_state, VEL,
 )
 
 
@@ -34,14 +34,14 @@ def test_torque_free_body_conserves_energy_and_angular_momentum(params):
                          rates_body=(1.5, -2.0, 0.7))
 
     def invariants(x):
-        omega = x[10:13]
+        omega = x[RATES]
         energy = 0.5 * omega @ inertia @ omega
-        h_world = quat_to_dcm(x[6:10]) @ (inertia @ omega)
-        v_world = quat_to_dcm(x[6:10]) @ x[3:6]
+        h_world = quat_to_dcm(x[QUAT]) @ (inertia @ omega)
+        v_world = quat_to_dcm(x[QUAT]) @ x[VEL]
         return energy, h_world, v_world
 
     e0, h0, v0 = invariants(x)
-    u = x[15:19].copy()
+    u = x[ACT].copy()
     for _ in range(1000):  # 10 s, through many tumbling periods
         x = model.step(x, u, 0.01)
     e1, h1, v1 = invariants(x)
@@ -50,16 +50,16 @@ def test_torque_free_body_conserves_energy_and_angular_momentum(params):
     np.testing.assert_allclose(h1, h0, rtol=0, atol=1e-7 * np.linalg.norm(h0))
     # No force: the world-frame velocity is constant although the body one rotates.
     np.testing.assert_allclose(v1, v0, atol=1e-9)
-    assert np.linalg.norm(x[3:6] - (quat_to_dcm(x[6:10]).T @ v0)) < 1e-9
+    assert np.linalg.norm(x[VEL] - (quat_to_dcm(x[QUAT]).T @ v0)) < 1e-9
 
 
 def test_quaternion_norm_is_kept(params):
     model = HelicopterModel(params, aerodynamics=False, gravity=False)
     x = state_from_euler(0.1, 0.2, 0.3, rates_body=(2.0, -1.5, 2.5))
     for _ in range(300):
-        x = model.step(x, x[15:19], 0.01)
-        assert abs(np.linalg.norm(x[6:10]) - 1.0) < 1e-12
-        assert x[6] >= 0.0
+        x = model.step(x, x[ACT], 0.01)
+        assert abs(np.linalg.norm(x[QUAT]) - 1.0) < 1e-12
+        assert x[QUAT][0] >= 0.0
 
 
 def test_free_fall_accelerates_at_g(params):
@@ -68,14 +68,14 @@ def test_free_fall_accelerates_at_g(params):
     x = state_from_euler(0.5, -0.4, 2.0, rates_body=(0.3, 0.2, -0.5))
     t = 2.0
     for _ in range(200):
-        x = model.step(x, x[15:19], 0.01)
-    v_ned = quat_to_dcm(x[6:10]) @ x[3:6]
+        x = model.step(x, x[ACT], 0.01)
+    v_ned = quat_to_dcm(x[QUAT]) @ x[VEL]
     np.testing.assert_allclose(v_ned, [0.0, 0.0, G0 * t], atol=1e-9)
-    np.testing.assert_allclose(x[0:3], [0.0, 0.0, 0.5 * G0 * t * t], atol=1e-9)
+    np.testing.assert_allclose(x[POS], [0.0, 0.0, 0.5 * G0 * t * t], atol=1e-9)
     # The derivative itself: v_dot_body = -omega x v + g_body.
     x0 = state_from_euler(0.5, -0.4, 2.0)
-    d = model.derivatives(0.0, x0, x0[15:19])
-    np.testing.assert_allclose(quat_to_dcm(x0[6:10]) @ d[3:6], [0, 0, G0], atol=1e-12)
+    d = model.derivatives(0.0, x0, x0[ACT])
+    np.testing.assert_allclose(quat_to_dcm(x0[QUAT]) @ d[VEL], [0, 0, G0], atol=1e-12)
 
 
 def test_position_rate_uses_the_frames_rotation(params):
@@ -83,8 +83,8 @@ def test_position_rate_uses_the_frames_rotation(params):
     model = HelicopterModel(params, aerodynamics=False, gravity=False)
     q = quat_from_euler(0.4, -0.7, 2.5)
     x = pack_state(velocity_body=(1.0, 2.0, -3.0), quaternion=q)
-    d = model.derivatives(0.0, x, x[15:19])
-    np.testing.assert_allclose(d[0:3], quat_to_dcm(q) @ [1.0, 2.0, -3.0], atol=1e-14)
+    d = model.derivatives(0.0, x, x[ACT])
+    np.testing.assert_allclose(d[POS], quat_to_dcm(q) @ [1.0, 2.0, -3.0], atol=1e-14)
 
 
 def test_frame_conversions_round_trip():
@@ -113,10 +113,10 @@ def test_euler_rates_match_the_quaternion_kinematics(params):
     roll, pitch, yaw = 0.4, -0.3, 1.2
     omega = (0.7, -0.5, 0.9)
     x = state_from_euler(roll, pitch, yaw, rates_body=omega)
-    qdot = model.derivatives(0.0, x, x[15:19])[6:10]
+    qdot = model.derivatives(0.0, x, x[ACT])[QUAT]
     h = 1e-6
-    e_plus = np.array(quat_to_euler(x[6:10] + h * qdot))
-    e_minus = np.array(quat_to_euler(x[6:10] - h * qdot))
+    e_plus = np.array(quat_to_euler(x[QUAT] + h * qdot))
+    e_minus = np.array(quat_to_euler(x[QUAT] - h * qdot))
     np.testing.assert_allclose((e_plus - e_minus) / (2 * h), euler_rates(roll, pitch, omega),
                                atol=1e-8)
 
@@ -143,8 +143,8 @@ def test_bad_commands_are_rejected_counted_and_never_integrated(params):
     for _ in range(300):
         x = model.step(x, [1.0, 5.0, -5.0, tr.controls[3]], 0.01)
     act = params.actuators
-    assert x[15] == pytest.approx(act.collective_max, abs=1e-6)
-    assert x[16] == pytest.approx(1.0, abs=1e-6) and x[17] == pytest.approx(-1.0, abs=1e-6)
+    assert x[ACT][0] == pytest.approx(act.collective_max, abs=1e-6)
+    assert x[ACT][1] == pytest.approx(1.0, abs=1e-6) and x[ACT][2] == pytest.approx(-1.0, abs=1e-6)
     assert model.command_faults['clipped'] == 900
     assert model.command_faults['clipped:lateral_cyclic'] == 300
 
@@ -155,20 +155,20 @@ def test_servo_rate_limit(params):
     x = model.step(x, [0.2, 1.0, 0.0, 0.0], 0.1)
     act = params.actuators
     # A large step moves at the rate limit (the lag alone would go much further in 0.1 s).
-    assert x[15] == pytest.approx(act.collective_rate * 0.1, rel=1e-9)
-    assert x[16] == pytest.approx(act.cyclic_rate * 0.1, rel=1e-9)
+    assert x[ACT][0] == pytest.approx(act.collective_rate * 0.1, rel=1e-9)
+    assert x[ACT][1] == pytest.approx(act.cyclic_rate * 0.1, rel=1e-9)
 
 
 def test_divergence_raises_a_dedicated_error(params):
     model = HelicopterModel(params, aerodynamics=False, gravity=False)
     x = pack_state(rates_body=(60.0, 0.0, 0.0))
     with pytest.raises(DivergenceError, match='body rate') as info:
-        model.step(x, x[15:19], 0.01)
+        model.step(x, x[ACT], 0.01)
     assert 'rates=' in str(info.value) and info.value.state.shape == (19,)
     x = pack_state()
-    x[4] = math.nan
+    x[VEL][1] = math.nan
     with pytest.raises(DivergenceError, match='non-finite'):
-        model.step(x, x[15:19], 0.01)
+        model.step(x, x[ACT], 0.01)
     with pytest.raises(ValueError, match='dt'):
         model.step(pack_state(), [0, 0, 0, 0], 0.0)
 

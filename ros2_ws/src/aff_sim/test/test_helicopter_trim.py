@@ -17,7 +17,7 @@ import math
 import numpy as np
 import pytest
 
-from aff_sim.helicopter import HelicopterModel, load_params, trim
+from aff_sim.helicopter import DOWN, HelicopterModel, load_params, POS, RATES, trim, VEL
 
 DEG = math.radians(1.0)
 
@@ -96,14 +96,14 @@ def test_trim_is_an_equilibrium(name, speed, heading):
     assert np.max(np.abs(d[3:])) < 1e-8
     # ... and the position moves at the commanded ground velocity.
     v = [speed * math.cos(heading), speed * math.sin(heading), 0.0]
-    np.testing.assert_allclose(d[0:3], v, atol=1e-9)
+    np.testing.assert_allclose(d[POS], v, atol=1e-9)
     assert tr.yaw == heading and tr.within_limits
     # Simulating the trim for 1 s leaves it (almost) where it was.
     x = tr.state
     for _ in range(100):
         x = model.step(x, tr.controls, 0.01)
-    np.testing.assert_allclose(x[3:6], tr.state[3:6], atol=1e-6)
-    np.testing.assert_allclose(x[10:13], 0.0, atol=1e-7)
+    np.testing.assert_allclose(x[VEL], tr.state[VEL], atol=1e-6)
+    np.testing.assert_allclose(x[RATES], 0.0, atol=1e-7)
 
 
 def test_trim_does_not_depend_on_heading_in_calm_air(rmax):
@@ -164,7 +164,7 @@ def test_trim_at_altitude_uses_the_local_density(rmax):
     model = HelicopterModel(rmax)
     low = trim(model)
     high = trim(model, altitude=2000.0)
-    assert high.state[2] == -2000.0
+    assert high.state[DOWN] == -2000.0
     d = model.derivatives(0.0, high.state, high.controls)
     assert np.max(np.abs(d[3:])) < 1e-8
     # Thinner air (ISA 2 km: 0.82 of sea level) needs more collective. Induced power grows as

@@ -7,7 +7,7 @@ import pytest
 
 from aff_common.config import ConfigError
 from aff_sim.helicopter import (
-    DrydenTurbulence, HelicopterModel, isa_density, load_params, trim, Wind, WindParams,
+    DrydenTurbulence, HelicopterModel, isa_density, load_params, POS, trim, VEL, Wind, WindParams,
 )
 
 
@@ -42,8 +42,8 @@ def test_airspeed_not_ground_speed_sets_the_rotor_state(params):
     x = drift.state
     for _ in range(100):
         x = tail.step(x, drift.controls, 0.01)
-    np.testing.assert_allclose(x[1], 6.0, atol=1e-6)
-    np.testing.assert_allclose(x[3:6], drift.state[3:6], atol=1e-6)
+    np.testing.assert_allclose(x[POS][1], 6.0, atol=1e-6)
+    np.testing.assert_allclose(x[VEL], drift.state[VEL], atol=1e-6)
 
 
 def test_crosswind_trim_is_an_equilibrium(params):
@@ -115,7 +115,7 @@ def test_turbulence_moves_the_helicopter_reproducibly(params):
 
     a, b, c = run(1), run(1), run(2)
     np.testing.assert_array_equal(a, b)
-    assert np.linalg.norm(a[3:6] - c[3:6]) > 1e-3
+    assert np.linalg.norm(a[VEL] - c[VEL]) > 1e-3
 
 
 def test_gusts_follow_the_mean_wind_axes():

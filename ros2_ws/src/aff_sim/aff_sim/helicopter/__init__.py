@@ -18,7 +18,7 @@ Typical use::
 
 from .atmosphere import DrydenTurbulence, isa_density, Wind, WindParams
 from .model import (
-    A1, ACT, B1, DivergenceError, HelicopterModel, HelicopterState, INPUT_NAMES, N_INPUTS,
+    A1, ACT, B1, DivergenceError, DOWN, HelicopterModel, HelicopterState, INPUT_NAMES, N_INPUTS,
     N_STATES, pack_state, POS, QUAT, RATES, STATE_NAMES, state_from_euler, state_summary,
     STEP_MAX, unpack_state, VEL, vehicle_state,
 )
@@ -29,7 +29,7 @@ from .trim import (
 )
 
 __all__ = [
-    'A1', 'ACT', 'B1', 'POS', 'QUAT', 'RATES', 'VEL',
+    'A1', 'ACT', 'B1', 'DOWN', 'POS', 'QUAT', 'RATES', 'VEL',
     'available_params', 'DEFAULT_PARAMS', 'DivergenceError', 'DrydenTurbulence',
     'HelicopterModel', 'HelicopterParams', 'HelicopterState', 'INPUT_NAMES', 'InversionModel',
     'inversion_model', 'isa_density', 'LINEAR_INPUT_NAMES', 'LINEAR_STATE_NAMES', 'linearize',
