@@ -171,3 +171,31 @@ def test_adaptive_with_dropouts_still_meets_tracking():
     err = (res.range - res.range_cmd) / FT
     assert np.abs(err[t > 30.0]).max() <= 20.0
     assert math.isfinite(res.guidance['W_norm'].max())
+
+
+def test_schedule_follows_the_graph_table_at_other_rates():
+    """Guidance at 20 Hz: the autopilot flies the newest command strictly before its tick."""
+    res = fly_formation(duration=4.0, rates={'guidance': 20.0})
+    np.testing.assert_array_equal(res.t_guidance, res.t[::5])
+    tracker = PointMassTracker(TrackerParams())
+    heading = res.follower_euler[:, 2]
+    for k in (1, 5, 6, 10, 399):
+        j = (k - 1) // 5
+        v, h = tracker.step(res.guidance_position_cmd[j], res.guidance_velocity_cmd[j],
+                            res.guidance_heading_cmd[j], res.follower_position[k],
+                            res.follower_velocity[k], heading[k])
+        np.testing.assert_array_equal(res.actuators[k, :2], v)
+        assert res.actuators[k, 2] == h
+
+
+def test_guidance_reads_the_latest_los_sample():
+    """LOS sensor at 25 Hz, guidance at 50 Hz: every other guidance tick reuses the sample."""
+    res = fly_formation(duration=20.0, rates={'los_sensor': 25.0})
+    np.testing.assert_array_equal(res.los_range[1::2], res.los_range[0::2])
+    moving = res.t_guidance[1::2] > 10.0
+    assert np.all(res.range[1::2][moving] != res.range[0::2][moving])
+
+
+def test_rates_that_do_not_fit_the_schedule_are_refused():
+    with pytest.raises(ValueError, match='guidance.rate_hz = 30 Hz'):
+        fly_formation(duration=1.0, rates={'guidance': 30.0})
