@@ -19,6 +19,7 @@ import os
 import signal
 import sys
 
+from aff_common.choices import GUIDANCE_MODES, PLANT_FIDELITIES, TIME_MODES, UNIT_SYSTEMS
 from aff_common.config import ConfigError
 
 EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 1, 2, 130
@@ -54,18 +55,18 @@ def _add_run_flags(parser, demo=False):
                             help='leader scenario: paper_box (the paper, default) or a YAML '
                                  'file with a segments: list')
         parser.add_argument('--guidance', default=None,
-                            choices=('adaptive', 'proportional', 'acceleration'),
+                            choices=GUIDANCE_MODES,
                             help='guidance law: adaptive (paper, NN + PCH; default), '
                                  'proportional (no NN, Fig. 9), acceleration (Ref. [10], '
                                  'Fig. 12)')
     # The demo flies the highest fidelity there is; a single run defaults to the fast one.
     default_plant = 'helicopter' if demo else None
-    parser.add_argument('--plant', default=default_plant, choices=('point_mass', 'helicopter'),
-                        help='follower fidelity: point_mass (the paper\'s guidance-design '
+    parser.add_argument('--plant', default=default_plant, choices=PLANT_FIDELITIES,
+                        help="follower fidelity: point_mass (the paper's guidance-design "
                              'model) or helicopter (6-DOF R-Max-class model flown by the '
                              'adaptive Johnson-Kannan autopilot); default: '
                              + ('helicopter' if demo else 'point_mass'))
-    parser.add_argument('--mode', default='lockstep', choices=('lockstep', 'realtime'),
+    parser.add_argument('--mode', default='lockstep', choices=TIME_MODES,
                         help='lockstep: deterministic, as fast as the graph goes (default); '
                              'realtime: paced by the wall clock')
     parser.add_argument('--realtime-factor', type=float, default=None, metavar='X',
@@ -117,7 +118,7 @@ def build_parser():
                       help='bag directory or .mcap file (several: overlaid)')
     plot.add_argument('--out', metavar='DIR',
                       help='figure directory (default: <first BAG>/figures)')
-    plot.add_argument('--units', default='ft', choices=('ft', 'si'),
+    plot.add_argument('--units', default='ft', choices=UNIT_SYSTEMS,
                       help='ft: feet, as the paper (default); si: metres')
     plot.add_argument('--labels', metavar='A,B,...',
                       help='legend labels, one per bag (default: the bag names)')
@@ -141,7 +142,7 @@ def build_parser():
                         help='if /clock is not played from the bag, publish the bag time '
                              'on /clock at this rate (default 100; 0: off)')
     replay.add_argument('--domain-id', type=int, metavar='ID',
-                        help='ROS_DOMAIN_ID (default: the environment\'s, else a free one '
+                        help="ROS_DOMAIN_ID (default: the environment's, else a free one "
                              'of its own)')
     replay.add_argument('--wait-for-subscribers', action='store_true',
                         help="start once every played topic (and the player's own /clock) "

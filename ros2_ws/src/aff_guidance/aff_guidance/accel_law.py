@@ -15,7 +15,8 @@ kinematics (exact, 2-D), with ``e_R = [cos l, sin l]``, ``e_l = [-sin l, cos l]`
   achieved, the pseudo-control being ``-a_F . e_R``).
 * ``R_dot``, ``l_dot`` and the achieved acceleration ``a_F`` come from first-order filtered
   derivatives ``s / (tau_f s + 1)`` of R, the unwrapped lambda_A and the own velocity (the
-  "error observer" of Ref. [10] replaced by the filtered-derivative option of docs/paper-notes.md §3.2).
+  "error observer" of Ref. [10] replaced by the filtered-derivative option of
+  docs/paper-notes.md §3.2).
 * NN (same SHL structure and gains as the velocity law) estimates ``a_L . e_R``; inputs
   ``[1, a_R(t-), a_R(t-d-), R(t), R(t-d), R(t-2d)]`` (n1 - 1 delayed pseudo-controls, like the
   notes' check), normalised by ``accel_norm`` and ``norm_range``. Training signal
@@ -84,7 +85,7 @@ class AccelerationGuidance(GuidanceLaw):
         self._init_histories(0.0, meas.range)
 
     def _derivative(self, value, state, dt):
-        """Filtered derivative s/(tau s + 1), explicit Euler; return (rate, new state)."""
+        """Return (rate, new state) of the filtered derivative s/(tau s + 1), explicit Euler."""
         rate = (value - state) / self.params.accel_deriv_tau
         return rate, state + rate * dt
 

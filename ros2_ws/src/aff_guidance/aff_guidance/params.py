@@ -15,13 +15,14 @@ import dataclasses
 
 import numpy as np
 
+from aff_common.choices import GUIDANCE_MODES, UNIT_SYSTEMS
 from aff_common.config import check_choice, check_keys, check_number, ConfigError
 from aff_common.units import FT
 
 SECTION = 'guidance'
-MODES = ('adaptive', 'proportional', 'acceleration')
+MODES = GUIDANCE_MODES
 VELOCITY_DIRECTIONS = ('heading', 'los')
-UNITS = ('si', 'ft')
+UNITS = UNIT_SYSTEMS
 
 # Fields converted by from_config(units='ft'), by dimension.
 _LENGTH = ('range_cmd', 'norm_range', 'position_leash')
@@ -80,8 +81,8 @@ class GuidanceParams:
     accel_limit : float
         Rate limit of the speed command / norm limit of the acceleration command [m/s^2].
     velocity_direction : str
-        Direction of the velocity command vector: ``'heading'`` (docs/paper-notes.md §4.8 reading (a),
-        along the current heading) or ``'los'`` (reading (b)).
+        Direction of the velocity command vector: ``'heading'`` (docs/paper-notes.md §4.8
+        reading (a), along the current heading) or ``'los'`` (reading (b)).
     position_leash : float
         Max distance of the integrated position command from the own position [m]; 0 disables.
     literal_eq12_sign : bool

@@ -21,10 +21,10 @@ One :meth:`VelocityGuidance.step` per guidance tick (docs/paper-notes.md §2.8):
   held value. Hedged filter state (Eq. 15) ``R_c += (h - V_h) dt``. With this,
   ``e_dot = -alpha e - V_ad + V_L cos(psi_L - lambda_A)`` (Eq. 9) exactly, whatever the speed
   lag, saturation or hold (docs/paper-notes.md §2.6);
-* output (Eq. 23): velocity command ``V_com_sat`` along the current heading (docs/paper-notes.md §4.8
-  reading (a); ``velocity_direction='los'`` uses lambda_A), position command
-  ``P_com += v_cmd dt`` (the output at tick k is P_com integrated up to t_k, then advanced),
-  kept within ``position_leash`` of the own position.
+* output (Eq. 23): velocity command ``V_com_sat`` along the current heading
+  (docs/paper-notes.md §4.8 reading (a); ``velocity_direction='los'`` uses lambda_A), position
+  command ``P_com += v_cmd dt`` (the output at tick k is P_com integrated up to t_k, then
+  advanced), kept within ``position_leash`` of the own position.
 
 Mode ``'proportional'`` is the same law with the NN off (V_ad = 0; paper Fig. 9).
 ``literal_eq12_sign`` and ``literal_hedged_derivative`` reproduce the two traps of the printed

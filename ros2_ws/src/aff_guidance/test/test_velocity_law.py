@@ -1,4 +1,4 @@
-"""The paper's velocity-command guidance law against closed-form results (docs/paper-notes.md §2)."""
+"""The paper's velocity-command guidance law against closed forms (docs/paper-notes.md §2)."""
 
 import math
 
@@ -68,7 +68,7 @@ def test_filter_alone_is_the_discrete_exponential(mode):
 
 def test_hedge_makes_error_follow_eq9_exactly():
     """
-    Whatever the speed (lag, saturation, Remark 1 holds), e follows Eq. 9 (docs/paper-notes.md §2.6).
+    Whatever the speed (lag, saturation, Remark 1), e follows Eq. 9 (docs/paper-notes.md §2.6).
 
     The range is propagated with the exact Euler form of Eq. 5 from arbitrary follower
     speeds and headings and an arbitrary leader LOS speed.
@@ -111,7 +111,7 @@ def test_adaptive_nn_learns_leader_los_speed():
 
 
 def test_literal_eq12_sign_diverges_corrected_sign_converges():
-    """The sign trap (docs/paper-notes.md §0.1): the printed sign with e = R - R_c makes W and e blow up."""
+    """Sign trap (docs/paper-notes.md §0.1): with e = R - R_c the printed sign blows up W, e."""
     good = ideal_loop(GuidanceParams(), 1500, lambda t: 30 * FT)
     bad = ideal_loop(GuidanceParams(literal_eq12_sign=True), 1500, lambda t: 30 * FT)
     assert max(o.signals['W_norm'] for o in good) < 10.0

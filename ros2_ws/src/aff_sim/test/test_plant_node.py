@@ -1,7 +1,8 @@
 """
-The plant node in-process (own context and domain), both fidelities, in lockstep:
-it waits for /sim/start, then advances exactly one step per actuator command, holds the
-last valid command when one is rejected, and the helicopter hovers on its trim controls.
+The plant node in-process (own context and domain), both fidelities, in lockstep.
+
+It waits for /sim/start, then advances exactly one step per actuator command, holds the last
+valid command when one is rejected, and the helicopter hovers on its trim controls.
 """
 
 import math
@@ -28,7 +29,7 @@ class Harness:
         self.lease = DomainLease()
         self.context = rclpy.context.Context()
         rclpy.init(context=self.context, domain_id=self.lease.domain_id)
-        self.node = PlantNode(context=self.context, parameter_overrides=[
+        self.node = PlantNode(context=self.context, namespace='/follower', parameter_overrides=[
             Parameter('fidelity', value=fidelity), Parameter('duration', value=1.0)])
         self.peer = rclpy.create_node('plant_test_peer', context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)

@@ -21,9 +21,17 @@ tick with the latest input of each topic, as on a real flight computer.
 Start-up handshake
 ------------------
 Once every publisher has matched the number of subscribers the orchestrator expects
-(parameter ``expected_subscribers``) and every input sees a publisher, the node
-publishes its name on ``/sim/ready``. The orchestrator starts the clock when all nodes
-are ready, so no sample is lost to discovery.
+(parameter ``expected_subscribers``, by fully-qualified topic name) and every input sees
+a publisher, the node publishes its fully-qualified name (``/follower/guidance``) on
+``/sim/ready``. The orchestrator starts the clock when all nodes are ready, so no sample
+is lost to discovery.
+
+Names
+-----
+Nodes give their topics relative names (``odom``, ``nav/odom``), placed by the namespace
+they are started in (``-r __ns:=/follower``); ``/clock`` and the ``/sim/*`` run control
+stay global. ``on_tick`` gets its inputs keyed by the names the node gave; the rejection
+counters and the handshake use the resolved names (``/follower/nav/odom``).
 """
 
 from collections import Counter
@@ -46,9 +54,9 @@ from std_msgs.msg import String
 
 from .conversions import stamp_to_ns
 from .qos import DATA_QOS, LATCHED_QOS
+from ..choices import STAMP_RULES, TIME_MODES
 from ..config import ConfigError
-
-NS_PER_S = 1_000_000_000
+from ..lockstep import needed_stamp, NS_PER_S, period_ns  # noqa: F401 (nodes import them here)
 
 _PARAMETER_TYPES = {
     bool: Parameter.Type.BOOL, int: Parameter.Type.INTEGER, float: Parameter.Type.DOUBLE,
@@ -56,17 +64,13 @@ _PARAMETER_TYPES = {
 }
 
 
-def period_ns(rate_hz):
-    """Return the tick period [ns] of a rate [Hz], which must give a whole number of ns."""
-    period = round(NS_PER_S / rate_hz)
-    if abs(period * rate_hz - NS_PER_S) > 1e-6 * NS_PER_S:
-        raise ConfigError(f'rate {rate_hz} Hz does not give a whole number of nanoseconds')
-    return period
-
-
 class _Input:
     def __init__(self, topic, convert, stamp_rule, producer_period, stamp_of):
-        self.topic = topic
+        if stamp_rule not in STAMP_RULES:  # anything else would silently act as 'previous'
+            raise ValueError(f'{topic}: stamp rule {stamp_rule!r} is not one of '
+                             f'{", ".join(STAMP_RULES)}')
+        self.topic = topic  # as the node gave it; resolved_name once subscribed
+        self.resolved_name = topic
         self.convert = convert
         self.stamp_rule = stamp_rule
         self.producer_period = producer_period
@@ -78,13 +82,7 @@ class _Input:
 
     def needed_stamp(self, t_ns):
         """Return the producer stamp this input needs at tick t, or None if none exists."""
-        if self.stamp_rule == 'same':
-            return t_ns
-        p = self.producer_period
-        if self.stamp_rule == 'latest':
-            return (t_ns // p) * p
-        stamp = ((t_ns - 1) // p) * p  # 'previous': strictly before t
-        return stamp if stamp >= 0 else None
+        return needed_stamp(self.stamp_rule, t_ns, self.producer_period)
 
 
 def _header_stamp(msg):
@@ -105,9 +103,9 @@ class SimNode(Node):
             'time_mode', 'lockstep', ParameterDescriptor(
                 description='lockstep (deterministic, the schedule sets time) or realtime',
                 read_only=True)).value
-        if self.time_mode not in ('lockstep', 'realtime'):
+        if self.time_mode not in TIME_MODES:
             raise ConfigError(f'{name}.time_mode: {self.time_mode!r} is not allowed; '
-                              'choose one of: lockstep, realtime')
+                              f'choose one of: {", ".join(TIME_MODES)}')
         self.rate_hz = self.declare_parameter(
             'rate_hz', float(default_rate_hz), ParameterDescriptor(
                 description='tick rate of this node [Hz]', read_only=True)).value
@@ -128,7 +126,6 @@ class SimNode(Node):
         self._next_tick = 0
         self._last_realtime_tick = -1
         self._ready_pub = self.create_publisher(String, '/sim/ready', LATCHED_QOS)
-        self._ready = False
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._ready_timer = None
 
@@ -174,12 +171,13 @@ class SimNode(Node):
         item = _Input(topic, convert, stamp_rule, producer, stamp_of)
         item.subscription = self.create_subscription(
             msg_type, topic, lambda msg, item=item: self._on_message(item, msg), DATA_QOS)
+        item.resolved_name = item.subscription.topic_name
         self._inputs.append(item)
 
     def add_output(self, topic, msg_type):
         """Create a data publisher; the start-up handshake waits for its subscribers."""
         pub = self.create_publisher(msg_type, topic, DATA_QOS)
-        self._outputs[topic] = pub
+        self._outputs[pub.topic_name] = pub  # the handshake counts are by resolved name
         return pub
 
     def start_schedule(self):
@@ -206,10 +204,10 @@ class SimNode(Node):
     def _on_message(self, item, msg):
         value = item.convert(msg)
         if value is None:
-            self.rejected[item.topic] += 1
+            self.rejected[item.resolved_name] += 1
             self.get_logger().warn(
-                f'rejected a message on {item.topic} (non-finite or malformed); '
-                f'{self.rejected[item.topic]} so far', throttle_duration_sec=5.0)
+                f'rejected a message on {item.resolved_name} (non-finite or malformed); '
+                f'{self.rejected[item.resolved_name]} so far', throttle_duration_sec=5.0)
         if self.time_mode == 'realtime':
             if value is not None:
                 item.latest, item.has_latest = value, True
@@ -254,8 +252,8 @@ class SimNode(Node):
                 return
         if any(item.subscription.get_publisher_count() < 1 for item in self._inputs):
             return
-        self._ready_pub.publish(String(data=self.get_name()))
-        self._ready = True
+        # The full name: two namespaces may each run a node of this name.
+        self._ready_pub.publish(String(data=self.get_fully_qualified_name()))
         self._ready_timer.cancel()
 
     def report_counters(self, **extra):
