@@ -22,6 +22,8 @@ import sys
 from aff_common.choices import GUIDANCE_MODES, PLANT_FIDELITIES, TIME_MODES, UNIT_SYSTEMS
 from aff_common.config import ConfigError
 
+from .graph import PROCESS_LAYOUTS
+
 EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 1, 2, 130
 
 
@@ -83,6 +85,11 @@ def _add_run_flags(parser, demo=False):
                         help='output directory (default runs/<timestamp>)')
     parser.add_argument('--domain-id', type=int, default=None, metavar='ID',
                         help='force this ROS_DOMAIN_ID (default: a free one, 1-101)')
+    parser.add_argument('--processes', default='per-node', choices=PROCESS_LAYOUTS,
+                        help='per-node: each node its own process, as on the flight '
+                             'computers (default); one: the same nodes in one container '
+                             'process on one executor (faster; the recorder stays apart). '
+                             'Lockstep bags are identical either way.')
     parser.add_argument('--no-plot', action='store_true',
                         help='do not draw the figures (default: <out>/figures, as aff-sitl '
                              'plot)')
@@ -276,7 +283,8 @@ def run_one(args, scenario, guidance, out_dir, label):
     code = 0
     try:
         result = orchestrator.run_graph(config, out_dir, label=label, metadata=metadata,
-                                        domain_id=args.domain_id)
+                                        domain_id=args.domain_id,
+                                        processes=args.processes)
     except orchestrator.RunFailed as exc:
         print(f'aff-sitl: run failed: {exc}', file=sys.stderr)
         result, code = None, EXIT_FAILED

@@ -76,7 +76,7 @@ def run_command(mode, out_dir, args):
     """Return the ``aff-sitl run`` command line of one mode with the demo's flags."""
     command = [sys.executable, '-m', 'aff_bringup.cli', 'run', '--scenario', 'paper_box',
                '--guidance', mode, '--out', out_dir, '--plant', args.plant,
-               '--mode', args.mode, '--seed', str(args.seed)]
+               '--mode', args.mode, '--seed', str(args.seed), '--processes', args.processes]
     for flag, value in (('--duration', args.duration), ('--config', args.config),
                         ('--realtime-factor', args.realtime_factor)):
         if value is not None:

@@ -121,6 +121,9 @@ NODES = [
              ['actuators', 'autopilot/state'],
              {'guidance/command': 'previous', 'nav/odom': 'same'}, FOLLOWER_NS),
 ]
+PROCESS_LAYOUTS = ('per-node', 'one')
+"""How the nodes are placed in OS processes: each its own (default), or one container."""
+
 RECORDER = NodeSpec('recorder', 'aff_recording.recorder_node', 0.0, [], {})
 NODE_NAMES = [n.name for n in NODES]
 

@@ -5,11 +5,12 @@ One run = one ROS domain of its own (a free ``ROS_DOMAIN_ID``, held by a lock fi
 that parallel runs never share one), DDS discovery on loopback unless the user set
 ``ROS_AUTOMATIC_DISCOVERY_RANGE``, one OS process per node started with standard
 ``--ros-args`` (its name, namespace and remappings from :mod:`aff_bringup.graph`, and
-``--params-file``), the recorder first. The clock starts when every node has
-reported its publishers matched (``/sim/ready``). The run ends when the recorder has
-drained the plant's 'finished' and closed the bag, on Ctrl-C, or when a node dies; in
-every case the nodes get SIGINT, then SIGTERM, then SIGKILL, the recorder last, so the
-bag is finalised, and no process is left behind.
+``--params-file``), the recorder first; or, with ``processes='one'``, the same nodes in
+one container process (:mod:`aff_bringup.container`) beside the recorder's. The clock
+starts when every node has reported its publishers matched (``/sim/ready``). The run
+ends when the recorder has drained the plant's 'finished' and closed the bag, on Ctrl-C,
+or when a node dies; in every case the nodes get SIGINT, then SIGTERM, then SIGKILL, the
+recorder last, so the bag is finalised, and no process is left behind.
 """
 
 import contextlib
@@ -64,10 +65,13 @@ class Process:
 
     def __init__(self, spec, params_file, log_path, env):
         self.name = spec.name
+        self.nodes = [spec.name]
+        self._start([sys.executable, '-m', spec.module, '--ros-args', *spec.ros_arguments(),
+                     '--params-file', params_file], log_path, env)
+
+    def _start(self, cmd, log_path, env):
         self.log_path = log_path
         self._log = open(log_path, 'w')
-        cmd = [sys.executable, '-m', spec.module, '--ros-args', *spec.ros_arguments(),
-               '--params-file', params_file]
         self.popen = subprocess.Popen(cmd, env=env, stdin=subprocess.DEVNULL,
                                       stdout=self._log, stderr=subprocess.STDOUT,
                                       start_new_session=True,
@@ -106,14 +110,59 @@ class Process:
 
     def counters(self):
         """Return the AFF_COUNTERS record the node printed on exit, if any."""
+        records = self._records('AFF_COUNTERS ')
+        return json.loads(records[0]) if records else None
+
+    def node_counters(self):
+        """Return ``{node name: AFF_COUNTERS record or None}`` of the nodes it ran."""
+        return {self.name: self.counters()}
+
+    def exit_message(self, code):
+        """Say which node ended, and how (the start of RunFailed's message)."""
+        return f'node {self.name!r} exited with code {code}'
+
+    def _records(self, prefix):
         try:
             with open(self.log_path, encoding='utf-8', errors='replace') as f:
-                for line in f:
-                    if line.startswith('AFF_COUNTERS '):
-                        return json.loads(line.split(' ', 1)[1])
-        except (OSError, ValueError):
-            pass
-        return None
+                return [line.split(' ', 1)[1] for line in f if line.startswith(prefix)]
+        except OSError:
+            return []
+
+
+class Container(Process):
+    """
+    One process running several nodes on one executor (``--processes one``).
+
+    The same nodes, classes, names, remappings and parameter files as their own processes
+    (:mod:`aff_bringup.container`); one log, ``logs/container.log``; a counters line per
+    node; a failing node is named by its ``AFF_FAILED`` line.
+    """
+
+    def __init__(self, specs, params_files, log_path, env):
+        self.name = 'container'
+        self.nodes = [spec.name for spec in specs]
+        cmd = [sys.executable, '-m', 'aff_bringup.container']
+        for spec, params_file in zip(specs, params_files):
+            cmd += [spec.module, '--ros-args', *spec.ros_arguments(),
+                    '--params-file', params_file, '--']
+        self._start(cmd, log_path, env)
+
+    def node_counters(self):
+        """Return ``{node name: AFF_COUNTERS record or None}`` of every node it ran."""
+        records = {}
+        for line in self._records('AFF_COUNTERS '):
+            with contextlib.suppress(ValueError):
+                record = json.loads(line)
+                records[record.get('node')] = record
+        return {name: records.get(name) for name in self.nodes}
+
+    def exit_message(self, code):
+        """Name the node that failed, if one said so, else the container's nodes."""
+        failed = [line.strip() for line in self._records('AFF_FAILED ')]
+        if failed:
+            return (f'node {failed[0].rsplit("/", 1)[-1]!r} ({failed[0]}) failed in the '
+                    f'container, which exited with code {code}')
+        return (f'the container of nodes {", ".join(self.nodes)} exited with code {code}')
 
 
 class Monitor:
@@ -240,9 +289,13 @@ def wait_until_ready(monitor, processes, names, timeout=READY_TIMEOUT_S):
 
 
 def run_graph(run_config, out_dir, label='run', metadata=None, domain_id=None,
-              stream=sys.stdout):
+              stream=sys.stdout, processes='per-node'):
     """
     Run the node graph of ``run_config`` with the bag in ``out_dir``.
+
+    ``processes``: ``'per-node'`` (default) starts each node as its own process, as the
+    flight computers are; ``'one'`` starts them all in one container process
+    (:class:`Container`), the recorder still apart so that a crash leaves a finalised bag.
 
     Returns a dict with ``wall_time``, ``sim_time``, ``domain_id``, ``exit_codes`` and
     ``counters``. Raises RunFailed (after a clean shutdown, the bag finalised) when a
@@ -266,7 +319,9 @@ def run_graph(run_config, out_dir, label='run', metadata=None, domain_id=None,
         # Lockstep: the bag is complete only with every topic's last tick in it.
         'end_stamp_tolerance_s': 0.25 if run_config.time_mode == 'lockstep' else 0.0,
     }
-    processes = {}
+    if processes not in graph.PROCESS_LAYOUTS:
+        raise ValueError(f'processes={processes!r}: one of {graph.PROCESS_LAYOUTS}')
+    layout, processes = processes, {}
     monitor = None
     result = {'domain_id': lease.domain_id, 'exit_codes': {}, 'counters': {}}
     failure = None
@@ -276,14 +331,21 @@ def run_graph(run_config, out_dir, label='run', metadata=None, domain_id=None,
         processes['recorder'] = Process(
             graph.RECORDER, write_param_file(param_dir, graph.RECORDER, recorder_params),
             os.path.join(log_dir, 'recorder.log'), env)
-        for node in graph.NODES:
-            processes[node.name] = Process(
-                node, write_param_file(param_dir, node, run_config.params[node.name]),
-                os.path.join(log_dir, f'{node.name}.log'), env)
+        files = [write_param_file(param_dir, node, run_config.params[node.name])
+                 for node in graph.NODES]
+        if layout == 'one':
+            processes['container'] = Container(graph.NODES, files,
+                                               os.path.join(log_dir, 'container.log'), env)
+        else:
+            for node, params_file in zip(graph.NODES, files):
+                processes[node.name] = Process(node, params_file,
+                                               os.path.join(log_dir, f'{node.name}.log'), env)
         # Nodes report ready by full name; the recorder (in /) by its name.
         names = [graph.RECORDER.name] + [n.fqn for n in graph.NODES]
         wait_until_ready(monitor, processes, names)
-        stream.write(f'[{label}] graph connected ({len(names)} processes, ROS_DOMAIN_ID '
+        shape = (f'{len(names)} processes' if layout == 'per-node' else
+                 f'{len(names)} nodes in {len(processes)} processes')
+        stream.write(f'[{label}] graph connected ({shape}, ROS_DOMAIN_ID '
                      f'{lease.domain_id}); clock started\n')
         monitor.start()
         wall_start = time.monotonic()
@@ -314,8 +376,10 @@ def run_graph(run_config, out_dir, label='run', metadata=None, domain_id=None,
         # Nodes first, the recorder last: it finalises the bag with everything sent.
         for name in [n for n in processes if n != 'recorder'] + ['recorder']:
             if name in processes:
-                result['exit_codes'][name] = processes[name].stop()
-                result['counters'][name] = processes[name].counters()
+                code = processes[name].stop()
+                for node, counters in processes[name].node_counters().items():
+                    result['exit_codes'][node] = code
+                    result['counters'][node] = counters
         if monitor:
             monitor.close()
         environment.__exit__(None, None, None)
@@ -330,5 +394,5 @@ def check_alive(processes, exclude=None):
     for name, proc in processes.items():
         code = proc.poll()
         if name != exclude and code is not None:
-            raise RunFailed(f'node {name!r} exited with code {code} before the end of the '
-                            f'run; last lines of its output:\n{proc.tail()}')
+            raise RunFailed(f'{proc.exit_message(code)} before the end of the run; last '
+                            f'lines of its output:\n{proc.tail()}')

@@ -41,6 +41,7 @@ import json
 import os
 import sys
 import time
+import traceback
 
 from rcl_interfaces.msg import ParameterDescriptor
 import rclpy
@@ -316,6 +317,67 @@ def run_node(node_factory, args=None):
             profiler.disable()
             profiler.dump_stats(os.path.join(profile_dir, f'{node.get_name()}.prof'))
         if node is not None:
+            node.report_counters()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+def _failing_node(exc, nodes):
+    """Return the node of ``nodes`` in whose code ``exc`` was raised, or None."""
+    for frame, _ in traceback.walk_tb(exc.__traceback__):
+        owner = frame.f_locals.get('self')
+        if any(owner is node for node in nodes):
+            return owner
+    return None
+
+
+def run_nodes(node_factories, args=None):
+    """
+    Run several nodes in one process on one executor, as a ROS 2 component container does.
+
+    ``node_factories`` is a list of ``(name, factory)``; each factory builds its node with
+    its own ``--ros-args`` (name, namespace, remappings, parameter file). Exit codes,
+    signals and counters are those of :func:`run_node`, per node: ConfigError exits 2,
+    NodeFailure 1, with one ``error:`` line and an ``AFF_FAILED <name>`` line naming the
+    node; each node prints its own counters line on the way out. The nodes stay separate
+    rclpy nodes talking over topics: only the process and the executor are shared.
+    """
+    rclpy.init(args=args)
+    nodes = []
+    code = 0
+    profile_dir = os.environ.get('AFF_PROFILE_DIR')
+    profiler = cProfile.Profile() if profile_dir else None
+    executor = None
+    building = None
+    try:
+        for name, factory in node_factories:
+            building = name
+            nodes.append(factory())
+        building = None
+        if profiler:
+            profiler.enable()
+        executor = EventsExecutor()
+        for node in nodes:
+            executor.add_node(node)
+        context = rclpy.get_default_context()
+        while context.ok():
+            executor.spin_once(timeout_sec=0.1)
+    except (ConfigError, NodeFailure) as exc:
+        failed = _failing_node(exc, nodes)
+        name = building or (failed.get_fully_qualified_name() if failed else 'unknown')
+        print(f'error: {exc}', file=sys.stderr, flush=True)
+        print(f'AFF_FAILED {name}', file=sys.stderr, flush=True)
+        code = 2 if isinstance(exc, ConfigError) else 1
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if profiler:
+            profiler.disable()
+            profiler.dump_stats(os.path.join(profile_dir, 'container.prof'))
+        if executor is not None:
+            executor.shutdown()
+        for node in nodes:
             node.report_counters()
             node.destroy_node()
         rclpy.try_shutdown()
