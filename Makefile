@@ -38,7 +38,6 @@ test-fast: lint
 
 bench: $(STAMP)
 	@$(PY) bench/bench_rtf.py
-	@$(PY) bench/bench_rtf.py --plant helicopter
 	@$(PY) bench/bench_helicopter.py
 
 clean:

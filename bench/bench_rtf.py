@@ -1,59 +1,141 @@
 """
-Benchmark (not a test): real-time factor of the paper scenario, node graph vs. cores alone.
+Benchmark (not a test): real-time factors of the paper scenario, and what each node costs.
 
-Runs the paper scenario (adaptive guidance; point-mass plant, or ``--plant helicopter``)
-twice on this machine:
-(1) the full ROS 2 node graph in lockstep through ``aff-sitl run`` (seven processes,
-recorded to MCAP), and (2) the same closed loop, same schedule, in one process from the
-ROS-free cores (``aff_bringup.loop.fly_formation``): the floor that the middleware adds to.
-Prints both real-time factors and their ratio. Usage: ``make bench`` or
-``.venv/bin/python bench/bench_rtf.py [--duration 200] [--plant helicopter]``.
+For each plant (point mass, helicopter) and in one invocation, the paper scenario
+(adaptive guidance, lockstep, recorded to MCAP) is flown three ways on this machine:
+
+* ``graph, per-node``: ``aff-sitl run``, each node its own process (the default);
+* ``graph, composed``: ``aff-sitl run --processes one``, the same nodes in one process;
+* ``in-process loop``: the same closed loop and schedule from the ROS-free cores
+  (``aff_bringup.loop.fly_formation``), the floor that the middleware adds to.
+
+The real-time factor is the loop's own figure (simulated time over the wall time from the
+clock's start to the plant's last step, ``summary.json: real_time_factor``); the delivery
+wait after it (``drain_s``) is printed apart. Per node: CPU seconds and messages published
+per simulated second (CPU from each node's counters line, messages from the bag). The
+machine (cores, CPU model, load average at the start) and the date are printed first:
+absolute figures depend on them, ratios measured in one run much less.
+
+Usage: ``make bench`` or ``.venv/bin/python bench/bench_rtf.py [--duration 60]
+[--plant point_mass|helicopter ...]``.
 """
 
 import argparse
+import datetime
 import json
 import os
+import platform
 import subprocess
 import sys
 import tempfile
 import time
 
+from aff_bringup import graph
 from aff_common.choices import PLANT_FIDELITIES
+from aff_recording.bag import message_counts
+
+
+def machine():
+    """Return one line: date, cores, CPU model, load average now."""
+    model = platform.processor() or 'unknown CPU'
+    try:
+        with open('/proc/cpuinfo', encoding='utf-8') as f:
+            model = next(line.split(':', 1)[1].strip() for line in f
+                         if line.startswith('model name'))
+    except (OSError, StopIteration):
+        pass
+    load = ' '.join(f'{x:.2f}' for x in os.getloadavg())
+    now = datetime.datetime.now(datetime.timezone.utc).strftime('%Y-%m-%d %H:%M UTC')
+    return f'{now}; {os.cpu_count()} cores, {model}; load average at start {load}'
+
+
+def counters(run_dir):
+    """Return ``{node: AFF_COUNTERS record}`` from a run's logs (either layout)."""
+    records = {}
+    log_dir = os.path.join(run_dir, 'logs')
+    for name in os.listdir(log_dir):
+        if not name.endswith('.log'):
+            continue  # logs/ros/: rcl's own log files
+        with open(os.path.join(log_dir, name), encoding='utf-8', errors='replace') as f:
+            for line in f:
+                if line.startswith('AFF_COUNTERS '):
+                    record = json.loads(line.split(' ', 1)[1])
+                    records[record['node']] = record
+    return records
+
+
+def fly_graph(plant, duration, layout, tmp):
+    """Run the graph; return (summary, counters, {topic: messages})."""
+    out = os.path.join(tmp, f'{plant}-{layout}')
+    done = subprocess.run([sys.executable, '-m', 'aff_bringup.cli', 'run', '--duration',
+                           str(duration), '--plant', plant, '--processes', layout, '--out',
+                           out, '--no-plot'], capture_output=True, text=True)
+    if done.returncode:
+        sys.exit(f'graph run ({plant}, {layout}) failed:\n{done.stderr}')
+    with open(os.path.join(out, 'summary.json'), encoding='utf-8') as f:
+        summary = json.load(f)
+    return summary, counters(out), message_counts(out)
+
+
+def fly_loop(plant, duration):
+    """Fly the in-process loop; return (real-time factor, wall [s], CPU [s])."""
+    from aff_bringup.loop import fly_formation
+    wall, cpu = time.perf_counter(), time.process_time()
+    fly_formation(plant, duration)
+    wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+    return duration / wall, wall, cpu
+
+
+def bench(plant, duration, tmp):
+    """Fly the three configurations of one plant and print its tables."""
+    print(f'[bench] {plant}: in-process loop ...', flush=True)
+    loop_rtf, loop_wall, loop_cpu = fly_loop(plant, duration)
+    graphs = {}
+    for layout in graph.PROCESS_LAYOUTS:
+        print(f'[bench] {plant}: graph, --processes {layout} ...', flush=True)
+        graphs[layout] = fly_graph(plant, duration, layout, tmp)
+
+    print(f'\n{plant}, {duration:g} s of the paper scenario, lockstep, recorder on')
+    print(f'{"configuration":<36}{"real-time factor":>17}{"loop wall [s]":>15}'
+          f'{"drain [s]":>11}{"vs loop":>9}')
+    for layout, label in (('per-node', 'graph, per-node (7 processes)'),
+                          ('one', 'graph, composed (2 processes)')):
+        s = graphs[layout][0]
+        print(f'{label:<36}{s["real_time_factor"]:16.2f}x{s["loop_wall_time_s"]:15.1f}'
+              f'{s["drain_s"] or 0.0:11.2f}{s["real_time_factor"] / loop_rtf:9.3f}')
+    print(f'{"in-process loop (1 process, cores)":<36}{loop_rtf:16.2f}x{loop_wall:15.1f}'
+          f'{"-":>11}{1.0:9.3f}')
+
+    # Per node: CPU in each layout (composed: one process, so one figure), messages.
+    print(f'\n{"node":<12}{"CPU s / sim s, per-node":>25}{"messages / sim s":>18}')
+    per_node, composed = graphs['per-node'][1], graphs['one'][1]
+    counts = graphs['per-node'][2]
+    total = total_sent = 0.0
+    for spec in graph.NODES:
+        cpu = per_node[spec.name]['cpu_after_start_s'] / duration
+        sent = sum(counts.get(topic, 0) for topic in spec.outputs) / duration
+        total, total_sent = total + cpu, total_sent + sent
+        print(f'{spec.name:<12}{cpu:25.3f}{sent:18.0f}')
+    container = max(c['cpu_after_start_s'] for c in composed.values()) / duration
+    print(f'{"all six":<12}{total:25.3f}{total_sent:18.0f}')
+    print(f'composed: the container (six nodes, one process) used {container:.3f} CPU s per '
+          f'sim s; the in-process loop {loop_cpu / duration:.3f}')
 
 
 def main():
-    """Run both and print the figures."""
+    """Print the machine, then each plant's figures."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('--duration', type=float, default=200.0, help='simulated time [s]')
-    parser.add_argument('--plant', choices=PLANT_FIDELITIES, default='point_mass',
-                        help='follower fidelity (default point_mass)')
+    parser.add_argument('--duration', type=float, default=60.0,
+                        help='simulated time [s] (default 60)')
+    parser.add_argument('--plant', nargs='+', choices=PLANT_FIDELITIES,
+                        default=list(PLANT_FIDELITIES), help='plants (default: all)')
     args = parser.parse_args()
-
-    from aff_bringup.loop import fly_formation
-    print(f'[bench] cores alone, one process: {args.duration:.0f} s of the paper scenario, '
-          f'{args.plant} ...', flush=True)
-    wall, cpu = time.perf_counter(), time.process_time()
-    fly_formation(args.plant, args.duration)
-    wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
-    floor = args.duration / wall
-
-    print('[bench] node graph, lockstep, recorded ...', flush=True)
+    print(f'[bench] {machine()}', flush=True)
     with tempfile.TemporaryDirectory() as tmp:
-        out = os.path.join(tmp, 'run')
-        done = subprocess.run([sys.executable, '-m', 'aff_bringup.cli', 'run', '--duration',
-                               str(args.duration), '--plant', args.plant, '--out', out,
-                               '--no-plot'], capture_output=True, text=True)
-        if done.returncode:
-            sys.exit(f'graph run failed:\n{done.stderr}')
-        with open(os.path.join(out, 'summary.json'), encoding='utf-8') as f:
-            summary = json.load(f)
-    graph = summary['real_time_factor']
-    print(f'\n{"configuration":<44}{"real-time factor":>18}{"wall [s]":>10}')
-    print(f'{"cores alone (1 process, the floor)":<44}{floor:17.1f}x{wall:10.1f}')
-    print(f'{"ROS 2 node graph (7 processes + MCAP)":<44}{graph:17.1f}x'
-          f'{summary["wall_time_s"]:10.1f}')
-    print(f'{"ratio graph / cores":<44}{graph / floor:17.3f}')
-    print(f'(cores alone used {cpu:.1f} s CPU; {os.cpu_count()} cores on this machine)')
+        for plant in args.plant:
+            bench(plant, args.duration, tmp)
+    print(f'\n[bench] done; load average at the end '
+          f'{" ".join(f"{x:.2f}" for x in os.getloadavg())}')
 
 
 if __name__ == '__main__':
