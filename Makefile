@@ -5,20 +5,40 @@ VENV := .venv
 PY := $(VENV)/bin/python
 PACKAGES := aff_common aff_sim aff_sensors aff_guidance aff_autopilot aff_recording aff_bringup
 STAMP := $(VENV)/.installed
+PYVER := import sys; print("%d.%d" % sys.version_info[:2])
 
-.PHONY: demo test bench venv clean
+# requirements.lock holds the pins of every Python README names (python_version markers), so
+# pip picks those of the venv's own Python. The venv keeps the Python it was made with; a PYTHON
+# given to make (`make venv PYTHON=python3.12`, or a path) remakes it when the versions differ,
+# and a pythonX.Y that is not on PATH is looked for under pyenv too (tools/pythons.sh).
+VENV_PYTHON := $(PYTHON)
+ifneq ($(origin PYTHON),file)
+VENV_PYTHON := $(or $(shell bash -c '. tools/pythons.sh && resolve_python "$$1"' _ '$(PYTHON)'),$(PYTHON))
+VENV_WANT := $(shell { '$(VENV_PYTHON)' -c '$(PYVER)'; } 2>/dev/null)
+ifneq ($(or $(VENV_WANT),none),$(shell $(PY) -c '$(PYVER)' 2>/dev/null))
+REMAKE_VENV := 1
+.PHONY: $(STAMP)
+endif
+endif
+
+.PHONY: demo test bench venv check-pythons clean
 
 venv: $(STAMP)
 
 # Rebuilt only when the pins or a package's metadata change (idempotent).
 $(STAMP): requirements.lock $(foreach p,$(PACKAGES),ros2_ws/src/$(p)/setup.py ros2_ws/src/$(p)/package.xml)
 	@echo "[setup] creating $(VENV) with pinned dependencies (first run: about a minute)"
-	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+ifdef REMAKE_VENV
+	@'$(VENV_PYTHON)' -c 'import sys' || { echo "[setup] PYTHON=$(PYTHON) does not run"; exit 1; }
+	@test ! -d $(VENV) || echo "[setup] $(VENV) is of another Python: remaking it with $(VENV_PYTHON)"
+	@rm -rf $(VENV)
+endif
+	@test -x $(PY) || '$(VENV_PYTHON)' -m venv $(VENV)
 	@$(PY) -m pip install --quiet --disable-pip-version-check -r requirements.lock
 	@$(PY) -m pip install --quiet --disable-pip-version-check --no-deps \
 		$(foreach p,$(PACKAGES),-e ros2_ws/src/$(p))
 	@touch $(STAMP)
-	@echo "[setup] ready: $(VENV)/bin/aff-sitl"
+	@echo "[setup] ready: $(VENV)/bin/aff-sitl (Python $$($(PY) -c '$(PYVER)'))"
 
 demo: $(STAMP)
 	@$(VENV)/bin/aff-sitl demo
@@ -30,6 +50,10 @@ bench: $(STAMP)
 	@$(PY) bench/bench_rtf.py
 	@$(PY) bench/bench_rtf.py --plant helicopter
 	@$(PY) bench/bench_helicopter.py
+
+# Set-up and a 20 s run on each Python README names that this machine has (minutes each).
+check-pythons:
+	@tools/check_pythons.sh
 
 clean:
 	rm -rf $(VENV) runs build install log

@@ -26,3 +26,14 @@ find_python() {
     done
     return 1
 }
+
+# resolve_python NAME: print the interpreter that NAME (a command or a path) runs; a pythonX.Y
+# that does not run (not on PATH, or a pyenv shim of a version not selected) is looked for with
+# find_python. Return 1 if nothing runs.
+resolve_python() {
+    local name=$1 want
+    "$name" -c 'import sys; print(sys.executable)' 2>/dev/null && return 0
+    want=${name##*/}
+    want=${want#python}
+    [[ $want =~ ^[0-9]+\.[0-9]+$ ]] && find_python "$want"
+}
