@@ -21,6 +21,9 @@ work=$(mktemp -d "${TMPDIR:-/tmp}/aff-check-pythons.XXXXXX")
 trap 'echo; echo "interrupted; work left in $work"; exit 130' INT TERM
 
 say() { echo "[check-pythons] $*"; }
+# Progress shows pip's output but for its one line per package on a machine whose pip config
+# names an index folder that is absent (the full output is in the logs).
+quiet() { grep --line-buffered -v 'is ignored: it is neither a file nor a directory'; }
 declare -A result
 failed=0
 
@@ -53,13 +56,13 @@ for v in $versions; do
     fi
     say "Python $v: make venv in a fresh clone ($dir/src)"
     make --no-print-directory -C "$dir/src" venv PYTHON="$py" 2>&1 | tee "$dir/setup.log" |
-        sed -u "s/^/    [$v] /"
+        quiet | sed -u "s/^/    [$v] /"
     rc=${PIPESTATUS[0]}
     setup=$((SECONDS - t0))
     got=$("$dir/src/.venv/bin/python" -c 'import sys; print("%d.%d" % sys.version_info[:2])' \
           2>/dev/null)
     if [ "$rc" != 0 ]; then
-        tail -n 15 "$dir/setup.log" | sed "s/^/    [$v] /"
+        quiet <"$dir/setup.log" | tail -n 15 | sed "s/^/    [$v] /"
         result[$v]="FAILED (make venv exited $rc after ${setup} s; log: $dir/setup.log)"
         failed=1
         continue
