@@ -6,8 +6,9 @@
 # `pip install -r requirements.lock` installs the set resolved for the Python it runs on.
 #
 # Pins already in requirements.lock are kept for a version whenever all of them still resolve
-# there (adding a dependency then moves nothing else); otherwise that version is resolved afresh
-# and the script says so. --upgrade resolves every version afresh (the newest releases).
+# there (adding a dependency then moves nothing else), but for the packages requirements.in
+# gives a version itself; otherwise that version is resolved afresh and the script says so.
+# --upgrade resolves every version afresh (the newest releases).
 #
 # Usage: bench/lock_deps.sh [--upgrade]     (needs each interpreter, e.g. under pyenv)
 set -euo pipefail
@@ -31,6 +32,19 @@ resolve() {  # resolve PYTHON REPORT [pip args...]
         --report "$report" -r requirements.in "$@"
 }
 
+# The current pins as constraints, less those of packages requirements.in gives a version.
+if [ -f requirements.lock ]; then
+    python3 - >"$work/keep.txt" <<'PY'
+import re
+norm = lambda name: re.sub(r'[-_.]+', '-', name).lower()
+spec = re.compile(r'^\s*([A-Za-z0-9][A-Za-z0-9._-]*)\s*(\[[^]]*\])?\s*[<>=!~]')
+given = {norm(m.group(1)) for m in map(spec.match, open('requirements.in')) if m}
+for line in open('requirements.lock'):
+    if line.strip() and not line.startswith('#') and norm(re.split('[=; ]', line)[0]) not in given:
+        print(line, end='')
+PY
+fi
+
 for v in $PYTHON_VERSIONS; do
     if ! py=$(find_python "$v"); then
         echo "lock_deps: no Python $v on this machine (PATH, pyenv); each version README names" \
@@ -39,7 +53,7 @@ for v in $PYTHON_VERSIONS; do
     fi
     echo "[lock] Python $v ($py): resolving" >&2
     if [ "$upgrade" = 0 ] && [ -f requirements.lock ] &&
-        resolve "$py" "$work/$v.json" -c requirements.lock 2>"$work/$v.err"; then
+        resolve "$py" "$work/$v.json" -c "$work/keep.txt" 2>"$work/$v.err"; then
         echo "[lock] Python $v: the current pins hold" >&2
     else
         if [ "$upgrade" = 0 ]; then
