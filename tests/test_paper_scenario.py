@@ -3,7 +3,7 @@ The paper's scenario on the point-mass follower, as a ROS 2 node graph, lockstep
 
 One ``aff-sitl demo`` run (the three guidance modes, 200 s each) is made per session;
 every assertion reads the recorded bags or the summaries computed from them. Acceptance
-numbers: paper-notes 6.3 (Figs. 9-11) and the node-graph issue.
+numbers: docs/paper-notes.md §6.3 (Figs. 9-11) and the node-graph issue.
 """
 
 import json
@@ -19,7 +19,8 @@ from aff_bringup.graph import recorded_topics
 
 from conftest import DEMO_MODES as MODES, processes_of, run_demo
 
-pytestmark = pytest.mark.timeout(3600)  # the module fixture runs three 200 s scenarios
+# The module fixture runs three 200 s scenarios.
+pytestmark = [pytest.mark.graph, pytest.mark.timeout(3600)]
 
 
 @pytest.fixture(scope='module')
@@ -69,7 +70,7 @@ def test_every_process_exited_cleanly_and_none_is_left(demo):
 
 
 def test_bags_are_read_by_independent_readers(demo):
-    """rosbags (with metadata.yaml) and mcap_ros2 decode every recorded topic."""
+    """Both rosbags (with metadata.yaml) and mcap_ros2 decode every recorded topic."""
     bag_dir = os.path.join(demo[0], 'adaptive')
     typestore = get_typestore(Stores.ROS2_JAZZY)
     with Reader(bag_dir) as reader:

@@ -5,13 +5,14 @@ import math
 import numpy as np
 import pytest
 
-from aff_autopilot.jk_autopilot import (CHANNELS, JkAutopilot, JkParams, JkPlantModel, NavState,
+from aff_autopilot.jk_autopilot import (CHANNELS, JkAutopilot, JkParams, JkPlantModel,
                                         TrajectoryCommand)
 from aff_autopilot.reference_model import (AttitudeReferenceModel, quat_error, quat_integrate,
                                            TranslationalReferenceModel)
 from aff_common.config import ConfigError
-from aff_common.frames import quat_from_euler, quat_to_dcm
-from aff_sim.helicopter import HelicopterModel, inversion_model, load_params, trim
+from aff_common.frames import quat_from_euler
+from aff_sim.helicopter import (HelicopterModel, inversion_model, load_params, POS, trim,
+                                 vehicle_state)
 
 
 @pytest.fixture(scope='module')
@@ -30,11 +31,7 @@ def plant(model):
 
 
 def hover_nav(tr, **changes):
-    x = tr.state
-    parts = dict(position_ned=x[0:3], velocity_ned=quat_to_dcm(x[6:10]) @ x[3:6],
-                 quaternion=x[6:10], rates_frd=x[10:13])
-    parts.update(changes)
-    return NavState(**parts)
+    return vehicle_state(tr.state).replace(**changes)
 
 
 # ------------------------------------------------------------------ reference models
@@ -96,7 +93,7 @@ def test_inversion_comes_from_the_plant_linearisation(model, hover, plant):
     np.testing.assert_allclose(plant.b_hat, inv.b_hat)
     assert plant.z_dc == inv.z_dc
     np.testing.assert_allclose(plant.trim_controls, hover.controls)
-    # paper-notes §4.5 table (revised §5.7 set): A_hat, B_hat, Z_dc.
+    # docs/paper-notes.md §4.5 table (revised §5.7 set): A_hat, B_hat, Z_dc.
     np.testing.assert_allclose(np.diag(plant.a_hat), [-32.0, -16.0, -0.5], rtol=0.05)
     np.testing.assert_allclose(np.abs(np.diag(plant.b_hat)), [22.0, 11.0, 45.0], rtol=0.05)
     assert plant.z_dc == pytest.approx(-89.0, rel=0.05)
@@ -133,7 +130,7 @@ def test_plant_model_rejects_bad_data(plant, changes, words):
 def test_hover_hold_at_trim_commands_trim_with_zero_hedges(plant, hover):
     ap = JkAutopilot(JkParams(), plant)
     nav = hover_nav(hover)
-    u = ap.step(0.0, 0.01, TrajectoryCommand(hover.state[0:3], (0, 0, 0)), nav)
+    u = ap.step(0.0, 0.01, TrajectoryCommand(hover.state[POS], (0, 0, 0)), nav)
     np.testing.assert_allclose(u, hover.controls, atol=1e-6)
     s = ap.signals
     np.testing.assert_allclose(s['a_h'], 0.0, atol=1e-6)

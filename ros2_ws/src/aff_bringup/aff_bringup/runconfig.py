@@ -14,14 +14,11 @@ import os
 import yaml
 
 from aff_autopilot.jk_autopilot import PAPER_LOOP as JK_PAPER_LOOP
+from aff_common.choices import GUIDANCE_MODES, PLANT_FIDELITIES, TIME_MODES
 from aff_common.config import check_choice, ConfigError
 from aff_common.ros.simnode import period_ns
 
 from . import graph
-
-TIME_MODES = ('lockstep', 'realtime')
-PLANTS = ('point_mass', 'helicopter')
-GUIDANCE_MODES = ('adaptive', 'proportional', 'acceleration')
 
 
 def _schemas():
@@ -54,7 +51,9 @@ def load_parameter_file(path):
     """
     Read a ROS 2 parameter file of overrides; return ``{node: {param: value}}``.
 
-    Raises ConfigError for a missing or unreadable file, an unknown node name, or a node
+    A node is keyed by its name (``guidance``) or by its full name in the graph
+    (``/follower/guidance``, as in the run's own ``params/`` files). Raises ConfigError for
+    a missing or unreadable file, an unknown node name, a node given twice, or a node
     entry without ``ros__parameters``.
     """
     if not os.path.isfile(path):
@@ -66,10 +65,14 @@ def load_parameter_file(path):
         raise ConfigError(f'--config {path}: not a readable YAML file ({exc})') from None
     if not isinstance(content, dict):
         raise ConfigError(f'--config {path}: expected a mapping of node names')
+    full_names = {n.fqn.lstrip('/'): n.name for n in graph.NODES}
     overrides = {}
-    for node, entry in content.items():
-        node = str(node).lstrip('/')
+    for key, entry in content.items():
+        node = str(key).lstrip('/')
+        node = full_names.get(node, node)
         check_choice('--config', 'node name', node, graph.NODE_NAMES)
+        if node in overrides:
+            raise ConfigError(f'--config {path}: {key}: {node} is given twice')
         if not isinstance(entry, dict) or not isinstance(entry.get('ros__parameters'), dict):
             raise ConfigError(f'--config {path}: {node}: expected "ros__parameters:" mapping')
         if set(entry) != {'ros__parameters'}:
@@ -101,10 +104,6 @@ class RunConfig:
         self.seed = seed
         self.duration = params['plant'].get('duration', 200.0)
 
-    def parameter_file(self, node):
-        """Return the ROS 2 parameter-file mapping of ``node``."""
-        return {node: {'ros__parameters': self.params[node]}}
-
 
 def resolve(config_file=None, scenario=None, plant=None, guidance=None, time_mode='lockstep',
             duration=None, seed=0, realtime_factor=None):
@@ -117,7 +116,8 @@ def resolve(config_file=None, scenario=None, plant=None, guidance=None, time_mod
     if scenario is not None:
         params['leader']['scenario'] = scenario
     if plant is not None:
-        params['plant']['fidelity'] = check_choice('--plant', 'value', plant, PLANTS)
+        params['plant']['fidelity'] = check_choice('--plant', 'value', plant,
+                                                          PLANT_FIDELITIES)
     if guidance is not None:
         params['guidance']['mode'] = check_choice('--guidance', 'value', guidance,
                                                   GUIDANCE_MODES)

@@ -1,6 +1,7 @@
 """
-The guidance node in-process, with its own rclpy context and domain: lockstep behaviour,
-the command equals the core law's, and NaN inputs are rejected and counted.
+The guidance node in-process, with its own rclpy context and domain.
+
+Lockstep behaviour, the command equals the core law's, and NaN inputs are rejected and counted.
 """
 
 import math
@@ -16,8 +17,9 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from aff_common.frames import quat_from_euler
 from aff_common.ros.conversions import (command_from_trajectory, odometry_from_state,
-                                        point_from_relative_position, VehicleState)
+                                        point_from_relative_position)
 from aff_common.ros.qos import DATA_QOS
+from aff_common.state import VehicleState
 from aff_guidance.guidance import make_guidance
 from aff_guidance.guidance_node import GuidanceNode
 from aff_guidance.interface import GuidanceMeasurement
@@ -34,7 +36,7 @@ class Harness:
         self.lease = DomainLease()
         self.context = rclpy.context.Context()
         rclpy.init(context=self.context, domain_id=self.lease.domain_id)
-        self.node = GuidanceNode(context=self.context)
+        self.node = GuidanceNode(context=self.context, namespace='/follower')
         self.peer = rclpy.create_node('guidance_test_peer', context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)

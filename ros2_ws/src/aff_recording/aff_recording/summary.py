@@ -21,7 +21,7 @@ from . import bag
 NN_WINDOW_S = (40.0, 140.0)
 """Window of the NN-vs-leader-LOS-velocity comparison (paper Fig. 11)."""
 SETTLE_S = 30.0
-"""Range-tracking metrics start after the initial transient (paper-notes 6.3)."""
+"""Range-tracking metrics start after the initial transient (docs/paper-notes.md §6.3)."""
 FINAL_WINDOW_S = 20.0
 """The last seconds of the run (in paper_box, the leader is at rest then)."""
 TURN_TAIL_S = 5.0
@@ -29,7 +29,7 @@ TURN_TAIL_S = 5.0
 ATTITUDE_AFTER_S = 15.0
 """Bank and pitch limits apply after the initial transient (paper §V: the large initial offset)."""
 TURN_ENTRY_S = 5.0
-"""The heading may lag lambda_A for this long after a turn starts (paper-notes 6.3)."""
+"""The heading may lag lambda_A for this long after a turn starts (docs/paper-notes.md §6.3)."""
 
 
 def _euler(msg):
@@ -172,8 +172,14 @@ def summarize(bag_dir, run_result=None):
     }
     if run_result:
         wall = run_result.get('wall_time') or 0.0
+        plant = run_result.get('counters', {}).get('plant') or {}
+        # The loop's own figure: from the start to the last step, without the plant's final
+        # wait for delivery (which a short run would otherwise count against the loop).
+        loop_wall = plant.get('loop_wall_s') or wall
         report['wall_time_s'] = wall
-        report['real_time_factor'] = report['duration_s'] / wall if wall > 0 else None
+        report['loop_wall_time_s'] = loop_wall
+        report['drain_s'] = plant.get('drain_s')
+        report['real_time_factor'] = report['duration_s'] / loop_wall if loop_wall > 0 else None
         report['domain_id'] = run_result.get('domain_id')
         report['exit_codes'] = run_result.get('exit_codes', {})
         report['rejected_inputs'] = {
@@ -221,8 +227,10 @@ def format_table(report, label):
         f'({report["final_range_m"]:.2f} m)',
     ]
     if report.get('real_time_factor'):
+        drain = (f', then {report["drain_s"]:.1f} s delivery wait'
+                 if report.get('drain_s') is not None else '')
         lines.append(f'real-time factor achieved          {report["real_time_factor"]:7.1f}x '
-                     f'({report["wall_time_s"]:.1f} s wall)')
+                     f'({report["loop_wall_time_s"]:.1f} s wall for the loop{drain})')
     return '\n'.join(lines)
 
 

@@ -1,11 +1,12 @@
 """
 Scripted ground-vehicle leader: scenarios and their exact trajectory (ROS-free).
 
-The leader is the kinematic unicycle of paper-notes §5.8 (dx/dt = V cos psi, dy/dt = V sin psi)
-driven by a list of segments whose speed and turn rate are piecewise constant or linear. Every
-segment has a closed-form solution (polynomials for straight and accelerate, a circular arc for a
-constant-speed turn), so :meth:`LeaderTrajectory.state` is exact and does not depend on how often
-or in what order it is called.
+The leader is the kinematic unicycle of docs/paper-notes.md §5.8
+(dx/dt = V cos psi, dy/dt = V sin psi) driven by a list of segments whose speed and turn rate
+are piecewise constant or linear. Every segment has a closed-form solution (polynomials for
+straight and accelerate, a circular arc for a constant-speed turn), so
+:meth:`LeaderTrajectory.state` is exact and does not depend on how often or in what order it is
+called.
 
 Frames and units: world NED (x North, y East, z Down) [m], speeds [m/s], headings
 [rad, from North, clockwise]; a positive turn rate turns right (clockwise seen from above).
@@ -98,7 +99,7 @@ class Scenario:
         if isinstance(config, dict):
             check_keys(section, config, ('segments', 'description'))
             if 'segments' not in config:
-                raise ConfigError(f'{section}: missing key \'segments\' (a list of segments)')
+                raise ConfigError(f"{section}: missing key 'segments' (a list of segments)")
             config = config['segments']
         if not isinstance(config, (list, tuple)) or not config:
             raise ConfigError(f'{section}.segments: expected a non-empty list, got {config!r}')
@@ -107,7 +108,7 @@ class Scenario:
         for i, item in enumerate(config):
             where = f'{section}.segments[{i}]'
             if not isinstance(item, dict):
-                raise ConfigError(f'{where}: expected a mapping with a \'kind\', got {item!r}')
+                raise ConfigError(f"{where}: expected a mapping with a 'kind', got {item!r}")
             if 'kind' not in item:
                 raise ConfigError(f'{where}: missing key \'kind\' (one of: {", ".join(KINDS)})')
             kind = check_choice(where, 'kind', item['kind'], KINDS)
@@ -130,7 +131,7 @@ class Scenario:
                 given = [key for key in _RATE_KEYS if key in item]
                 if len(given) != 1:
                     raise ConfigError(
-                        f'{where} (turn): give exactly one of \'rate\' [rad/s] or '
+                        f"{where} (turn): give exactly one of 'rate' [rad/s] or "
                         f'\'rate_deg_s\' [deg/s], got {given or "neither"}')
                 rate = check_number(where, given[0], item[given[0]])
                 if given[0] == 'rate_deg_s':
@@ -152,7 +153,7 @@ class Scenario:
 
 def paper_box():
     """
-    Return the paper's box scenario (paper-notes §6.1).
+    Return the paper's box scenario (docs/paper-notes.md §6.1).
 
     Rest 0-5 s, accelerate at 2 ft/s^2 to 30 ft/s (5-20 s), then straight 20 s / right turn 90 deg
     in 9 s (10 deg/s), three times, a last straight 107-127 s, decelerate at 2 ft/s^2 (127-142 s)
@@ -202,7 +203,7 @@ def load_scenario(name_or_path):
     except (OSError, yaml.YAMLError) as exc:
         raise ConfigError(f'scenario: cannot read {path}: {exc}') from None
     if not isinstance(content, dict):
-        raise ConfigError(f'scenario {path}: expected a mapping with a \'segments:\' list')
+        raise ConfigError(f"scenario {path}: expected a mapping with a 'segments:' list")
     return Scenario.from_config(content, section=f'scenario {path}')
 
 

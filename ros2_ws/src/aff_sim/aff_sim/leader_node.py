@@ -1,5 +1,7 @@
 """
-The leader node: the scripted ground vehicle's truth on ``/leader/odom``.
+The leader node: the scripted ground vehicle's truth on ``odom``.
+
+The graph starts it in ``/leader``, so it publishes ``/leader/odom``.
 
 Ticks on ``/clock`` at its own rate (default 50 Hz) and publishes the exact
 closed-form state of :class:`aff_sim.leader.LeaderTrajectory` (map ENU, twist in the
@@ -16,9 +18,10 @@ from rosgraph_msgs.msg import Clock
 
 from aff_common.config import check_number
 from aff_common.frames import quat_from_euler
-from aff_common.ros.conversions import VehicleState, odometry_from_state, stamp_to_ns
+from aff_common.ros.conversions import odometry_from_state, stamp_to_ns
 from aff_common.ros.simnode import NS_PER_S, SimNode, run_node
 from aff_common.schema import NodeSchema
+from aff_common.state import VehicleState
 
 from .leader import LeaderTrajectory, load_scenario, SCENARIOS
 
@@ -49,7 +52,7 @@ class LeaderNode(SimNode):
     def __init__(self, **kwargs):
         super().__init__('leader', 50.0, **kwargs)
         self.trajectory = build(self.declare_schema(SCHEMA))
-        self._pub = self.add_output('/leader/odom', Odometry)
+        self._pub = self.add_output('odom', Odometry)
         self.add_input('/clock', Clock, lambda m: True, 'same',
                        stamp_of=lambda m: stamp_to_ns(m.clock))
         self.start_schedule()

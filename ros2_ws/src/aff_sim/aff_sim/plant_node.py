@@ -7,6 +7,8 @@ Two fidelity levels behind the same topics (:mod:`aff_sim.plant_backends`):
 
 Topics
 ------
+Relative names but ``/clock`` and ``/sim/*`` (global); shown as in the graph, which starts
+the node in ``/follower``.
 out ``/clock`` (rosgraph_msgs/Clock), ``/follower/odom`` (nav_msgs/Odometry, map ENU,
 twist in ``follower/base_link`` FLU), ``/follower/rotor_state`` (helicopter only,
 sensor_msgs/JointState: flapping, servo positions, thrust, torque, power, command
@@ -26,6 +28,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
+from aff_common.choices import PLANT_FIDELITIES
 from aff_common.config import check_choice, check_number, ConfigError
 from aff_common.ros.conversions import (channels_from_joint_state, joint_state_from_channels,
                                         ns_to_stamp, odometry_from_state)
@@ -38,7 +41,7 @@ from .helicopter.model import DivergenceError
 from .plant_backends import HelicopterBackend, PointMassBackend
 from .point_mass import PointMassParams, PointMassPlant
 
-FIDELITIES = ('point_mass', 'helicopter')
+FIDELITIES = PLANT_FIDELITIES
 
 
 SCHEMA = NodeSchema('plant', {
@@ -113,11 +116,11 @@ class PlantNode(SimNode):
         self._t_ns = 0
 
         self._clock_pub = self.add_output('/clock', Clock)
-        self._odom_pub = self.add_output('/follower/odom', Odometry)
-        self._rotor_pub = (self.add_output('/follower/rotor_state', JointState)
+        self._odom_pub = self.add_output('odom', Odometry)
+        self._rotor_pub = (self.add_output('rotor_state', JointState)
                            if cfg.fidelity == 'helicopter' else None)
         self._status_pub = self.create_publisher(String, '/sim/status', LATCHED_QOS)
-        self.add_input('/follower/actuators', JointState,
+        self.add_input('actuators', JointState,
                        lambda m: channels_from_joint_state(m, self.backend.channels))
         self.create_subscription(String, '/sim/start', self._on_start, LATCHED_QOS)
         self.start_schedule()
@@ -132,6 +135,7 @@ class PlantNode(SimNode):
         if self._started:
             return
         self._started = True
+        self._loop_start = time.monotonic()
         self.get_logger().info(f'start: {self.fidelity}, {self.time_mode}, {self.duration} s')
         self._publish_state(0)
         if self.time_mode == 'realtime':
@@ -143,11 +147,12 @@ class PlantNode(SimNode):
     def _publish_state(self, t_ns):
         self._t_ns = t_ns
         state = self.backend.vehicle_state()
+        # What the loop waits for first (odometry, the leader's clock), the rotor state last.
         self._odom_pub.publish(odometry_from_state(t_ns, 'follower/base_link', state))
+        self._clock_pub.publish(Clock(clock=ns_to_stamp(t_ns)))
         if self._rotor_pub is not None:
             self._rotor_pub.publish(joint_state_from_channels(
                 t_ns, self.backend.rotor_state(), 'follower/base_link'))
-        self._clock_pub.publish(Clock(clock=ns_to_stamp(t_ns)))
         if t_ns % NS_PER_S == 0:  # progress for the orchestrator, once per sim second
             self._status_pub.publish(String(data=f'running {t_ns / NS_PER_S:.0f}'))
 
@@ -168,7 +173,7 @@ class PlantNode(SimNode):
 
     def on_tick(self, t_ns, inputs):
         """Lockstep: the actuator command of tick t arrived; integrate to t + dt."""
-        return self._advance(t_ns, inputs['/follower/actuators'])
+        return self._advance(t_ns, inputs['actuators'])
 
     def _on_wall_timer(self):
         if self._finished:
@@ -182,11 +187,22 @@ class PlantNode(SimNode):
     def _finish(self):
         if not self._finished:
             self._finished = True
+            drain_start = time.monotonic()
+            self._loop_wall_s = drain_start - self._loop_start
             # Everything of ours acknowledged first, so 'finished' means all was delivered.
             for pub in (self._clock_pub, self._odom_pub):
                 pub.wait_for_all_acked(Duration(seconds=5.0))
+            self._drain_s = time.monotonic() - drain_start
             self._status_pub.publish(String(data=f'finished {self._t_ns / NS_PER_S:.3f}'))
             self.get_logger().info(f'finished at t = {self._t_ns / NS_PER_S:.2f} s')
+
+
+    def report_counters(self, **extra):
+        """Add the loop's own wall time and the final delivery wait to the counters [s]."""
+        super().report_counters(loop_wall_s=self._loop_wall_s, drain_s=self._drain_s, **extra)
+
+    _loop_wall_s = None
+    _drain_s = None
 
 
 def main(args=None):
