@@ -11,12 +11,15 @@ what it publishes alone, and no endpoint of one namespace may be matched to the 
 import os
 import time
 
+import pytest
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import String
 
 from aff_bringup import graph, orchestrator, runconfig
 from aff_common.ros.qos import DATA_QOS, LATCHED_QOS
 from aff_recording import bag
+
+pytestmark = pytest.mark.graph  # starts three graphs
 
 DURATION = 2.0  # [s] of sim time
 SECOND = '/follower_2'
