@@ -11,11 +11,16 @@ import os
 
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
+import numpy as np
 import pytest
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import get_typestore, Stores
 
 from aff_bringup.graph import recorded_topics
+from aff_bringup.loop import fly_formation
+from aff_common.ros.conversions import state_from_odometry
+from aff_guidance.params import GuidanceParams
+from aff_recording.bag import read_messages
 
 from conftest import DEMO_MODES as MODES, processes_of, run_demo
 
@@ -93,3 +98,14 @@ def test_bags_are_read_by_independent_readers(demo):
     assert decoded['/follower/guidance/command'].joint_names == ['follower']
     assert json.loads(metadata['config']['guidance'])['mode'] == 'adaptive'
     assert metadata['aff_sitl']['seed'] == '0'
+
+
+@pytest.mark.parametrize('mode', ['adaptive', 'acceleration'])
+def test_the_in_process_loop_flies_exactly_what_the_graph_recorded(demo, mode):
+    """aff_bringup.loop runs the graph's own schedule: the same follower truth, to the bit."""
+    recorded = np.array([
+        state_from_odometry(msg).position_ned for _, _, msg in
+        read_messages(os.path.join(demo[0], mode), ['/follower/odom'])])
+    flown = fly_formation('point_mass', 200.0, guidance=GuidanceParams(mode=mode))
+    assert len(recorded) == len(flown.t) + 1  # the bag also holds the state at t = 200 s
+    assert np.array_equal(recorded[:-1], flown.follower_position)
