@@ -228,7 +228,7 @@ def format_table(report, label):
     ]
     if report.get('real_time_factor'):
         drain = (f', then {report["drain_s"]:.1f} s delivery wait'
-                 if report.get('drain_s') is not None else '')
+                 if (report.get('drain_s') or 0.0) >= 0.05 else '')
         lines.append(f'real-time factor achieved          {report["real_time_factor"]:7.1f}x '
                      f'({report["loop_wall_time_s"]:.1f} s wall for the loop{drain})')
     return '\n'.join(lines)

@@ -189,13 +189,15 @@ class PlantNode(SimNode):
             self._finished = True
             drain_start = time.monotonic()
             self._loop_wall_s = drain_start - self._loop_start
-            # Everything of ours acknowledged first, so 'finished' means all was delivered.
-            for pub in (self._clock_pub, self._odom_pub):
-                pub.wait_for_all_acked(Duration(seconds=5.0))
+            if self.time_mode == 'realtime':
+                # Everything of ours acknowledged first, so 'finished' means all was delivered.
+                # Lockstep needs no wait (up to a DDS heartbeat period, ~3 s): the recorder
+                # waits for the last tick of every stamped topic after 'finished <t>'.
+                for pub in (self._clock_pub, self._odom_pub):
+                    pub.wait_for_all_acked(Duration(seconds=5.0))
             self._drain_s = time.monotonic() - drain_start
             self._status_pub.publish(String(data=f'finished {self._t_ns / NS_PER_S:.3f}'))
             self.get_logger().info(f'finished at t = {self._t_ns / NS_PER_S:.2f} s')
-
 
     def report_counters(self, **extra):
         """Add the loop's own wall time and the final delivery wait to the counters [s]."""
