@@ -101,11 +101,19 @@ def test_bags_are_read_by_independent_readers(demo):
 
 
 @pytest.mark.parametrize('mode', ['adaptive', 'acceleration'])
-def test_the_in_process_loop_flies_exactly_what_the_graph_recorded(demo, mode):
-    """aff_bringup.loop runs the graph's own schedule: the same follower truth, to the bit."""
+def test_the_in_process_loop_flies_what_the_graph_recorded(demo, mode):
+    """
+    aff_bringup.loop runs the graph's own schedule: the same follower truth.
+
+    To the bit until the leader's first turn (t = 40 s). From there the graph's nodes see the
+    velocity through the wire's body-frame twist and the heading through its quaternion, which
+    round in the last digit once the heading is not 0; the loop passes the states as they are.
+    """
     recorded = np.array([
         state_from_odometry(msg).position_ned for _, _, msg in
         read_messages(os.path.join(demo[0], mode), ['/follower/odom'])])
     flown = fly_formation('point_mass', 200.0, guidance=GuidanceParams(mode=mode))
     assert len(recorded) == len(flown.t) + 1  # the bag also holds the state at t = 200 s
-    assert np.array_equal(recorded[:-1], flown.follower_position)
+    straight = flown.t < 40.0
+    assert np.array_equal(recorded[:-1][straight], flown.follower_position[straight])
+    assert np.abs(recorded[:-1] - flown.follower_position).max() < 1e-9  # [m]
