@@ -25,6 +25,8 @@ Conventions
   The sign convention of ``r`` is the caller's business (see the guidance law's Eq. 12 note).
 """
 
+import math
+
 import numpy as np
 from scipy.linalg import solve_continuous_lyapunov
 from scipy.special import expit
@@ -33,6 +35,12 @@ from scipy.special import expit
 def with_bias(x):
     """Return ``[1, x...]`` (the b1 bias prepended), as a float array."""
     return np.concatenate(([1.0], np.asarray(x, dtype=float).ravel()))
+
+
+def _frobenius(m):
+    """Return the Frobenius norm of ``m`` (np.linalg.norm's sum of squares, minus its checks)."""
+    flat = m.ravel()
+    return math.sqrt(flat @ flat)
 
 
 def lyapunov_p(a, q):
@@ -136,10 +144,15 @@ class ShlNetwork:
         mu = np.asarray(mu, dtype=float)
         r = np.atleast_1d(np.asarray(r, dtype=float))
         z = self.V.T @ mu
-        sb = self.sigma_bar(z)
-        sp = self.sigma_prime(z)
-        w_dot = -self.gamma_w * (np.outer(sb - sp @ z, r) + damping_w * self.W)
-        v_dot = -self.gamma_v * (np.outer(mu, r @ self.W.T @ sp) + damping_v * self.V)
+        s = expit(self.a * z)
+        # sigma' is diag(a s (1 - s)) under a zero row, so its products are elementwise (the
+        # same values as the matrix products, whose other terms are exact zeros; for speed).
+        d = self.a * s * (1.0 - s)
+        sb = np.concatenate(([1.0], s))
+        sb[1:] -= d * z                              # sigma_bar - sigma' V^T mu
+        rw = r @ self.W.T                            # r^T W^T, (n_h + 1,)
+        w_dot = -self.gamma_w * (sb[:, None] * r + damping_w * self.W)
+        v_dot = -self.gamma_v * (mu[:, None] * (rw[1:] * d) + damping_v * self.V)
         self.W = self._bound(self.W + dt * w_dot, self.w_norm_max)
         self.V = self._bound(self.V + dt * v_dot, self.v_norm_max)
 
@@ -147,15 +160,15 @@ class ShlNetwork:
     def _bound(m, limit):
         if limit is None:
             return m
-        n = np.linalg.norm(m)
+        n = _frobenius(m)
         return m * (limit / n) if n > limit else m
 
     @property
     def w_norm(self):
         """Frobenius norm of ``W``."""
-        return float(np.linalg.norm(self.W))
+        return _frobenius(self.W)
 
     @property
     def v_norm(self):
         """Frobenius norm of ``V``."""
-        return float(np.linalg.norm(self.V))
+        return _frobenius(self.V)
