@@ -14,6 +14,8 @@ Conventions
   ``heading_ned = pi/2 - yaw_enu``.
 """
 
+import math
+
 import numpy as np
 
 # The ENU <-> NED (and FLU <-> FRD) swap is its own inverse.
@@ -37,10 +39,20 @@ def flu_to_frd(v):
 frd_to_flu = flu_to_frd
 
 
+def _floats(v):
+    """
+    Return a 1-D array's elements as Python floats (anything else unchanged).
+
+    Arithmetic on Python floats is the same IEEE arithmetic as on numpy scalars, several times
+    faster: the scalar formulas below give the same bits either way.
+    """
+    return v.tolist() if isinstance(v, np.ndarray) and v.ndim == 1 else v
+
+
 def quat_multiply(q1, q2):
     """Return the Hamilton product ``q1 * q2`` of two ``[w, x, y, z]`` quaternions."""
-    w1, x1, y1, z1 = q1
-    w2, x2, y2, z2 = q2
+    w1, x1, y1, z1 = _floats(q1)
+    w2, x2, y2, z2 = _floats(q2)
     return np.array([
         w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
         w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
@@ -66,7 +78,7 @@ def quat_to_dcm(q):
         Unit quaternion ``[w, x, y, z]``, body -> world.
 
     """
-    w, x, y, z = q
+    w, x, y, z = _floats(q)
     return np.array([
         [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
         [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
@@ -76,9 +88,14 @@ def quat_to_dcm(q):
 
 def quat_from_euler(roll, pitch, yaw):
     """Return the ``[w, x, y, z]`` quaternion of ZYX Euler angles [rad]."""
-    cr, sr = np.cos(roll / 2), np.sin(roll / 2)
-    cp, sp = np.cos(pitch / 2), np.sin(pitch / 2)
-    cy, sy = np.cos(yaw / 2), np.sin(yaw / 2)
+    if isinstance(roll, float) and isinstance(pitch, float) and isinstance(yaw, float):
+        # Scalars: math's cos and sin (the same values as numpy's for float64, faster).
+        cos, sin = math.cos, math.sin
+    else:
+        cos, sin = np.cos, np.sin
+    cr, sr = cos(roll / 2), sin(roll / 2)
+    cp, sp = cos(pitch / 2), sin(pitch / 2)
+    cy, sy = cos(yaw / 2), sin(yaw / 2)
     return np.array([
         cr * cp * cy + sr * sp * sy,
         sr * cp * cy - cr * sp * sy,
@@ -89,9 +106,11 @@ def quat_from_euler(roll, pitch, yaw):
 
 def quat_to_euler(q):
     """Return ZYX Euler angles ``(roll, pitch, yaw)`` [rad] of a unit quaternion."""
-    w, x, y, z = q
+    w, x, y, z = _floats(q)
     roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
+    # numpy's arctan2 and arcsin are kept: math's differ in the last bit for some arguments.
+    s = 2 * (w * y - z * x)
+    pitch = np.arcsin(min(max(s, -1.0), 1.0) if isinstance(s, float) else np.clip(s, -1.0, 1.0))
     yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
     return roll, pitch, yaw
 
