@@ -64,7 +64,8 @@ def quat_multiply(q1, q2):
 def quat_normalize(q):
     """Return ``q`` scaled to unit norm, with a non-negative scalar part."""
     q = np.asarray(q, dtype=float)
-    q = q / np.linalg.norm(q)
+    flat = q.ravel()
+    q = q / math.sqrt(flat @ flat)    # np.linalg.norm's own sum of squares, minus its checks
     return -q if q[0] < 0.0 else q
 
 
@@ -136,6 +137,9 @@ def yaw_enu_to_heading(yaw_enu):
 
 def wrap_angle(a):
     """Wrap an angle (or an array of them) to [-pi, pi) [rad]."""
+    if isinstance(a, float):
+        # A scalar: Python's float % is numpy's (fmod, then the divisor's sign), faster.
+        return (a + np.pi) % (2 * np.pi) - np.pi
     return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
 
 
