@@ -50,6 +50,7 @@ Wind-up guard (docs/paper-notes.md §4.8): the position command is slid towards 
 Units: SI, NED world, FRD body, quaternions [w, x, y, z] body -> NED.
 """
 
+import bisect
 import dataclasses
 import math
 import typing
@@ -280,6 +281,9 @@ class JkPlantModel:
         for name, value in (('schedule_speed', speed), ('schedule_controls', controls),
                             ('schedule_roll', roll), ('schedule_pitch', pitch)):
             object.__setattr__(self, name, value)
+        # The schedule as Python floats for trim_at (bisect, scalar interpolation; same values).
+        for name, value in (('_speeds', speed), ('_rolls', roll), ('_pitches', pitch)):
+            object.__setattr__(self, name, value.tolist())
 
     def trim_at(self, speed):
         """
@@ -287,16 +291,17 @@ class JkPlantModel:
 
         Clamped to the schedule's range (hover for backward flight).
         """
-        s = self.schedule_speed
-        if s.size == 1:
+        s = self._speeds
+        if len(s) == 1:
             return self.trim_controls, self.trim_roll, self.trim_pitch
         speed = min(max(speed, 0.0), s[-1])
-        k = min(int(np.searchsorted(s, speed, side='right')) - 1, s.size - 2)
+        k = min(bisect.bisect_right(s, speed) - 1, len(s) - 2)
         f = (speed - s[k]) / (s[k + 1] - s[k])
         c = self.schedule_controls
+        roll, pitch = self._rolls, self._pitches
         return ((1.0 - f) * c[k] + f * c[k + 1],
-                (1.0 - f) * self.schedule_roll[k] + f * self.schedule_roll[k + 1],
-                (1.0 - f) * self.schedule_pitch[k] + f * self.schedule_pitch[k + 1])
+                (1.0 - f) * roll[k] + f * roll[k + 1],
+                (1.0 - f) * pitch[k] + f * pitch[k + 1])
 
     @classmethod
     def from_inversion(cls, inversion, actuators, trim_result):
@@ -375,10 +380,21 @@ class TrajectoryCommand:
 
 def _vector(name, value, n):
     v = np.asarray(value, dtype=float).reshape(-1)
-    # The sum is finite only if every element is (cheaper than np.all(np.isfinite(v))).
-    if v.shape[0] != n or not math.isfinite(float(v.sum())):
+    # The sum is finite only if every element is (a Python sum of the floats: the cheapest).
+    if v.shape[0] != n or not math.isfinite(sum(v.tolist())):
         raise ValueError(f'{name}: expected {n} finite numbers, got {v.tolist()!r}')
     return v
+
+
+def _diagonal_or_matrix(m):
+    """Return the diagonal of ``m`` if it is diagonal (apply with ``*``), else ``m`` (``@``)."""
+    d = np.diagonal(m).copy()
+    return d if np.array_equal(m, np.diag(d)) else m
+
+
+def _apply(m, v):
+    """Return ``m v`` for a matrix or a diagonal from :func:`_diagonal_or_matrix`."""
+    return m * v if m.ndim == 1 else m @ v
 
 
 def _second_order_p(kp, kd, q):
@@ -444,6 +460,12 @@ class JkAutopilot:
                                                     NN_HIDDEN),
                              NN_OUTPUTS, p.nn_gamma_w, p.nn_gamma_v, p.nn_w_max, p.nn_v_max)
         self._b_inv = np.linalg.inv(plant.b_hat)
+        # Diagonal inversion matrices (the hover linearisation's) act elementwise: the same
+        # values as the matrix products, whose other terms are exact zeros, for less time.
+        self._a_hat, self._b_hat, self._b_inv_m = (
+            _diagonal_or_matrix(m) for m in (plant.a_hat, plant.b_hat, self._b_inv))
+        self._g_vec = np.array([0.0, 0.0, G0])
+        self._pb0, self._pb1 = self._pb[:, 0].copy(), self._pb[:, 1].copy()
         self._decay = None
         self.initialised = False
         self.signals = {}
@@ -493,10 +515,12 @@ class JkAutopilot:
         """Advance the modelled servo positions over ``dt`` with command ``u``; return them."""
         plant = self.plant
         if self._decay is None or self._decay[0] != dt:
-            self._decay = (dt, 1.0 - math.exp(-dt / plant.time_constant))
-        move = (u - self.u_hat) * self._decay[1]
-        move = np.clip(move, -plant.rates * dt, plant.rates * dt)
-        self.u_hat = np.clip(self.u_hat + move, plant.lower, plant.upper)
+            self._decay = (dt, 1.0 - math.exp(-dt / plant.time_constant),
+                           -plant.rates * dt, plant.rates * dt)
+        _, decay, low, high = self._decay
+        # np.minimum(np.maximum()) is np.clip without its Python-level dispatch.
+        move = np.minimum(np.maximum((u - self.u_hat) * decay, low), high)
+        self.u_hat = np.minimum(np.maximum(self.u_hat + move, plant.lower), plant.upper)
         return self.u_hat
 
     def _nn_input(self, v_body, w, q):
@@ -550,7 +574,7 @@ class JkAutopilot:
         if not self.initialised:
             self.reset(nav_state)
         c_bn = quat_to_dcm(q)                 # body -> NED
-        g_vec = np.array([0.0, 0.0, G0])
+        g_vec = self._g_vec
 
         # NN (input built with the previous step's pseudo-controls).
         x_nn = self._nn_input(c_bn.T @ v, w, q)
@@ -570,7 +594,7 @@ class JkAutopilot:
         trim_u, trim_roll, trim_pitch = plant.trim_at(float(rm.velocity @ heading_axis))
         q_trim = quat_from_euler(trim_roll, trim_pitch, 0.0)
         # Thrust axis in body axes (down-pointing unit vector): level at the trim attitude.
-        thrust_axis = quat_to_dcm(q_trim).T @ np.array([0.0, 0.0, 1.0])
+        thrust_axis = quat_to_dcm(q_trim)[2]  # C^T [0, 0, 1], the last row
 
         # Outer loop: pseudo-control and force inversion (Eqs 16-20).
         a_crm = rm.accel(p_c, v_c, a_c)
@@ -598,22 +622,22 @@ class JkAutopilot:
 
         # Inner loop: pseudo-control and moment inversion (Eqs 21-22).
         arm = self.inner_rm
-        w_c = quat_to_dcm(q_des).T @ np.array([0.0, 0.0, psi_rate_c])
+        w_c = psi_rate_c * quat_to_dcm(q_des)[2]     # C^T [0, 0, psi_c']
         alpha_crm = arm.accel(q_des, w_c)
         e_q, e_w = quat_error(arm.quaternion, q), arm.rates - w
         alpha_pd = self.k_q * e_q + self.k_w * e_w
         alpha_des = alpha_crm + alpha_pd - alpha_ad
-        dm_des = trim_u[1:] + self._b_inv @ (alpha_des - plant.a_hat @ w)
+        dm_des = trim_u[1:] + _apply(self._b_inv_m, alpha_des - _apply(self._a_hat, w))
 
         # Limits, servo model and hedges (docs/paper-notes.md §4.6).
         u_des = np.concatenate(([col_des], dm_des))
-        u = np.clip(u_des, plant.lower, plant.upper)
+        u = np.minimum(np.maximum(u_des, plant.lower), plant.upper)
         u_hat = self._servo_model(u, dt)
         thrust_hat = G0 - plant.z_dc * (u_hat[0] - trim_u[0])
         a_hat = g_vec - thrust_hat * n_world
         if prm.hedge:
             a_h = a_des - a_hat
-            alpha_h = plant.b_hat @ (dm_des - u_hat[1:])
+            alpha_h = _apply(self._b_hat, dm_des - u_hat[1:])
         else:
             a_h = alpha_h = np.zeros(3)
 
@@ -622,7 +646,7 @@ class JkAutopilot:
             e_pos = np.concatenate((e_p, e_q))
             e_vel = np.concatenate((e_v, e_w))
             r = np.zeros(NN_OUTPUTS)
-            r[:6] = self._pb[:, 0] * e_pos + self._pb[:, 1] * e_vel
+            r[:6] = self._pb0 * e_pos + self._pb1 * e_vel
             damping = prm.nn_kappa * math.sqrt(float(e_pos @ e_pos + e_vel @ e_vel))
             self.nn.update(x_nn, r, dt, damping, damping)
 

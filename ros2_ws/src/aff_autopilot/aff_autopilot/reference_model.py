@@ -31,8 +31,9 @@ def quat_error(q1, q2):
     It is the rotation from attitude ``q2`` to attitude ``q1`` (both ``[w, x, y, z]``
     body -> NED), expressed in the body frame of ``q2``; the sign picks the short way round.
     """
-    w1, x1, y1, z1 = q1
-    w2, x2, y2, z2 = q2
+    # Python floats: the same arithmetic as on numpy scalars, faster.
+    w1, x1, y1, z1 = q1.tolist() if isinstance(q1, np.ndarray) else q1
+    w2, x2, y2, z2 = q2.tolist() if isinstance(q2, np.ndarray) else q2
     # conj(q2) (x) q1, written out.
     w = w2 * w1 + x2 * x1 + y2 * y1 + z2 * z1
     x = w2 * x1 - x2 * w1 - y2 * z1 + z2 * y1
@@ -130,6 +131,7 @@ class AttitudeReferenceModel:
         self.kq = np.asarray(kq, dtype=float)
         self.kw = np.asarray(kw, dtype=float)
         self.rate_max = np.asarray(rate_max, dtype=float)
+        self._ratio, self._rate_min = self.kq / self.kw, -self.rate_max   # constants of accel
         self.quaternion = np.array([1.0, 0.0, 0.0, 0.0])
         self.rates = np.zeros(3)
 
@@ -140,8 +142,9 @@ class AttitudeReferenceModel:
 
     def accel(self, quaternion_cmd, rates_cmd):
         """Return the unhedged alpha_crm [rad/s^2; body FRD] towards ``quaternion_cmd``."""
-        demand = self.kq / self.kw * quat_error(quaternion_cmd, self.quaternion) + rates_cmd
-        demand = np.clip(demand, -self.rate_max, self.rate_max)
+        demand = self._ratio * quat_error(quaternion_cmd, self.quaternion) + rates_cmd
+        # np.minimum(np.maximum()) is np.clip without its Python-level dispatch.
+        demand = np.minimum(np.maximum(demand, self._rate_min), self.rate_max)
         return self.kw * (demand - self.rates)
 
     def advance(self, alpha_crm, alpha_hedge, dt):
