@@ -52,7 +52,7 @@ def _horizontal(name, value):
     v = np.asarray(value, dtype=float).reshape(-1)
     if v.shape[0] not in (2, 3):
         raise ValueError(f'{name} must have 2 or 3 components, got {v.shape[0]}')
-    if not np.all(np.isfinite(v[:2])):
+    if not math.isfinite(v[0] + v[1]):   # finite only if both are (cheaper than np.all)
         raise ValueError(f'{name} is not finite: {v.tolist()}')
     return v[:2]
 

@@ -168,37 +168,42 @@ class PointMassPlant:
         v_cmd = np.asarray(velocity_cmd_ne, dtype=float)
         if v_cmd.shape != (2,):
             raise ValueError(f'velocity_cmd_ne must have shape (2,), got {v_cmd.shape}')
-        if not (np.all(np.isfinite(v_cmd)) and math.isfinite(heading_cmd)):
+        if not (math.isfinite(sum(v_cmd.tolist())) and math.isfinite(heading_cmd)):
             raise ValueError(
                 f'non-finite command: velocity {v_cmd.tolist()}, heading {heading_cmd!r}')
         n = self.substeps(dt)
         prm = self.params
         h = dt / n
-        p = self.position_ned[:2].copy()
-        v = self.velocity_ned[:2].copy()
+        # Scalar math on Python floats, component by component: the same operations in the
+        # same order as the 2-vector numpy form, several times faster.
+        vcn, vce = v_cmd.tolist()
+        pn, pe = self.position_ned[:2].tolist()
+        vn, ve = self.velocity_ned[:2].tolist()
         psi = self.heading
+        tau_v, a_max = prm.velocity_time_constant, prm.max_accel
+        tau_h, rate_max = prm.heading_time_constant, prm.max_yaw_rate
         for _ in range(n):
             # Velocity: the error v_cmd - v keeps its direction, so only its magnitude moves.
-            err = v_cmd - v
-            mag = math.hypot(err[0], err[1])
+            en, ee = vcn - vn, vce - ve
+            mag = math.hypot(en, ee)
             if mag > 0.0:
-                unit = err / mag
-                mag, integral = _saturated_lag(mag, prm.velocity_time_constant, prm.max_accel, h)
-                p = p + v_cmd * h - unit * integral
-                v = v_cmd - unit * mag
+                un, ue = en / mag, ee / mag
+                mag, integral = _saturated_lag(mag, tau_v, a_max, h)
+                pn, pe = pn + vcn * h - un * integral, pe + vce * h - ue * integral
+                vn, ve = vcn - un * mag, vce - ue * mag
             else:
-                p = p + v * h
+                pn, pe = pn + vn * h, pe + ve * h
             # Heading: same law on the wrapped (shortest-way) heading error.
             d = float(wrap_angle(heading_cmd - psi))
-            mag, _ = _saturated_lag(abs(d), prm.heading_time_constant, prm.max_yaw_rate, h)
+            mag, _ = _saturated_lag(abs(d), tau_h, rate_max, h)
             psi = psi + d - math.copysign(mag, d)
-        err = v_cmd - v
-        mag = math.hypot(err[0], err[1])
-        scale = min(1.0 / prm.velocity_time_constant, prm.max_accel / mag) if mag > 0.0 else 0.0
+        en, ee = vcn - vn, vce - ve
+        mag = math.hypot(en, ee)
+        scale = min(1.0 / tau_v, a_max / mag) if mag > 0.0 else 0.0
         d = float(wrap_angle(heading_cmd - psi))
-        self.position_ned[:2] = p
-        self.velocity_ned[:2] = v
-        self.accel_ned[:2] = err * scale
+        self.position_ned[:2] = pn, pe
+        self.velocity_ned[:2] = vn, ve
+        self.accel_ned[:2] = en * scale, ee * scale
         self.heading = float(wrap_angle(psi))
         self.yaw_rate = math.copysign(
             min(abs(d) / prm.heading_time_constant, prm.max_yaw_rate), d)
