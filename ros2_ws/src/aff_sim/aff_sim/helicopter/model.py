@@ -594,9 +594,13 @@ class HelicopterModel:
         deriv = self._deriv
         tol = _INFLOW_TOL_STEP
         h2, h6 = 0.5 * h, h / 6.0
+        # wind_ned() and density() inlined (the same calls, without the method overhead).
+        air, calm = self.wind, (0.0, 0.0, 0.0)
+        atm = self.params.atmosphere
+        origin, temperature_offset = atm.origin_altitude, atm.temperature_offset
         for _ in range(n):
-            wind = self.wind_ned()
-            rho = self.density(xs[DOWN])
+            wind = air.velocity_ned() if air is not None else calm
+            rho = isa_density(origin - xs[DOWN], temperature_offset)
             k1 = deriv(xs, u, wind, rho, None, None, 0.0, tol)
             k2 = deriv(xs, u, wind, rho, None, k1, h2, tol)
             k3 = deriv(xs, u, wind, rho, None, k2, h2, tol)
@@ -620,8 +624,8 @@ class HelicopterModel:
             u_, v_, w_ = xs[VEL]
             if u_ * u_ + v_ * v_ + w_ * w_ > MAX_SPEED * MAX_SPEED:
                 self._check(xs)
-            if self.wind is not None:
-                self.wind.advance(h)
+            if air is not None:
+                air.advance(h)
         return np.array(xs)
 
     @staticmethod
