@@ -178,21 +178,27 @@ def _run(stages, initial, end_ns):
     order = _schedule(stages)
     base = math.gcd(*(s.period for s in order))
     store = {topic: [(0, value)] for topic, value in initial.items()}
+    plan = [(s.period, s.step, s.shift, s.inputs) for s in order]   # no attribute lookups
     for t in range(0, end_ns, base):
-        for stage in order:
-            if t % stage.period:
+        for period, step, shift, stage_inputs in plan:
+            if t % period:
                 continue
             inputs = {}
-            for topic, rule, producer_period in stage.inputs:
+            for topic, rule, producer_period in stage_inputs:
                 stamp = needed_stamp(rule, t, producer_period)
-                inputs[topic] = None
+                value = None
                 for s, v in store.get(topic, ()):
                     if s == stamp:
-                        inputs[topic] = v
-            for topic, value in stage.step(t, inputs).items():
-                samples = store.setdefault(topic, [])
-                samples.append((t + stage.shift, value))
-                del samples[:-2]
+                        value = v
+                inputs[topic] = value
+            stamp = t + shift
+            for topic, value in step(t, inputs).items():
+                samples = store.get(topic)
+                if samples is None:
+                    samples = store[topic] = []
+                samples.append((stamp, value))
+                if len(samples) > 2:
+                    del samples[0]
 
 
 def _rates(rates):
