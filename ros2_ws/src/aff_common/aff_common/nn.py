@@ -142,7 +142,7 @@ class ShlNetwork:
 
         """
         mu = np.asarray(mu, dtype=float)
-        r = np.atleast_1d(np.asarray(r, dtype=float))
+        r = np.asarray(r, dtype=float).reshape(-1)    # a scalar becomes (1,)
         z = self.V.T @ mu
         s = expit(self.a * z)
         # sigma' is diag(a s (1 - s)) under a zero row, so its products are elementwise (the
