@@ -379,7 +379,10 @@ class TrajectoryCommand:
 
 
 def _vector(name, value, n):
-    v = np.asarray(value, dtype=float).reshape(-1)
+    if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (n,):
+        v = value             # already what the conversion below returns (for speed)
+    else:
+        v = np.asarray(value, dtype=float).reshape(-1)
     # The sum is finite only if every element is (a Python sum of the floats: the cheapest).
     if v.shape[0] != n or not math.isfinite(sum(v.tolist())):
         raise ValueError(f'{name}: expected {n} finite numbers, got {v.tolist()!r}')
