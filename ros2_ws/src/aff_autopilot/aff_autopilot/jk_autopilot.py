@@ -389,17 +389,6 @@ def _vector(name, value, n):
     return v
 
 
-def _diagonal_or_matrix(m):
-    """Return the diagonal of ``m`` if it is diagonal (apply with ``*``), else ``m`` (``@``)."""
-    d = np.diagonal(m).copy()
-    return d if np.array_equal(m, np.diag(d)) else m
-
-
-def _apply(m, v):
-    """Return ``m v`` for a matrix or a diagonal from :func:`_diagonal_or_matrix`."""
-    return m * v if m.ndim == 1 else m @ v
-
-
 def _second_order_p(kp, kd, q):
     """Return P of A^T P + P A = -q I for A = [[0, 1], [-kp, -kd]]."""
     return lyapunov_p(np.array([[0.0, 1.0], [-kp, -kd]]), q * np.eye(2))
@@ -463,10 +452,7 @@ class JkAutopilot:
                                                     NN_HIDDEN),
                              NN_OUTPUTS, p.nn_gamma_w, p.nn_gamma_v, p.nn_w_max, p.nn_v_max)
         self._b_inv = np.linalg.inv(plant.b_hat)
-        # Diagonal inversion matrices (the hover linearisation's) act elementwise: the same
-        # values as the matrix products, whose other terms are exact zeros, for less time.
-        self._a_hat, self._b_hat, self._b_inv_m = (
-            _diagonal_or_matrix(m) for m in (plant.a_hat, plant.b_hat, self._b_inv))
+        self._e_z = np.array([0.0, 0.0, 1.0])
         self._g_vec = np.array([0.0, 0.0, G0])
         self._pb0, self._pb1 = self._pb[:, 0].copy(), self._pb[:, 1].copy()
         self._decay = None
@@ -521,9 +507,8 @@ class JkAutopilot:
             self._decay = (dt, 1.0 - math.exp(-dt / plant.time_constant),
                            -plant.rates * dt, plant.rates * dt)
         _, decay, low, high = self._decay
-        # np.minimum(np.maximum()) is np.clip without its Python-level dispatch.
-        move = np.minimum(np.maximum((u - self.u_hat) * decay, low), high)
-        self.u_hat = np.minimum(np.maximum(self.u_hat + move, plant.lower), plant.upper)
+        move = np.clip((u - self.u_hat) * decay, low, high)
+        self.u_hat = np.clip(self.u_hat + move, plant.lower, plant.upper)
         return self.u_hat
 
     def _nn_input(self, v_body, w, q):
@@ -597,7 +582,7 @@ class JkAutopilot:
         trim_u, trim_roll, trim_pitch = plant.trim_at(float(rm.velocity @ heading_axis))
         q_trim = quat_from_euler(trim_roll, trim_pitch, 0.0)
         # Thrust axis in body axes (down-pointing unit vector): level at the trim attitude.
-        thrust_axis = quat_to_dcm(q_trim)[2]  # C^T [0, 0, 1], the last row
+        thrust_axis = quat_to_dcm(q_trim).T @ self._e_z
 
         # Outer loop: pseudo-control and force inversion (Eqs 16-20).
         a_crm = rm.accel(p_c, v_c, a_c)
@@ -625,22 +610,22 @@ class JkAutopilot:
 
         # Inner loop: pseudo-control and moment inversion (Eqs 21-22).
         arm = self.inner_rm
-        w_c = psi_rate_c * quat_to_dcm(q_des)[2]     # C^T [0, 0, psi_c']
+        w_c = quat_to_dcm(q_des).T @ np.array([0.0, 0.0, psi_rate_c])
         alpha_crm = arm.accel(q_des, w_c)
         e_q, e_w = quat_error(arm.quaternion, q), arm.rates - w
         alpha_pd = self.k_q * e_q + self.k_w * e_w
         alpha_des = alpha_crm + alpha_pd - alpha_ad
-        dm_des = trim_u[1:] + _apply(self._b_inv_m, alpha_des - _apply(self._a_hat, w))
+        dm_des = trim_u[1:] + self._b_inv @ (alpha_des - plant.a_hat @ w)
 
         # Limits, servo model and hedges (docs/paper-notes.md §4.6).
         u_des = np.concatenate(([col_des], dm_des))
-        u = np.minimum(np.maximum(u_des, plant.lower), plant.upper)
+        u = np.clip(u_des, plant.lower, plant.upper)
         u_hat = self._servo_model(u, dt)
         thrust_hat = G0 - plant.z_dc * (u_hat[0] - trim_u[0])
         a_hat = g_vec - thrust_hat * n_world
         if prm.hedge:
             a_h = a_des - a_hat
-            alpha_h = _apply(self._b_hat, dm_des - u_hat[1:])
+            alpha_h = plant.b_hat @ (dm_des - u_hat[1:])
         else:
             a_h = alpha_h = np.zeros(3)
 

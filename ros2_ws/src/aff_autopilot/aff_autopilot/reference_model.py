@@ -143,8 +143,7 @@ class AttitudeReferenceModel:
     def accel(self, quaternion_cmd, rates_cmd):
         """Return the unhedged alpha_crm [rad/s^2; body FRD] towards ``quaternion_cmd``."""
         demand = self._ratio * quat_error(quaternion_cmd, self.quaternion) + rates_cmd
-        # np.minimum(np.maximum()) is np.clip without its Python-level dispatch.
-        demand = np.minimum(np.maximum(demand, self._rate_min), self.rate_max)
+        demand = np.clip(demand, self._rate_min, self.rate_max)
         return self.kw * (demand - self.rates)
 
     def advance(self, alpha_crm, alpha_hedge, dt):
