@@ -80,6 +80,7 @@ class AutopilotNode(SimNode):
             self.tracker = PointMassTracker(tracker)
         self._command = None  # the guidance command in force (None before the first)
         self._pub = self.add_output('actuators', JointState)
+        self._msg, self._state_msg = JointState(), JointState()  # reused: publish sends at once
         self.add_input('guidance/command', MultiDOFJointTrajectory,
                        command_from_trajectory, 'previous',
                        SCHEMA.scalar(values, 'command_rate_hz'))
@@ -97,7 +98,7 @@ class AutopilotNode(SimNode):
         else:
             channels = self._point_mass(nav)
         # The actuators first: the plant waits for them, nobody in the loop waits for the state.
-        self._pub.publish(joint_state_from_channels(t_ns, channels))
+        self._pub.publish(joint_state_from_channels(t_ns, channels, msg=self._msg))
         if self.fidelity == 'helicopter':
             self._publish_state(t_ns)
 
@@ -134,7 +135,7 @@ class AutopilotNode(SimNode):
         signals['nn_v_norm'] = self.jk.signals['nn_v_norm']
         signals['roll_des'] = self.jk.signals['roll_des']
         signals['pitch_des'] = self.jk.signals['pitch_des']
-        self._state_pub.publish(joint_state_from_channels(t_ns, signals))
+        self._state_pub.publish(joint_state_from_channels(t_ns, signals, msg=self._state_msg))
 
     _hold = None
 

@@ -75,6 +75,7 @@ class GuidanceNode(SimNode):
         self.los_missing = 0
         self._cmd_pub = self.add_output('guidance/command', MultiDOFJointTrajectory)
         self._state_pub = self.add_output('guidance/state', JointState)
+        self._cmd_msg = self._state_msg = None  # reused: publish sends them at once
         self.add_input('los', PointStamped, _los_from_point, 'latest', los_rate)
         self.add_input('nav/odom', Odometry, state_from_odometry)
         self.start_schedule()
@@ -96,9 +97,11 @@ class GuidanceNode(SimNode):
         down = self._down
         command = TrajectoryCommand([*out.position_cmd_ne, down], [*out.velocity_cmd_ne, 0.0],
                                     [*out.accel_cmd_ne, 0.0], out.heading_cmd)
-        self._cmd_pub.publish(trajectory_from_command(t_ns, command))
+        self._cmd_msg = trajectory_from_command(t_ns, command, self._cmd_msg)
+        self._cmd_pub.publish(self._cmd_msg)
         signals = {**out.signals, 'los_missing': float(self.los_missing)}
-        self._state_pub.publish(joint_state_from_channels(t_ns, signals, 'map'))
+        self._state_msg = joint_state_from_channels(t_ns, signals, 'map', self._state_msg)
+        self._state_pub.publish(self._state_msg)
 
     _down = None
 

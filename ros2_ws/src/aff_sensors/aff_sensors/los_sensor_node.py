@@ -49,6 +49,7 @@ class LosSensorNode(SimNode):
         super().__init__('los_sensor', 50.0, **kwargs)
         self.sensor = LosSensor(*build(self.declare_schema(SCHEMA)))
         self._pub = self.add_output('los', PointStamped)
+        self._msg = PointStamped()  # reused: publish sends it at once
         self.add_input('leader/odom', Odometry, state_from_odometry)
         self.add_input('odom', Odometry, state_from_odometry)
         self.start_schedule()
@@ -60,7 +61,7 @@ class LosSensorNode(SimNode):
         if leader is not None and follower is not None:
             m = self.sensor.measure(leader.position_ned, follower.position_ned)
             relative = relative_position_ned(m) if m.valid else None
-        self._pub.publish(point_from_relative_position(t_ns, relative))
+        self._pub.publish(point_from_relative_position(t_ns, relative, self._msg))
 
 
 def main(args=None):

@@ -34,6 +34,7 @@ class NavigationNode(SimNode):
         super().__init__('navigation', 100.0, **kwargs)
         self.navigation = Navigation(*build(self.declare_schema(SCHEMA)))
         self._pub = self.add_output('nav/odom', Odometry)
+        self._msg = Odometry()  # reused: publish sends it at once
         self.add_input('odom', Odometry, state_from_odometry)
         self.start_schedule()
 
@@ -46,7 +47,7 @@ class NavigationNode(SimNode):
         est = self.navigation.estimate(truth.position_ned, truth.velocity_ned, heading)
         state = VehicleState(est.position_ned, est.velocity_ned,
                              quat_from_euler(roll, pitch, est.heading), truth.rates_frd)
-        self._pub.publish(odometry_from_state(t_ns, 'follower/base_link', state))
+        self._pub.publish(odometry_from_state(t_ns, 'follower/base_link', state, self._msg))
 
 
 def main(args=None):

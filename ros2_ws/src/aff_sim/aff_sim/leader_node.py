@@ -53,6 +53,7 @@ class LeaderNode(SimNode):
         super().__init__('leader', 50.0, **kwargs)
         self.trajectory = build(self.declare_schema(SCHEMA))
         self._pub = self.add_output('odom', Odometry)
+        self._msg = Odometry()  # reused: publish sends it at once
         self.add_input('/clock', Clock, lambda m: True, 'same',
                        stamp_of=lambda m: stamp_to_ns(m.clock))
         self.start_schedule()
@@ -62,7 +63,7 @@ class LeaderNode(SimNode):
         s = self.trajectory.state(t_ns / NS_PER_S)
         state = VehicleState(s.position_ned, s.velocity_ned,
                              quat_from_euler(0.0, 0.0, s.heading), (0.0, 0.0, s.yaw_rate))
-        self._pub.publish(odometry_from_state(t_ns, 'leader/base_link', state))
+        self._pub.publish(odometry_from_state(t_ns, 'leader/base_link', state, self._msg))
 
 
 def main(args=None):

@@ -4,8 +4,14 @@ The single boundary between ROS messages (ENU/FLU, REP 103) and the cores (NED/F
 Every node converts here and nowhere else. Functions that read a message return ``None``
 when it holds a non-finite number, so a node can reject and count it instead of
 propagating it.
+
+Functions that build a message take an optional ``msg`` to fill instead of a new one: a
+publisher can reuse one message object, since rclpy's ``publish`` converts and sends it
+before it returns (a nested message costs tens of microseconds to construct). Every field
+that varies is set on every call, so a reused message carries nothing of the previous one.
 """
 
+from array import array
 import math
 
 from builtin_interfaces.msg import Time
@@ -33,27 +39,38 @@ def ns_to_stamp(t_ns):
     return Time(sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000)
 
 
+def set_stamp(stamp, t_ns):
+    """Set a builtin_interfaces/Time in place to integer nanoseconds (no new message)."""
+    stamp.sec, stamp.nanosec = divmod(t_ns, 1_000_000_000)
+
+
 def _finite(values):
     return all(math.isfinite(v) for v in values)
 
 
 # --- odometry ---------------------------------------------------------------------------
 
-def odometry_from_state(t_ns, child_frame, state):
-    """Return a nav_msgs/Odometry (map ENU, twist in the FLU child frame) of a VehicleState."""
-    msg = Odometry()
-    msg.header.stamp = ns_to_stamp(t_ns)
-    msg.header.frame_id = WORLD_FRAME
+def odometry_from_state(t_ns, child_frame, state, msg=None):
+    """
+    Return a nav_msgs/Odometry (map ENU, twist in the FLU child frame) of a VehicleState.
+
+    ``msg``, if given, is filled and returned (a publisher's reused message).
+    """
+    if msg is None:
+        msg = Odometry()
+    header = msg.header
+    set_stamp(header.stamp, t_ns)
+    header.frame_id = WORLD_FRAME
     msg.child_frame_id = child_frame
-    p = frames.ned_to_enu(state.position_ned)
-    msg.pose.pose.position.x, msg.pose.pose.position.y, msg.pose.pose.position.z = p
-    q = frames.quat_ned_frd_to_enu_flu(state.quaternion)
-    o = msg.pose.pose.orientation
-    o.w, o.x, o.y, o.z = q
+    pose, twist = msg.pose.pose, msg.twist.twist
+    p = pose.position
+    p.x, p.y, p.z = frames.ned_to_enu(state.position_ned)
+    o = pose.orientation
+    o.w, o.x, o.y, o.z = frames.quat_ned_frd_to_enu_flu(state.quaternion)
     v_frd = frames.quat_to_dcm(state.quaternion).T @ state.velocity_ned
-    lin = msg.twist.twist.linear
+    lin = twist.linear
     lin.x, lin.y, lin.z = frames.frd_to_flu(v_frd)
-    ang = msg.twist.twist.angular
+    ang = twist.angular
     ang.x, ang.y, ang.z = frames.frd_to_flu(state.rates_frd)
     return msg
 
@@ -98,22 +115,31 @@ class TrajectoryCommand:
         self.heading = float(heading)
 
 
-def trajectory_from_command(t_ns, command):
-    """Return a one-point trajectory_msgs/MultiDOFJointTrajectory (map ENU) of a command."""
-    msg = MultiDOFJointTrajectory()
-    msg.header.stamp = ns_to_stamp(t_ns)
-    msg.header.frame_id = WORLD_FRAME
-    msg.joint_names = ['follower']
-    point = MultiDOFJointTrajectoryPoint()
-    tf = Transform()
-    tf.translation.x, tf.translation.y, tf.translation.z = frames.ned_to_enu(command.position_ned)
-    q = frames.quat_ned_frd_to_enu_flu(frames.quat_from_euler(0.0, 0.0, command.heading))
-    tf.rotation.w, tf.rotation.x, tf.rotation.y, tf.rotation.z = q
-    vel, acc = Twist(), Twist()
-    vel.linear.x, vel.linear.y, vel.linear.z = frames.ned_to_enu(command.velocity_ned)
-    acc.linear.x, acc.linear.y, acc.linear.z = frames.ned_to_enu(command.accel_ned)
-    point.transforms, point.velocities, point.accelerations = [tf], [vel], [acc]
-    msg.points = [point]
+def trajectory_from_command(t_ns, command, msg=None):
+    """
+    Return a one-point trajectory_msgs/MultiDOFJointTrajectory (map ENU) of a command.
+
+    ``msg``, if given, is a message this function returned before: it is filled again and
+    returned (a publisher's reused message).
+    """
+    if msg is None:
+        msg = MultiDOFJointTrajectory()
+        msg.header.frame_id = WORLD_FRAME
+        msg.joint_names = ['follower']
+        point = MultiDOFJointTrajectoryPoint()
+        point.transforms = [Transform()]
+        point.velocities, point.accelerations = [Twist()], [Twist()]
+        msg.points = [point]
+    set_stamp(msg.header.stamp, t_ns)
+    point = msg.points[0]
+    tf = point.transforms[0]
+    tr, r = tf.translation, tf.rotation
+    tr.x, tr.y, tr.z = frames.ned_to_enu(command.position_ned)
+    r.w, r.x, r.y, r.z = frames.quat_ned_frd_to_enu_flu(
+        frames.quat_from_euler(0.0, 0.0, command.heading))
+    vel, acc = point.velocities[0].linear, point.accelerations[0].linear
+    vel.x, vel.y, vel.z = frames.ned_to_enu(command.velocity_ned)
+    acc.x, acc.y, acc.z = frames.ned_to_enu(command.accel_ned)
     return msg
 
 
@@ -139,13 +165,20 @@ def command_from_trajectory(msg):
 
 # --- named channels (actuators, internal signals) ---------------------------------------
 
-def joint_state_from_channels(t_ns, channels, frame_id=''):
-    """Return a sensor_msgs/JointState whose ``name``/``position`` hold the given channels."""
-    msg = JointState()
-    msg.header.stamp = ns_to_stamp(t_ns)
-    msg.header.frame_id = frame_id
+def joint_state_from_channels(t_ns, channels, frame_id='', msg=None):
+    """
+    Return a sensor_msgs/JointState whose ``name``/``position`` hold the given channels.
+
+    ``msg``, if given, is filled and returned (a publisher's reused message).
+    """
+    if msg is None:
+        msg = JointState()
+    header = msg.header
+    set_stamp(header.stamp, t_ns)
+    header.frame_id = frame_id
     msg.name = list(channels)
-    msg.position = [float(v) for v in channels.values()]
+    # One C-level conversion to doubles instead of a float() per value: the same numbers.
+    msg.position = array('d', channels.values())
     return msg
 
 
@@ -169,16 +202,19 @@ LOS_FRAME = 'follower/level'
 """Follower-centred, level frame with the axes of ``map`` (ENU)."""
 
 
-def point_from_relative_position(t_ns, relative_ned):
+def point_from_relative_position(t_ns, relative_ned, msg=None):
     """
     Return a geometry_msgs/PointStamped of the measured leader position.
 
     ``relative_ned`` is leader minus follower [m; NED], or None for a dropped sample,
     which is published with NaN coordinates (an explicit "no measurement this tick").
+    ``msg``, if given, is filled and returned (a publisher's reused message).
     """
-    msg = PointStamped()
-    msg.header.stamp = ns_to_stamp(t_ns)
-    msg.header.frame_id = LOS_FRAME
+    if msg is None:
+        msg = PointStamped()
+    header = msg.header
+    set_stamp(header.stamp, t_ns)
+    header.frame_id = LOS_FRAME
     rel = frames.ned_to_enu(relative_ned) if relative_ned is not None else [math.nan] * 3
     msg.point.x, msg.point.y, msg.point.z = (float(v) for v in rel)
     return msg

@@ -217,17 +217,30 @@ class SimNode(Node):
         self._fire_ready_ticks()
 
     def _fire_ready_ticks(self):
+        # Per message: a lookup per input and no temporary lists (this runs for every
+        # message a node takes, most of them finding the tick not yet complete).
         while True:
             t = self._next_tick
-            needed = [(item, item.needed_stamp(t)) for item in self._inputs]
-            if any(s is not None and s not in item.inbox for item, s in needed):
-                return
-            inputs = {item.topic: (item.inbox[s] if s is not None else None)
-                      for item, s in needed}
-            for item, s in needed:
+            inputs = {}
+            for item in self._inputs:
+                s = item.needed_stamp(t)
+                if s is None:
+                    inputs[item.topic] = None
+                elif s in item.inbox:
+                    inputs[item.topic] = item.inbox[s]
+                else:
+                    return
+            for item in self._inputs:
+                s = item.needed_stamp(t)
+                inbox = item.inbox
                 if s is not None:  # keep the used sample: a later tick may need it again
-                    for old in [k for k in item.inbox if k < s]:
-                        del item.inbox[old]
+                    # A topic's stamps arrive in order (one publisher, reliable), so the
+                    # older ones are the first keys of the (insertion-ordered) inbox.
+                    while True:
+                        oldest = next(iter(inbox))
+                        if oldest >= s:
+                            break
+                        del inbox[oldest]
             self._next_tick += self.period_ns
             self.ticks += 1
             if self.on_tick(t, inputs) is False:
