@@ -301,6 +301,19 @@ class NodeFailure(Exception):
     """The node cannot go on (e.g. a diverged model): exit 1 with this one-line reason."""
 
 
+def _profiler():
+    """
+    Return the cProfile profiler of ``AFF_PROFILE_DIR`` runs.
+
+    Wall time by default; ``AFF_PROFILE_CPU=1`` times with the process's CPU time instead,
+    which leaves out the waits (in ``spin_once``) and, on a loaded machine, the time the
+    process was not running.
+    """
+    if os.environ.get('AFF_PROFILE_CPU') == '1':
+        return cProfile.Profile(time.process_time)
+    return cProfile.Profile()
+
+
 def run_node(node_factory, args=None):
     """
     Run a node with the Jazzy main() pattern; ConfigError exits 2, NodeFailure 1, one line.
@@ -311,7 +324,7 @@ def run_node(node_factory, args=None):
     node = None
     code = 0
     profile_dir = os.environ.get('AFF_PROFILE_DIR')  # developers: cProfile each node
-    profiler = cProfile.Profile() if profile_dir else None
+    profiler = _profiler() if profile_dir else None
     try:
         node = node_factory()
         if profiler:
@@ -360,7 +373,7 @@ def run_nodes(node_factories, args=None):
     nodes = []
     code = 0
     profile_dir = os.environ.get('AFF_PROFILE_DIR')
-    profiler = cProfile.Profile() if profile_dir else None
+    profiler = _profiler() if profile_dir else None
     executor = None
     building = None
     try:
