@@ -33,7 +33,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from aff_common.choices import PLANT_FIDELITIES
 from aff_common.config import check_choice
 from aff_common.ros.conversions import (command_from_trajectory, joint_state_from_channels,
-                                        state_from_odometry)
+                                        state_from_odometry_cdr)
 from aff_common.ros.simnode import NS_PER_S, run_node, SimNode
 from aff_common.schema import NodeSchema
 
@@ -84,7 +84,7 @@ class AutopilotNode(SimNode):
         self.add_input('guidance/command', MultiDOFJointTrajectory,
                        command_from_trajectory, 'previous',
                        SCHEMA.scalar(values, 'command_rate_hz'))
-        self.add_input('nav/odom', Odometry, state_from_odometry)
+        self.add_input('nav/odom', Odometry, state_from_odometry_cdr, raw=True)
         self.start_schedule()
 
     def on_tick(self, t_ns, inputs):

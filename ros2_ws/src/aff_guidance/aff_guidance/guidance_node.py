@@ -28,7 +28,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from aff_common.config import check_choice
 from aff_common.ros.conversions import (TrajectoryCommand, joint_state_from_channels,
-                                        relative_position_from_point, state_from_odometry,
+                                        relative_position_from_point, state_from_odometry_cdr,
                                         trajectory_from_command)
 from aff_common.ros.simnode import NS_PER_S, SimNode, run_node
 from aff_common.schema import NodeSchema
@@ -77,7 +77,7 @@ class GuidanceNode(SimNode):
         self._state_pub = self.add_output('guidance/state', JointState)
         self._cmd_msg = self._state_msg = None  # reused: publish sends them at once
         self.add_input('los', PointStamped, _los_from_point, 'latest', los_rate)
-        self.add_input('nav/odom', Odometry, state_from_odometry)
+        self.add_input('nav/odom', Odometry, state_from_odometry_cdr, raw=True)
         self.start_schedule()
 
     def on_tick(self, t_ns, inputs):

@@ -21,7 +21,7 @@ from geometry_msgs.msg import PointStamped
 from nav_msgs.msg import Odometry
 
 from aff_common.config import check_choice
-from aff_common.ros.conversions import point_from_relative_position, state_from_odometry
+from aff_common.ros.conversions import point_from_relative_position, state_from_odometry_cdr
 from aff_common.ros.simnode import SimNode, run_node
 from aff_common.schema import NodeSchema
 
@@ -50,8 +50,8 @@ class LosSensorNode(SimNode):
         self.sensor = LosSensor(*build(self.declare_schema(SCHEMA)))
         self._pub = self.add_output('los', PointStamped)
         self._msg = PointStamped()  # reused: publish sends it at once
-        self.add_input('leader/odom', Odometry, state_from_odometry)
-        self.add_input('odom', Odometry, state_from_odometry)
+        self.add_input('leader/odom', Odometry, state_from_odometry_cdr, raw=True)
+        self.add_input('odom', Odometry, state_from_odometry_cdr, raw=True)
         self.start_schedule()
 
     def on_tick(self, t_ns, inputs):

@@ -10,7 +10,7 @@ are relative (``odom``, ``nav/odom``); the graph starts the node in ``/follower`
 from nav_msgs.msg import Odometry
 
 from aff_common.frames import quat_from_euler, quat_to_euler
-from aff_common.ros.conversions import odometry_from_state, state_from_odometry
+from aff_common.ros.conversions import odometry_from_state, state_from_odometry_cdr
 from aff_common.ros.simnode import SimNode, run_node
 from aff_common.schema import NodeSchema
 from aff_common.state import VehicleState
@@ -35,7 +35,7 @@ class NavigationNode(SimNode):
         self.navigation = Navigation(*build(self.declare_schema(SCHEMA)))
         self._pub = self.add_output('nav/odom', Odometry)
         self._msg = Odometry()  # reused: publish sends it at once
-        self.add_input('odom', Odometry, state_from_odometry)
+        self.add_input('odom', Odometry, state_from_odometry_cdr, raw=True)
         self.start_schedule()
 
     def on_tick(self, t_ns, inputs):

@@ -18,7 +18,7 @@ from rosgraph_msgs.msg import Clock
 
 from aff_common.config import check_number
 from aff_common.frames import quat_from_euler
-from aff_common.ros.conversions import odometry_from_state, stamp_to_ns
+from aff_common.ros.conversions import odometry_from_state
 from aff_common.ros.simnode import NS_PER_S, SimNode, run_node
 from aff_common.schema import NodeSchema
 from aff_common.state import VehicleState
@@ -54,8 +54,8 @@ class LeaderNode(SimNode):
         self.trajectory = build(self.declare_schema(SCHEMA))
         self._pub = self.add_output('odom', Odometry)
         self._msg = Odometry()  # reused: publish sends it at once
-        self.add_input('/clock', Clock, lambda m: True, 'same',
-                       stamp_of=lambda m: stamp_to_ns(m.clock))
+        # Raw: only the stamp is used (a Clock's first field), read from the bytes.
+        self.add_input('/clock', Clock, lambda data: True, 'same', raw=True)
         self.start_schedule()
 
     def on_tick(self, t_ns, inputs):

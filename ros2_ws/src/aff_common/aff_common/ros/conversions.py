@@ -13,11 +13,13 @@ that varies is set on every call, so a reused message carries nothing of the pre
 
 from array import array
 import math
+import struct
 
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PointStamped, Transform, Twist
 from nav_msgs.msg import Odometry
 import numpy as np
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
@@ -79,16 +81,64 @@ def state_from_odometry(msg):
     """Return the VehicleState of a nav_msgs/Odometry, or None if it holds NaN/Inf."""
     p, o = msg.pose.pose.position, msg.pose.pose.orientation
     lin, ang = msg.twist.twist.linear, msg.twist.twist.angular
-    values = (p.x, p.y, p.z, o.w, o.x, o.y, o.z, lin.x, lin.y, lin.z, ang.x, ang.y, ang.z)
-    if not _finite(values):
+    return _state_from_values(p.x, p.y, p.z, o.x, o.y, o.z, o.w,
+                              lin.x, lin.y, lin.z, ang.x, ang.y, ang.z)
+
+
+def _state_from_values(px, py, pz, ox, oy, oz, ow, vx, vy, vz, wx, wy, wz):
+    if not _finite((px, py, pz, ow, ox, oy, oz, vx, vy, vz, wx, wy, wz)):
         return None
-    norm = math.sqrt(o.w * o.w + o.x * o.x + o.y * o.y + o.z * o.z)
+    norm = math.sqrt(ow * ow + ox * ox + oy * oy + oz * oz)
     if norm < 0.5:
         return None
-    q = frames.quat_enu_flu_to_ned_frd(np.array([o.w, o.x, o.y, o.z]) / norm)
-    v_ned = frames.quat_to_dcm(q) @ frames.flu_to_frd([lin.x, lin.y, lin.z])
-    return VehicleState(frames.enu_to_ned([p.x, p.y, p.z]), v_ned, q,
-                        frames.flu_to_frd([ang.x, ang.y, ang.z]))
+    q = frames.quat_enu_flu_to_ned_frd(np.array([ow, ox, oy, oz]) / norm)
+    v_ned = frames.quat_to_dcm(q) @ frames.flu_to_frd([vx, vy, vz])
+    return VehicleState(frames.enu_to_ned([px, py, pz]), v_ned, q,
+                        frames.flu_to_frd([wx, wy, wz]))
+
+
+# --- serialized (CDR) messages of raw subscriptions --------------------------------------
+#
+# Taking a message as an object costs rclpy a Python object per nested message (an Odometry
+# is 13 of them, ~40 us); a raw subscription hands over the CDR bytes, and the few numbers a
+# node needs are read with one struct call. The numbers are the same doubles. Only plain
+# little-endian CDR (what Fast DDS sends here) is read this way; any other encapsulation is
+# deserialised by rclpy and converted as an object, so an unusual publisher still works.
+
+_CDR_LE = b'\x00\x01'
+_STAMP_LE = struct.Struct('<iI')
+_ODOM_LE = struct.Struct('<7d288x6d')  # pose (position, orientation xyzw), covariance, twist
+
+
+def stamp_ns_from_cdr(data):
+    """Return the leading builtin_interfaces/Time (a Header's, a Clock's) of CDR bytes [ns]."""
+    if data[:2] == _CDR_LE:
+        sec, nanosec = _STAMP_LE.unpack_from(data, 4)
+    else:
+        sec, nanosec = struct.unpack_from('>iI', data, 4)
+    return sec * 1_000_000_000 + nanosec
+
+
+def _skip_cdr_string(data, offset):
+    """Return the body offset after the string at body ``offset`` (aligned length, bytes)."""
+    offset += -offset % 4
+    (length,) = struct.unpack_from('<I', data, 4 + offset)
+    return offset + 4 + length
+
+
+def state_from_odometry_cdr(data):
+    """
+    Return the VehicleState of a serialized nav_msgs/Odometry, or None if it holds NaN/Inf.
+
+    The same result as :func:`state_from_odometry` of the deserialised message.
+    """
+    if data[:2] != _CDR_LE:
+        return state_from_odometry(deserialize_message(data, Odometry))
+    # Offsets count from the body, after the 4-byte encapsulation: CDR aligns to its start.
+    offset = _skip_cdr_string(data, 8)  # header: stamp, then frame_id
+    offset = _skip_cdr_string(data, offset)  # child_frame_id
+    offset += -offset % 8
+    return _state_from_values(*_ODOM_LE.unpack_from(data, offset + 4))
 
 
 # --- guidance command (REP 147 command_trajectory) --------------------------------------

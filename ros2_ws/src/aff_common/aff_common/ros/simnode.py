@@ -53,7 +53,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import String
 
-from .conversions import stamp_to_ns
+from .conversions import stamp_ns_from_cdr, stamp_to_ns
 from .qos import DATA_QOS, LATCHED_QOS
 from ..choices import STAMP_RULES, TIME_MODES
 from ..config import ConfigError
@@ -162,16 +162,22 @@ class SimNode(Node):
         return values
 
     def add_input(self, topic, msg_type, convert, stamp_rule='same', producer_rate_hz=None,
-                  stamp_of=_header_stamp):
+                  stamp_of=None, raw=False):
         """
         Subscribe to an input of the tick.
 
         ``convert(msg)`` returns the core value, or None to reject the message (counted).
+        With ``raw``, ``msg`` is the serialized message (CDR bytes, no Python message object
+        is built) and ``convert`` and ``stamp_of`` read the bytes; ``stamp_of`` defaults to
+        the header's stamp either way.
         """
         producer = period_ns(producer_rate_hz) if producer_rate_hz else self.period_ns
+        if stamp_of is None:
+            stamp_of = stamp_ns_from_cdr if raw else _header_stamp
         item = _Input(topic, convert, stamp_rule, producer, stamp_of)
         item.subscription = self.create_subscription(
-            msg_type, topic, lambda msg, item=item: self._on_message(item, msg), DATA_QOS)
+            msg_type, topic, lambda msg, item=item: self._on_message(item, msg), DATA_QOS,
+            raw=raw)
         item.resolved_name = item.subscription.topic_name
         self._inputs.append(item)
 
