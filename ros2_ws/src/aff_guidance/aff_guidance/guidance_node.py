@@ -28,7 +28,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from aff_common.config import check_choice
 from aff_common.ros.conversions import (TrajectoryCommand, joint_state_from_channels,
-                                        relative_position_from_point, state_from_odometry,
+                                        relative_position_from_point, state_from_odometry_cdr,
                                         trajectory_from_command)
 from aff_common.ros.simnode import NS_PER_S, SimNode, run_node
 from aff_common.schema import NodeSchema
@@ -75,8 +75,9 @@ class GuidanceNode(SimNode):
         self.los_missing = 0
         self._cmd_pub = self.add_output('guidance/command', MultiDOFJointTrajectory)
         self._state_pub = self.add_output('guidance/state', JointState)
+        self._cmd_msg = self._state_msg = None  # reused: publish sends them at once
         self.add_input('los', PointStamped, _los_from_point, 'latest', los_rate)
-        self.add_input('nav/odom', Odometry, state_from_odometry)
+        self.add_input('nav/odom', Odometry, state_from_odometry_cdr, raw=True)
         self.start_schedule()
 
     def on_tick(self, t_ns, inputs):
@@ -96,9 +97,11 @@ class GuidanceNode(SimNode):
         down = self._down
         command = TrajectoryCommand([*out.position_cmd_ne, down], [*out.velocity_cmd_ne, 0.0],
                                     [*out.accel_cmd_ne, 0.0], out.heading_cmd)
-        self._cmd_pub.publish(trajectory_from_command(t_ns, command))
+        self._cmd_msg = trajectory_from_command(t_ns, command, self._cmd_msg)
+        self._cmd_pub.publish(self._cmd_msg)
         signals = {**out.signals, 'los_missing': float(self.los_missing)}
-        self._state_pub.publish(joint_state_from_channels(t_ns, signals, 'map'))
+        self._state_msg = joint_state_from_channels(t_ns, signals, 'map', self._state_msg)
+        self._state_pub.publish(self._state_msg)
 
     _down = None
 

@@ -53,7 +53,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import String
 
-from .conversions import stamp_to_ns
+from .conversions import stamp_ns_from_cdr, stamp_to_ns
 from .qos import DATA_QOS, LATCHED_QOS
 from ..choices import STAMP_RULES, TIME_MODES
 from ..config import ConfigError
@@ -162,16 +162,22 @@ class SimNode(Node):
         return values
 
     def add_input(self, topic, msg_type, convert, stamp_rule='same', producer_rate_hz=None,
-                  stamp_of=_header_stamp):
+                  stamp_of=None, raw=False):
         """
         Subscribe to an input of the tick.
 
         ``convert(msg)`` returns the core value, or None to reject the message (counted).
+        With ``raw``, ``msg`` is the serialized message (CDR bytes, no Python message object
+        is built) and ``convert`` and ``stamp_of`` read the bytes; ``stamp_of`` defaults to
+        the header's stamp either way.
         """
         producer = period_ns(producer_rate_hz) if producer_rate_hz else self.period_ns
+        if stamp_of is None:
+            stamp_of = stamp_ns_from_cdr if raw else _header_stamp
         item = _Input(topic, convert, stamp_rule, producer, stamp_of)
         item.subscription = self.create_subscription(
-            msg_type, topic, lambda msg, item=item: self._on_message(item, msg), DATA_QOS)
+            msg_type, topic, lambda msg, item=item: self._on_message(item, msg), DATA_QOS,
+            raw=raw)
         item.resolved_name = item.subscription.topic_name
         self._inputs.append(item)
 
@@ -217,17 +223,30 @@ class SimNode(Node):
         self._fire_ready_ticks()
 
     def _fire_ready_ticks(self):
+        # Per message: a lookup per input and no temporary lists (this runs for every
+        # message a node takes, most of them finding the tick not yet complete).
         while True:
             t = self._next_tick
-            needed = [(item, item.needed_stamp(t)) for item in self._inputs]
-            if any(s is not None and s not in item.inbox for item, s in needed):
-                return
-            inputs = {item.topic: (item.inbox[s] if s is not None else None)
-                      for item, s in needed}
-            for item, s in needed:
+            inputs = {}
+            for item in self._inputs:
+                s = item.needed_stamp(t)
+                if s is None:
+                    inputs[item.topic] = None
+                elif s in item.inbox:
+                    inputs[item.topic] = item.inbox[s]
+                else:
+                    return
+            for item in self._inputs:
+                s = item.needed_stamp(t)
+                inbox = item.inbox
                 if s is not None:  # keep the used sample: a later tick may need it again
-                    for old in [k for k in item.inbox if k < s]:
-                        del item.inbox[old]
+                    # A topic's stamps arrive in order (one publisher, reliable), so the
+                    # older ones are the first keys of the (insertion-ordered) inbox.
+                    while True:
+                        oldest = next(iter(inbox))
+                        if oldest >= s:
+                            break
+                        del inbox[oldest]
             self._next_tick += self.period_ns
             self.ticks += 1
             if self.on_tick(t, inputs) is False:
@@ -288,6 +307,19 @@ class NodeFailure(Exception):
     """The node cannot go on (e.g. a diverged model): exit 1 with this one-line reason."""
 
 
+def _profiler():
+    """
+    Return the cProfile profiler of ``AFF_PROFILE_DIR`` runs.
+
+    Wall time by default; ``AFF_PROFILE_CPU=1`` times with the process's CPU time instead,
+    which leaves out the waits (in ``spin_once``) and, on a loaded machine, the time the
+    process was not running.
+    """
+    if os.environ.get('AFF_PROFILE_CPU') == '1':
+        return cProfile.Profile(time.process_time)
+    return cProfile.Profile()
+
+
 def run_node(node_factory, args=None):
     """
     Run a node with the Jazzy main() pattern; ConfigError exits 2, NodeFailure 1, one line.
@@ -298,7 +330,7 @@ def run_node(node_factory, args=None):
     node = None
     code = 0
     profile_dir = os.environ.get('AFF_PROFILE_DIR')  # developers: cProfile each node
-    profiler = cProfile.Profile() if profile_dir else None
+    profiler = _profiler() if profile_dir else None
     try:
         node = node_factory()
         if profiler:
@@ -347,7 +379,7 @@ def run_nodes(node_factories, args=None):
     nodes = []
     code = 0
     profile_dir = os.environ.get('AFF_PROFILE_DIR')
-    profiler = cProfile.Profile() if profile_dir else None
+    profiler = _profiler() if profile_dir else None
     executor = None
     building = None
     try:
