@@ -15,6 +15,7 @@ import subprocess
 import tempfile
 import time
 
+from mcap.reader import make_reader
 import pytest
 
 from aff_common.ros.domain import DomainLease
@@ -356,8 +357,14 @@ def test_resim_bad_input_exits_2_and_writes_nothing(recorded, case, tmp_path):
 def test_resim_of_a_truncated_bag_compares_the_recovered_part(recorded, tmp_path):
     src = bag.open_bag(recorded).mcap_path
     data = src.read_bytes()
+    with open(src, 'rb') as f:
+        chunks = make_reader(f).get_summary().chunk_indexes
+    # The recorder ends a chunk each second, so a run has several: cut in the last one, as a
+    # crash would (half the file may hold every chunk, the summary being the rest).
+    assert len(chunks) >= 2
+    last = max(chunks, key=lambda c: c.chunk_start_offset)
     cut = tmp_path / 'cut.mcap'
-    cut.write_bytes(data[:len(data) // 2])
+    cut.write_bytes(data[:last.chunk_start_offset + last.chunk_length // 2])
     recovered = sum(bag.open_bag(cut).message_counts().values())
     assert 0 < recovered < sum(bag.message_counts(recorded).values())
     result = aff_sitl('resim', cut, '--nodes', 'guidance', cwd=tmp_path)
