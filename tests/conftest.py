@@ -42,6 +42,13 @@ def run_demo(out, *args):
     return out, done, summaries
 
 
+def bag_message_count(bag_dir):
+    """Return the message count of a finalised bag, read by rosbags (an independent reader)."""
+    from rosbags.rosbag2 import Reader
+    with Reader(bag_dir) as reader:
+        return reader.message_count
+
+
 def processes_of(run_dir):
     """Return the pids of live processes whose command line mentions ``run_dir``."""
     pids = []

@@ -14,11 +14,10 @@ import textwrap
 import time
 
 import pytest
-from rosbags.rosbag2 import Reader
 
 from aff_bringup import container, graph, orchestrator
 
-from conftest import processes_of
+from conftest import bag_message_count, processes_of
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), '..', 'tools'))
 from compare_bags import compare, payloads  # noqa: E402 (the tool's own comparison)
@@ -59,11 +58,6 @@ def test_composed_and_per_node_graphs_record_identical_bags(launch_run, plant):
                      'guidance': 1001, 'autopilot': 2001}
 
 
-def _bag_message_count(bag_dir):
-    with Reader(bag_dir) as reader:  # an independent reader: the bag is finalised
-        return reader.message_count
-
-
 @pytest.mark.graph
 def test_a_killed_container_stops_the_run_with_a_finalised_bag(launch_run):
     """SIGKILL of the container: exit 1, one line naming its nodes, the bag kept, no orphan."""
@@ -78,7 +72,7 @@ def test_a_killed_container_stops_the_run_with_a_finalised_bag(launch_run):
     assert ('run failed: the container of nodes plant, leader, los_sensor, navigation, '
             'guidance, autopilot exited with code -9 before the end of the run') in err
     assert 'Traceback' not in err
-    assert _bag_message_count(run.out_dir) > 50
+    assert bag_message_count(run.out_dir) > 50
     assert processes_of(run.out_dir) == []
 
 
@@ -92,7 +86,7 @@ def test_ctrl_c_stops_the_container_and_finalises_the_bag(launch_run):
     code, _, err = run.finish(timeout=120)
     assert code == 130, err
     assert 'interrupted' in err and 'Traceback' not in err
-    assert _bag_message_count(run.out_dir) > 100
+    assert bag_message_count(run.out_dir) > 100
     with open(os.path.join(run.out_dir, 'logs', 'container.log'), encoding='utf-8') as f:
         nodes = [json.loads(line.split(' ', 1)[1])['node'] for line in f
                  if line.startswith('AFF_COUNTERS ')]

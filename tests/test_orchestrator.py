@@ -8,13 +8,12 @@ import os
 import time
 
 import pytest
-from rosbags.rosbag2 import Reader
 from sensor_msgs.msg import JointState
 
 from aff_recording.bag import open_bag
 from aff_bringup.graph import recorded_topics
 
-from conftest import aff_sitl, DEMO_MODES, processes_of, WaitForTopics
+from conftest import aff_sitl, bag_message_count, DEMO_MODES, processes_of, WaitForTopics
 
 DATA_TOPICS = [t for t in recorded_topics('point_mass') if t != '/sim/status']
 
@@ -59,11 +58,6 @@ def test_lockstep_is_deterministic_and_parallel_runs_do_not_cross_talk(tmp_path,
     assert a['/follower/actuators'] != c['/follower/actuators']
 
 
-def _bag_message_count(bag_dir):
-    with Reader(bag_dir) as reader:  # an independent reader: the bag is finalised
-        return reader.message_count
-
-
 @pytest.mark.graph
 def test_ctrl_c_finalises_the_bag_and_leaves_no_process(launch_run):
     """SIGINT mid-run: exit 130, a readable bag with what was recorded, no orphans."""
@@ -74,7 +68,7 @@ def test_ctrl_c_finalises_the_bag_and_leaves_no_process(launch_run):
     code, _, err = run.finish(timeout=120)
     assert code == 130, err
     assert 'interrupted' in err and 'Traceback' not in err
-    assert _bag_message_count(run.out_dir) > 100
+    assert bag_message_count(run.out_dir) > 100
     assert processes_of(run.out_dir) == []
 
 
@@ -88,7 +82,7 @@ def test_a_node_crash_stops_the_run_naming_the_node(launch_run):
     code, _, err = run.finish(timeout=120)
     assert code == 1, err
     assert "node 'guidance' exited with code -9" in err
-    assert _bag_message_count(run.out_dir) > 50
+    assert bag_message_count(run.out_dir) > 50
     assert processes_of(run.out_dir) == []
 
 
@@ -159,7 +153,7 @@ def test_demo_runs_the_modes_at_once_and_ctrl_c_finalises_every_bag(launch_run):
                if 'clock started' in ln}
     assert len(domains) == 3, out
     for mode in DEMO_MODES:
-        assert _bag_message_count(os.path.join(demo.out_dir, mode)) > 0, mode
+        assert bag_message_count(os.path.join(demo.out_dir, mode)) > 0, mode
     assert processes_of(demo.out_dir) == []
 
 
@@ -175,7 +169,7 @@ def test_a_failing_demo_run_stops_the_others_and_is_named(launch_run):
     assert "node 'autopilot' exited with code -9" in err
     assert 'the proportional run failed (exit 1); the other runs were stopped' in err
     for mode in DEMO_MODES:
-        assert _bag_message_count(os.path.join(demo.out_dir, mode)) > 0, mode
+        assert bag_message_count(os.path.join(demo.out_dir, mode)) > 0, mode
     assert processes_of(demo.out_dir) == []
 
 
