@@ -32,7 +32,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from aff_common.choices import PLANT_FIDELITIES
 from aff_common.config import check_choice
-from aff_common.ros.conversions import (command_from_trajectory, joint_state_from_channels,
+from aff_common.ros.conversions import (command_from_trajectory, joint_state_writer,
                                         state_from_odometry_cdr)
 from aff_common.ros.simnode import NS_PER_S, run_node, SimNode
 from aff_common.schema import NodeSchema
@@ -80,7 +80,7 @@ class AutopilotNode(SimNode):
             self.tracker = PointMassTracker(tracker)
         self._command = None  # the guidance command in force (None before the first)
         self._pub = self.add_output('actuators', JointState)
-        self._msg, self._state_msg = JointState(), JointState()  # reused: publish sends at once
+        self._cdr, self._state_cdr = joint_state_writer(), joint_state_writer()
         self.add_input('guidance/command', MultiDOFJointTrajectory,
                        command_from_trajectory, 'previous',
                        SCHEMA.scalar(values, 'command_rate_hz'))
@@ -98,7 +98,7 @@ class AutopilotNode(SimNode):
         else:
             channels = self._point_mass(nav)
         # The actuators first: the plant waits for them, nobody in the loop waits for the state.
-        self._pub.publish(joint_state_from_channels(t_ns, channels, msg=self._msg))
+        self._pub.publish(self._cdr(t_ns, channels))
         if self.fidelity == 'helicopter':
             self._publish_state(t_ns)
 
@@ -135,7 +135,7 @@ class AutopilotNode(SimNode):
         signals['nn_v_norm'] = self.jk.signals['nn_v_norm']
         signals['roll_des'] = self.jk.signals['roll_des']
         signals['pitch_des'] = self.jk.signals['pitch_des']
-        self._state_pub.publish(joint_state_from_channels(t_ns, signals, msg=self._state_msg))
+        self._state_pub.publish(self._state_cdr(t_ns, signals))
 
     _hold = None
 

@@ -1,16 +1,23 @@
-"""The raw (CDR) readers and the reused messages give exactly what the object path gives."""
+"""The raw (CDR) readers and the writers give exactly what the message-object path gives."""
 
 import math
 import random
 
-import numpy as np
 import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.serialization import serialize_message
 
 from aff_common import frames
-from aff_common.ros.conversions import (joint_state_from_channels, odometry_from_state,
-                                        stamp_ns_from_cdr, stamp_to_ns, state_from_odometry,
-                                        state_from_odometry_cdr)
+from rosgraph_msgs.msg import Clock
+
+from aff_common.ros.conversions import (
+    CdrWriter, clock_writer, joint_state_from_channels, joint_state_writer, ns_to_stamp,
+    odometry_from_state, odometry_writer, point_from_relative_position, point_writer,
+    serialized_as_sent, stamp_ns_from_cdr, stamp_to_ns, state_from_odometry,
+    state_from_odometry_cdr, trajectory_from_command, trajectory_writer, TrajectoryCommand)
+from aff_common.ros.domain import DomainLease
+from aff_common.ros.qos import DATA_QOS
 from aff_common.state import VehicleState
 
 _FIELDS = ('position_ned', 'velocity_ned', 'quaternion', 'rates_frd')
@@ -65,17 +72,86 @@ def test_state_from_odometry_cdr_reads_big_endian_through_rclpy():
         state_from_odometry_cdr(bytes(data))
 
 
-def test_a_reused_message_serialises_like_a_new_one():
-    rng = random.Random(5)
-    reused = None
-    for k in range(5):
-        state = VehicleState([rng.uniform(-9, 9) for _ in range(3)], [k, 0.0, -0.0],
-                             frames.quat_from_euler(0.1 * k, 0.0, 1.0), [0.0, 0.1, 0.2])
-        reused = odometry_from_state(k * 10_000_000, 'leader/base_link', state, reused)
-        fresh = odometry_from_state(k * 10_000_000, 'leader/base_link', state)
-        assert serialize_message(reused) == serialize_message(fresh)
-    channels = {'a': 1.0, 'b': np.float64(-0.0), 'c': 3}
-    msg = joint_state_from_channels(7, channels, 'map', None)
-    again = joint_state_from_channels(7, channels, 'map', msg)
-    assert again is msg and list(msg.position) == [1.0, -0.0, 3.0]
-    assert math.copysign(1.0, msg.position[1]) == -1.0
+def _random_state(rng):
+    return VehicleState([rng.uniform(-500, 500) for _ in range(3)],
+                        [rng.uniform(-30, 30) for _ in range(3)],
+                        frames.quat_from_euler(*(rng.uniform(-3, 3) for _ in range(3))),
+                        [rng.choice((rng.uniform(-1, 1), -0.0, math.nan)) for _ in range(3)])
+
+
+@pytest.mark.parametrize('child', ['', 'c', 'follower/base_link', 'leader/base_link'])
+def test_the_odometry_writer_gives_the_bytes_of_the_message(child):
+    rng = random.Random(11)
+    write = odometry_writer(child)
+    for _ in range(50):
+        t_ns, state = rng.randrange(0, 10**12), _random_state(rng)
+        assert write(t_ns, state) == serialized_as_sent(odometry_from_state(t_ns, child, state))
+
+
+def test_the_other_writers_give_the_bytes_of_their_messages():
+    rng = random.Random(12)
+    trajectory, point, clock = trajectory_writer(), point_writer(), clock_writer()
+    joints = {frame: joint_state_writer(frame) for frame in ('', 'map', 'follower/base_link')}
+    for k in range(50):
+        t_ns = rng.randrange(0, 10**12)
+        command = TrajectoryCommand(*([rng.uniform(-99, 99) for _ in range(3)] for _ in range(3)),
+                                    rng.uniform(-4, 4))
+        assert trajectory(t_ns, command) == serialized_as_sent(
+            trajectory_from_command(t_ns, command))
+        relative = None if k % 5 == 0 else [rng.uniform(-50, 50), -0.0, rng.uniform(-9, 9)]
+        assert point(t_ns, relative) == serialized_as_sent(
+            point_from_relative_position(t_ns, relative))
+        assert clock(t_ns) == serialized_as_sent(Clock(clock=ns_to_stamp(t_ns)))
+        names = ('a', 'bb', 'ccc', 'dddd')[:1 + k % 4]  # a second layout: a second template
+        channels = {n: rng.choice((rng.uniform(-5, 5), -0.0, 2, math.inf)) for n in names}
+        for frame, write in joints.items():
+            assert write(t_ns, channels) == serialized_as_sent(
+                joint_state_from_channels(t_ns, channels, frame))
+
+
+def test_a_writer_refuses_a_template_whose_numbers_it_cannot_find():
+    def fill_twice(msg, numbers):  # the same marker in two fields: its place is ambiguous
+        msg.point.x = msg.point.y = numbers[0]
+    with pytest.raises(ValueError, match='exactly once'):
+        CdrWriter(point_from_relative_position(0, None), fill_twice, 1)
+
+
+def test_serialized_as_sent_is_what_the_middleware_delivers():
+    """A message object published through Fast DDS arrives as exactly these bytes."""
+    rng = random.Random(13)
+    command = TrajectoryCommand([1.0, 2.0, 3.0], [-0.0, 4.0, 5.0], [6.0, 7.0, 8.0], 1.5)
+    messages = [odometry_from_state(5, 'follower/base_link', _random_state(rng)),
+                trajectory_from_command(6, command),
+                point_from_relative_position(7, [1.0, 2.0, 3.0]),
+                joint_state_from_channels(8, {'a': 1.0, 'bb': 2.0, 'ccc': 3.0}, 'map'),
+                Clock(clock=ns_to_stamp(9))]
+    lease = DomainLease()
+    context = rclpy.context.Context()
+    rclpy.init(context=context, domain_id=lease.domain_id)
+    try:
+        node = rclpy.create_node('cdr_test', context=context)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        received = {}
+        pairs = []
+        for k, msg in enumerate(messages):
+            topic = f'cdr_{k}'
+            node.create_subscription(type(msg), topic, lambda data, k=k: received.setdefault(
+                k, data), DATA_QOS, raw=True)
+            pairs.append((node.create_publisher(type(msg), topic, DATA_QOS), msg))
+        for _ in range(200):
+            if all(pub.get_subscription_count() for pub, _ in pairs):
+                break
+            executor.spin_once(timeout_sec=0.05)
+        for pub, msg in pairs:
+            pub.publish(msg)
+        for _ in range(200):
+            if len(received) == len(messages):
+                break
+            executor.spin_once(timeout_sec=0.05)
+        assert len(received) == len(messages)
+        for k, msg in enumerate(messages):
+            assert received[k] == serialized_as_sent(msg), type(msg).__name__
+    finally:
+        rclpy.try_shutdown(context=context)
+        lease.release()

@@ -27,9 +27,9 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from aff_common.config import check_choice
-from aff_common.ros.conversions import (TrajectoryCommand, joint_state_from_channels,
-                                        relative_position_from_point, state_from_odometry_cdr,
-                                        trajectory_from_command)
+from aff_common.ros.conversions import (joint_state_writer, relative_position_from_point,
+                                        state_from_odometry_cdr, TrajectoryCommand,
+                                        trajectory_writer)
 from aff_common.ros.simnode import NS_PER_S, SimNode, run_node
 from aff_common.schema import NodeSchema
 
@@ -75,7 +75,7 @@ class GuidanceNode(SimNode):
         self.los_missing = 0
         self._cmd_pub = self.add_output('guidance/command', MultiDOFJointTrajectory)
         self._state_pub = self.add_output('guidance/state', JointState)
-        self._cmd_msg = self._state_msg = None  # reused: publish sends them at once
+        self._cmd_cdr, self._state_cdr = trajectory_writer(), joint_state_writer('map')
         self.add_input('los', PointStamped, _los_from_point, 'latest', los_rate)
         self.add_input('nav/odom', Odometry, state_from_odometry_cdr, raw=True)
         self.start_schedule()
@@ -97,11 +97,9 @@ class GuidanceNode(SimNode):
         down = self._down
         command = TrajectoryCommand([*out.position_cmd_ne, down], [*out.velocity_cmd_ne, 0.0],
                                     [*out.accel_cmd_ne, 0.0], out.heading_cmd)
-        self._cmd_msg = trajectory_from_command(t_ns, command, self._cmd_msg)
-        self._cmd_pub.publish(self._cmd_msg)
+        self._cmd_pub.publish(self._cmd_cdr(t_ns, command))
         signals = {**out.signals, 'los_missing': float(self.los_missing)}
-        self._state_msg = joint_state_from_channels(t_ns, signals, 'map', self._state_msg)
-        self._state_pub.publish(self._state_msg)
+        self._state_pub.publish(self._state_cdr(t_ns, signals))
 
     _down = None
 

@@ -21,7 +21,7 @@ from geometry_msgs.msg import PointStamped
 from nav_msgs.msg import Odometry
 
 from aff_common.config import check_choice
-from aff_common.ros.conversions import point_from_relative_position, state_from_odometry_cdr
+from aff_common.ros.conversions import point_writer, state_from_odometry_cdr
 from aff_common.ros.simnode import SimNode, run_node
 from aff_common.schema import NodeSchema
 
@@ -49,7 +49,7 @@ class LosSensorNode(SimNode):
         super().__init__('los_sensor', 50.0, **kwargs)
         self.sensor = LosSensor(*build(self.declare_schema(SCHEMA)))
         self._pub = self.add_output('los', PointStamped)
-        self._msg = PointStamped()  # reused: publish sends it at once
+        self._cdr = point_writer()
         self.add_input('leader/odom', Odometry, state_from_odometry_cdr, raw=True)
         self.add_input('odom', Odometry, state_from_odometry_cdr, raw=True)
         self.start_schedule()
@@ -61,7 +61,7 @@ class LosSensorNode(SimNode):
         if leader is not None and follower is not None:
             m = self.sensor.measure(leader.position_ned, follower.position_ned)
             relative = relative_position_ned(m) if m.valid else None
-        self._pub.publish(point_from_relative_position(t_ns, relative, self._msg))
+        self._pub.publish(self._cdr(t_ns, relative))
 
 
 def main(args=None):

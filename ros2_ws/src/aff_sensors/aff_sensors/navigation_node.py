@@ -10,7 +10,7 @@ are relative (``odom``, ``nav/odom``); the graph starts the node in ``/follower`
 from nav_msgs.msg import Odometry
 
 from aff_common.frames import quat_from_euler, quat_to_euler
-from aff_common.ros.conversions import odometry_from_state, state_from_odometry_cdr
+from aff_common.ros.conversions import odometry_writer, state_from_odometry_cdr
 from aff_common.ros.simnode import SimNode, run_node
 from aff_common.schema import NodeSchema
 from aff_common.state import VehicleState
@@ -34,7 +34,7 @@ class NavigationNode(SimNode):
         super().__init__('navigation', 100.0, **kwargs)
         self.navigation = Navigation(*build(self.declare_schema(SCHEMA)))
         self._pub = self.add_output('nav/odom', Odometry)
-        self._msg = Odometry()  # reused: publish sends it at once
+        self._cdr = odometry_writer('follower/base_link')
         self.add_input('odom', Odometry, state_from_odometry_cdr, raw=True)
         self.start_schedule()
 
@@ -47,7 +47,7 @@ class NavigationNode(SimNode):
         est = self.navigation.estimate(truth.position_ned, truth.velocity_ned, heading)
         state = VehicleState(est.position_ned, est.velocity_ned,
                              quat_from_euler(roll, pitch, est.heading), truth.rates_frd)
-        self._pub.publish(odometry_from_state(t_ns, 'follower/base_link', state, self._msg))
+        self._pub.publish(self._cdr(t_ns, state))
 
 
 def main(args=None):

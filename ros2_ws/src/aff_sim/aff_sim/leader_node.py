@@ -18,7 +18,7 @@ from rosgraph_msgs.msg import Clock
 
 from aff_common.config import check_number
 from aff_common.frames import quat_from_euler
-from aff_common.ros.conversions import odometry_from_state
+from aff_common.ros.conversions import odometry_writer
 from aff_common.ros.simnode import NS_PER_S, SimNode, run_node
 from aff_common.schema import NodeSchema
 from aff_common.state import VehicleState
@@ -53,7 +53,7 @@ class LeaderNode(SimNode):
         super().__init__('leader', 50.0, **kwargs)
         self.trajectory = build(self.declare_schema(SCHEMA))
         self._pub = self.add_output('odom', Odometry)
-        self._msg = Odometry()  # reused: publish sends it at once
+        self._cdr = odometry_writer('leader/base_link')
         # Raw: only the stamp is used (a Clock's first field), read from the bytes.
         self.add_input('/clock', Clock, lambda data: True, 'same', raw=True)
         self.start_schedule()
@@ -63,7 +63,7 @@ class LeaderNode(SimNode):
         s = self.trajectory.state(t_ns / NS_PER_S)
         state = VehicleState(s.position_ned, s.velocity_ned,
                              quat_from_euler(0.0, 0.0, s.heading), (0.0, 0.0, s.yaw_rate))
-        self._pub.publish(odometry_from_state(t_ns, 'leader/base_link', state, self._msg))
+        self._pub.publish(self._cdr(t_ns, state))
 
 
 def main(args=None):

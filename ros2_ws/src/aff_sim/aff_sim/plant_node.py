@@ -30,8 +30,8 @@ from std_msgs.msg import String
 
 from aff_common.choices import PLANT_FIDELITIES
 from aff_common.config import check_choice, check_number, ConfigError
-from aff_common.ros.conversions import (channels_from_joint_state, joint_state_from_channels,
-                                        odometry_from_state, set_stamp)
+from aff_common.ros.conversions import (channels_from_joint_state, clock_writer,
+                                        joint_state_writer, odometry_writer)
 from aff_common.ros.qos import LATCHED_QOS
 from aff_common.ros.simnode import NodeFailure, NS_PER_S, period_ns, run_node, SimNode
 from aff_common.schema import NodeSchema
@@ -120,8 +120,8 @@ class PlantNode(SimNode):
         self._rotor_pub = (self.add_output('rotor_state', JointState)
                            if cfg.fidelity == 'helicopter' else None)
         self._status_pub = self.create_publisher(String, '/sim/status', LATCHED_QOS)
-        # One message object per publisher, filled each tick (publish sends it at once).
-        self._odom_msg, self._clock_msg, self._rotor_msg = Odometry(), Clock(), JointState()
+        self._odom_cdr, self._clock_cdr = odometry_writer('follower/base_link'), clock_writer()
+        self._rotor_cdr = joint_state_writer('follower/base_link')
         self.add_input('actuators', JointState,
                        lambda m: channels_from_joint_state(m, self.backend.channels))
         self.create_subscription(String, '/sim/start', self._on_start, LATCHED_QOS)
@@ -150,13 +150,10 @@ class PlantNode(SimNode):
         self._t_ns = t_ns
         state = self.backend.vehicle_state()
         # What the loop waits for first (odometry, the leader's clock), the rotor state last.
-        self._odom_pub.publish(odometry_from_state(t_ns, 'follower/base_link', state,
-                                                   self._odom_msg))
-        set_stamp(self._clock_msg.clock, t_ns)
-        self._clock_pub.publish(self._clock_msg)
+        self._odom_pub.publish(self._odom_cdr(t_ns, state))
+        self._clock_pub.publish(self._clock_cdr(t_ns))
         if self._rotor_pub is not None:
-            self._rotor_pub.publish(joint_state_from_channels(
-                t_ns, self.backend.rotor_state(), 'follower/base_link', self._rotor_msg))
+            self._rotor_pub.publish(self._rotor_cdr(t_ns, self.backend.rotor_state()))
         if t_ns % NS_PER_S == 0:  # progress for the orchestrator, once per sim second
             self._status_pub.publish(String(data=f'running {t_ns / NS_PER_S:.0f}'))
 

@@ -5,10 +5,9 @@ Every node converts here and nowhere else. Functions that read a message return 
 when it holds a non-finite number, so a node can reject and count it instead of
 propagating it.
 
-Functions that build a message take an optional ``msg`` to fill instead of a new one: a
-publisher can reuse one message object, since rclpy's ``publish`` converts and sends it
-before it returns (a nested message costs tens of microseconds to construct). Every field
-that varies is set on every call, so a reused message carries nothing of the previous one.
+Nodes publish through writers (``odometry_writer`` and its kind) that give the serialized
+message directly, the same bytes as the message object that ``odometry_from_state`` and its
+kind build (for tests, tools and anything that wants an object).
 """
 
 from array import array
@@ -19,7 +18,8 @@ from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PointStamped, Transform, Twist
 from nav_msgs.msg import Odometry
 import numpy as np
-from rclpy.serialization import deserialize_message
+from rclpy.serialization import deserialize_message, serialize_message
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
@@ -27,6 +27,7 @@ from .. import frames
 from ..state import VehicleState
 
 WORLD_FRAME = 'map'
+_ZERO_STATE = VehicleState(np.zeros(3), np.zeros(3), [1.0, 0.0, 0.0, 0.0], np.zeros(3))
 
 
 # --- time -------------------------------------------------------------------------------
@@ -41,39 +42,38 @@ def ns_to_stamp(t_ns):
     return Time(sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000)
 
 
-def set_stamp(stamp, t_ns):
-    """Set a builtin_interfaces/Time in place to integer nanoseconds (no new message)."""
-    stamp.sec, stamp.nanosec = divmod(t_ns, 1_000_000_000)
-
-
 def _finite(values):
     return all(math.isfinite(v) for v in values)
 
 
 # --- odometry ---------------------------------------------------------------------------
 
-def odometry_from_state(t_ns, child_frame, state, msg=None):
+def _odometry_numbers(state):
     """
-    Return a nav_msgs/Odometry (map ENU, twist in the FLU child frame) of a VehicleState.
+    Return the 13 numbers of a VehicleState's Odometry, in message order.
 
-    ``msg``, if given, is filled and returned (a publisher's reused message).
+    Position [m; map ENU], orientation x, y, z, w (body FLU to ENU), linear and angular
+    velocity [m/s, rad/s; FLU child frame].
     """
-    if msg is None:
-        msg = Odometry()
-    header = msg.header
-    set_stamp(header.stamp, t_ns)
-    header.frame_id = WORLD_FRAME
-    msg.child_frame_id = child_frame
-    pose, twist = msg.pose.pose, msg.twist.twist
-    p = pose.position
-    p.x, p.y, p.z = frames.ned_to_enu(state.position_ned)
-    o = pose.orientation
-    o.w, o.x, o.y, o.z = frames.quat_ned_frd_to_enu_flu(state.quaternion)
+    east_north_up = frames.ned_to_enu(state.position_ned)
+    w, x, y, z = frames.quat_ned_frd_to_enu_flu(state.quaternion)
     v_frd = frames.quat_to_dcm(state.quaternion).T @ state.velocity_ned
-    lin = twist.linear
-    lin.x, lin.y, lin.z = frames.frd_to_flu(v_frd)
-    ang = twist.angular
-    ang.x, ang.y, ang.z = frames.frd_to_flu(state.rates_frd)
+    return (*east_north_up, x, y, z, w, *frames.frd_to_flu(v_frd),
+            *frames.frd_to_flu(state.rates_frd))
+
+
+def _fill_odometry(msg, numbers):
+    p, o = msg.pose.pose.position, msg.pose.pose.orientation
+    lin, ang = msg.twist.twist.linear, msg.twist.twist.angular
+    (p.x, p.y, p.z, o.x, o.y, o.z, o.w, lin.x, lin.y, lin.z,
+     ang.x, ang.y, ang.z) = numbers
+
+
+def odometry_from_state(t_ns, child_frame, state):
+    """Return a nav_msgs/Odometry (map ENU, twist in the FLU child frame) of a VehicleState."""
+    msg = Odometry(child_frame_id=child_frame)
+    msg.header.stamp, msg.header.frame_id = ns_to_stamp(t_ns), WORLD_FRAME
+    _fill_odometry(msg, _odometry_numbers(state))
     return msg
 
 
@@ -141,6 +141,142 @@ def state_from_odometry_cdr(data):
     return _state_from_values(*_ODOM_LE.unpack_from(data, offset + 4))
 
 
+# --- serialized (CDR) messages of publishers --------------------------------------------
+#
+# A publisher's messages differ from one another only in their stamp and some float64
+# fields; frames, names, covariances and sizes stay. Converting a message object to C and
+# serializing it costs rclpy ~25 us of an Odometry (more on a loaded machine); writing the
+# numbers into a copy of bytes that rclpy serialized once costs ~2 us. The bytes are those
+# rclpy would send for the message object (tests compare them); ``publish`` takes them as
+# they are.
+
+_SENTINEL = 0x7E5A_5A5A_5A5A_0000  # the bit patterns of the template's marker doubles
+
+
+_PRIMITIVE_SIZES = {
+    'boolean': 1, 'octet': 1, 'char': 1, 'uint8': 1, 'int8': 1, 'int16': 2, 'uint16': 2,
+    'int32': 4, 'uint32': 4, 'float': 4, 'int64': 8, 'uint64': 8, 'double': 8}
+
+
+def _cdr_padding(msg, offset=0, gaps=None):
+    """
+    Return ``(end, [(offset, length), ...])``: where ``msg`` ends, and its alignment gaps.
+
+    Offsets count from the start of the CDR body (after the 4-byte encapsulation), to which
+    plain CDR aligns each primitive by its size.
+    """
+    gaps = [] if gaps is None else gaps
+    for field, field_type in msg.get_fields_and_field_types().items():
+        offset = _cdr_field_padding(field_type, getattr(msg, field), offset, gaps)
+    return offset, gaps
+
+
+def _cdr_align(offset, size, gaps):
+    gap = -offset % size
+    if gap:
+        gaps.append((offset, gap))
+    return offset + gap
+
+
+def _cdr_field_padding(field_type, value, offset, gaps):
+    if field_type in _PRIMITIVE_SIZES:
+        size = _PRIMITIVE_SIZES[field_type]
+        return _cdr_align(offset, size, gaps) + size
+    if field_type == 'string' or field_type.startswith('string<'):
+        return _cdr_align(offset, 4, gaps) + 4 + len(value.encode()) + 1
+    if field_type.startswith('sequence<'):
+        element_type = field_type[len('sequence<'):-1].split(',')[0]
+        offset = _cdr_align(offset, 4, gaps) + 4
+    elif field_type.endswith(']'):
+        element_type = field_type[:field_type.index('[')]
+    else:
+        return _cdr_padding(value, offset, gaps)[0]
+    for element in value:
+        offset = _cdr_field_padding(element_type, element, offset, gaps)
+    return offset
+
+
+def serialized_as_sent(msg):
+    """
+    Return the CDR bytes that the DDS writer sends of ``msg`` (little-endian CDR).
+
+    rclpy's ``serialize_message`` gives the same fields, but leaves the alignment gaps
+    unwritten (whatever its buffer held) and may add unwritten bytes after the last field;
+    the DDS writer zeroes the gaps and sends the exact length.
+    """
+    end, gaps = _cdr_padding(msg)
+    data = bytearray(serialize_message(msg)[:4 + end])
+    for offset, length in gaps:
+        data[4 + offset:4 + offset + length] = bytes(length)
+    return bytes(data)
+
+
+class CdrWriter:
+    """
+    Serialized messages of one shape: a template's CDR bytes with stamp and numbers set.
+
+    Parameters
+    ----------
+    template : ROS message
+        A message holding every field that stays the same; its Header (or a Clock's clock)
+        is its first field, as in every message of this graph.
+    fill : callable
+        ``fill(msg, numbers)`` sets the ``count`` float64 fields that vary, in any order.
+    count : int
+        How many numbers vary.
+
+    Calling ``writer(t_ns, numbers)`` returns the message's CDR bytes with the stamp
+    ``t_ns`` [ns] and those numbers.
+
+    """
+
+    def __init__(self, template, fill, count):
+        markers = [struct.pack('<Q', _SENTINEL + i) for i in range(count)]
+        fill(template, [struct.unpack('<d', m)[0] for m in markers])
+        data = serialized_as_sent(template)
+        if data[:2] != _CDR_LE:
+            raise ValueError('CdrWriter: rclpy did not serialize little-endian CDR')
+        offsets = []
+        for marker in markers:
+            offset = data.find(marker)
+            if offset < 0 or data.find(marker, offset + 1) >= 0:
+                raise ValueError(f'CdrWriter: a number of {type(template).__name__} was not '
+                                 'found exactly once in its serialized template')
+            offsets.append(offset)
+        # One struct per run of numbers that lie next to each other in the bytes.
+        order = sorted(range(count), key=offsets.__getitem__)
+        self._runs = []
+        for index in order:
+            run = self._runs[-1] if self._runs else None
+            if run and offsets[index] == run[0] + 8 * len(run[1]):
+                run[1].append(index)
+            else:
+                self._runs.append((offsets[index], [index]))
+        self._runs = [(offset, struct.Struct(f'<{len(indices)}d'), tuple(indices))
+                      for offset, indices in self._runs]
+        self._template = data
+
+    def __call__(self, t_ns, numbers):
+        """Return the CDR bytes of the message at stamp ``t_ns`` [ns] holding ``numbers``."""
+        data = bytearray(self._template)
+        _STAMP_LE.pack_into(data, 4, *divmod(t_ns, 1_000_000_000))
+        for offset, packer, indices in self._runs:
+            packer.pack_into(data, offset, *[numbers[i] for i in indices])
+        return bytes(data)
+
+
+def odometry_writer(child_frame):
+    """Return ``write(t_ns, state) -> bytes``: :func:`odometry_from_state` serialized."""
+    write = CdrWriter(odometry_from_state(0, child_frame, _ZERO_STATE), _fill_odometry, 13)
+    return lambda t_ns, state: write(t_ns, _odometry_numbers(state))
+
+
+def clock_writer():
+    """Return ``write(t_ns) -> bytes``: a serialized rosgraph_msgs/Clock."""
+    write = CdrWriter(Clock(), lambda msg, numbers: None, 0)
+    return lambda t_ns: write(t_ns, ())
+
+
 # --- guidance command (REP 147 command_trajectory) --------------------------------------
 
 class TrajectoryCommand:
@@ -165,32 +301,41 @@ class TrajectoryCommand:
         self.heading = float(heading)
 
 
-def trajectory_from_command(t_ns, command, msg=None):
+def _trajectory_numbers(command):
     """
-    Return a one-point trajectory_msgs/MultiDOFJointTrajectory (map ENU) of a command.
+    Return the 13 numbers of a command's trajectory point, in message order.
 
-    ``msg``, if given, is a message this function returned before: it is filled again and
-    returned (a publisher's reused message).
+    Position [m; map ENU], orientation x, y, z, w (heading, level), velocity and
+    acceleration [m/s, m/s^2; ENU].
     """
-    if msg is None:
-        msg = MultiDOFJointTrajectory()
-        msg.header.frame_id = WORLD_FRAME
-        msg.joint_names = ['follower']
-        point = MultiDOFJointTrajectoryPoint()
-        point.transforms = [Transform()]
-        point.velocities, point.accelerations = [Twist()], [Twist()]
-        msg.points = [point]
-    set_stamp(msg.header.stamp, t_ns)
+    w, x, y, z = frames.quat_ned_frd_to_enu_flu(frames.quat_from_euler(0.0, 0.0, command.heading))
+    return (*frames.ned_to_enu(command.position_ned), x, y, z, w,
+            *frames.ned_to_enu(command.velocity_ned), *frames.ned_to_enu(command.accel_ned))
+
+
+def _fill_trajectory(msg, numbers):
     point = msg.points[0]
-    tf = point.transforms[0]
-    tr, r = tf.translation, tf.rotation
-    tr.x, tr.y, tr.z = frames.ned_to_enu(command.position_ned)
-    r.w, r.x, r.y, r.z = frames.quat_ned_frd_to_enu_flu(
-        frames.quat_from_euler(0.0, 0.0, command.heading))
+    tr, r = point.transforms[0].translation, point.transforms[0].rotation
     vel, acc = point.velocities[0].linear, point.accelerations[0].linear
-    vel.x, vel.y, vel.z = frames.ned_to_enu(command.velocity_ned)
-    acc.x, acc.y, acc.z = frames.ned_to_enu(command.accel_ned)
+    (tr.x, tr.y, tr.z, r.x, r.y, r.z, r.w, vel.x, vel.y, vel.z,
+     acc.x, acc.y, acc.z) = numbers
+
+
+def trajectory_from_command(t_ns, command):
+    """Return a one-point trajectory_msgs/MultiDOFJointTrajectory (map ENU) of a command."""
+    point = MultiDOFJointTrajectoryPoint(transforms=[Transform()], velocities=[Twist()],
+                                         accelerations=[Twist()])
+    msg = MultiDOFJointTrajectory(joint_names=['follower'], points=[point])
+    msg.header.stamp, msg.header.frame_id = ns_to_stamp(t_ns), WORLD_FRAME
+    _fill_trajectory(msg, _trajectory_numbers(command))
     return msg
+
+
+def trajectory_writer():
+    """Return ``write(t_ns, command) -> bytes``: :func:`trajectory_from_command` serialized."""
+    zero = TrajectoryCommand(np.zeros(3), np.zeros(3), np.zeros(3), 0.0)
+    write = CdrWriter(trajectory_from_command(0, zero), _fill_trajectory, 13)
+    return lambda t_ns, command: write(t_ns, _trajectory_numbers(command))
 
 
 def command_from_trajectory(msg):
@@ -215,21 +360,34 @@ def command_from_trajectory(msg):
 
 # --- named channels (actuators, internal signals) ---------------------------------------
 
-def joint_state_from_channels(t_ns, channels, frame_id='', msg=None):
-    """
-    Return a sensor_msgs/JointState whose ``name``/``position`` hold the given channels.
-
-    ``msg``, if given, is filled and returned (a publisher's reused message).
-    """
-    if msg is None:
-        msg = JointState()
-    header = msg.header
-    set_stamp(header.stamp, t_ns)
-    header.frame_id = frame_id
-    msg.name = list(channels)
+def joint_state_from_channels(t_ns, channels, frame_id=''):
+    """Return a sensor_msgs/JointState whose ``name``/``position`` hold the given channels."""
+    msg = JointState(name=list(channels))
+    msg.header.stamp, msg.header.frame_id = ns_to_stamp(t_ns), frame_id
     # One C-level conversion to doubles instead of a float() per value: the same numbers.
     msg.position = array('d', channels.values())
     return msg
+
+
+def joint_state_writer(frame_id=''):
+    """
+    Return ``write(t_ns, channels) -> bytes``: :func:`joint_state_from_channels` serialized.
+
+    A writer keeps the channel names of its first call; another set of names (or order)
+    makes a new template.
+    """
+    writers = {}
+
+    def write(t_ns, channels):
+        names = tuple(channels)
+        cdr = writers.get(names)
+        if cdr is None:
+            def fill(msg, numbers):
+                msg.position = array('d', numbers)
+            template = joint_state_from_channels(0, dict.fromkeys(names, 0.0), frame_id)
+            cdr = writers[names] = CdrWriter(template, fill, len(names))
+        return cdr(t_ns, tuple(channels.values()))
+    return write
 
 
 def channels_from_joint_state(msg, expected_names=None):
@@ -252,22 +410,33 @@ LOS_FRAME = 'follower/level'
 """Follower-centred, level frame with the axes of ``map`` (ENU)."""
 
 
-def point_from_relative_position(t_ns, relative_ned, msg=None):
+def _point_numbers(relative_ned):
+    if relative_ned is None:
+        return (math.nan,) * 3
+    return tuple(float(v) for v in frames.ned_to_enu(relative_ned))
+
+
+def _fill_point(msg, numbers):
+    msg.point.x, msg.point.y, msg.point.z = numbers
+
+
+def point_from_relative_position(t_ns, relative_ned):
     """
     Return a geometry_msgs/PointStamped of the measured leader position.
 
     ``relative_ned`` is leader minus follower [m; NED], or None for a dropped sample,
     which is published with NaN coordinates (an explicit "no measurement this tick").
-    ``msg``, if given, is filled and returned (a publisher's reused message).
     """
-    if msg is None:
-        msg = PointStamped()
-    header = msg.header
-    set_stamp(header.stamp, t_ns)
-    header.frame_id = LOS_FRAME
-    rel = frames.ned_to_enu(relative_ned) if relative_ned is not None else [math.nan] * 3
-    msg.point.x, msg.point.y, msg.point.z = (float(v) for v in rel)
+    msg = PointStamped()
+    msg.header.stamp, msg.header.frame_id = ns_to_stamp(t_ns), LOS_FRAME
+    _fill_point(msg, _point_numbers(relative_ned))
     return msg
+
+
+def point_writer():
+    """Return ``write(t_ns, relative_ned) -> bytes``: the serialized LOS PointStamped."""
+    write = CdrWriter(point_from_relative_position(0, None), _fill_point, 3)
+    return lambda t_ns, relative_ned: write(t_ns, _point_numbers(relative_ned))
 
 
 def relative_position_from_point(msg):
