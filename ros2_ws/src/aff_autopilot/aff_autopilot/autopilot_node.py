@@ -32,7 +32,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from aff_common.choices import PLANT_FIDELITIES
 from aff_common.config import check_choice
-from aff_common.ros.conversions import (command_from_trajectory, joint_state_writer,
+from aff_common.ros.conversions import (command_from_trajectory_cdr, joint_state_writer,
                                         state_from_odometry_cdr)
 from aff_common.ros.simnode import NS_PER_S, run_node, SimNode
 from aff_common.schema import NodeSchema
@@ -82,8 +82,8 @@ class AutopilotNode(SimNode):
         self._pub = self.add_output('actuators', JointState)
         self._cdr, self._state_cdr = joint_state_writer(), joint_state_writer()
         self.add_input('guidance/command', MultiDOFJointTrajectory,
-                       command_from_trajectory, 'previous',
-                       SCHEMA.scalar(values, 'command_rate_hz'))
+                       command_from_trajectory_cdr, 'previous',
+                       SCHEMA.scalar(values, 'command_rate_hz'), raw=True)
         self.add_input('nav/odom', Odometry, state_from_odometry_cdr, raw=True)
         self.start_schedule()
 

@@ -3,6 +3,7 @@
 import math
 import random
 
+import numpy as np
 import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
@@ -12,10 +13,13 @@ from aff_common import frames
 from rosgraph_msgs.msg import Clock
 
 from aff_common.ros.conversions import (
-    CdrWriter, clock_writer, joint_state_from_channels, joint_state_writer, ns_to_stamp,
-    odometry_from_state, odometry_writer, point_from_relative_position, point_writer,
-    serialized_as_sent, stamp_ns_from_cdr, stamp_to_ns, state_from_odometry,
-    state_from_odometry_cdr, trajectory_from_command, trajectory_writer, TrajectoryCommand)
+    CdrWriter, channels_from_joint_state, clock_writer, command_from_trajectory,
+    command_from_trajectory_cdr, joint_state_from_channels, joint_state_reader,
+    joint_state_writer, ns_to_stamp, odometry_from_state, odometry_writer,
+    point_from_relative_position, point_writer, relative_position_from_point,
+    relative_position_from_point_cdr, serialized_as_sent, stamp_ns_from_cdr, stamp_to_ns,
+    state_from_odometry, state_from_odometry_cdr, trajectory_from_command, trajectory_writer,
+    TrajectoryCommand)
 from aff_common.ros.domain import DomainLease
 from aff_common.ros.qos import DATA_QOS
 from aff_common.state import VehicleState
@@ -155,3 +159,57 @@ def test_serialized_as_sent_is_what_the_middleware_delivers():
     finally:
         rclpy.try_shutdown(context=context)
         lease.release()
+
+
+def _command_bits(command):
+    if command is None:
+        return None
+    return b''.join(np.asarray(getattr(command, f), dtype=float).tobytes()
+                    for f in ('position_ned', 'velocity_ned', 'accel_ned', 'heading'))
+
+
+@pytest.mark.filterwarnings('ignore:invalid value encountered in matmul')  # Inf in frames
+def test_the_readers_of_the_other_inputs_give_what_the_object_path_gives():
+    rng = random.Random(14)
+    actuators = ('collective', 'lat', 'lon', 'pedal')
+    read_joints, read_any = joint_state_reader(actuators), joint_state_reader()
+    for k in range(60):
+        special = rng.choice((None, math.nan, math.inf, -0.0))
+        numbers = [rng.uniform(-9, 9) for _ in range(13)]
+        if special is not None:  # anywhere but the heading, which the builder takes as an angle
+            numbers[rng.choice([i for i in range(13) if i != 9])] = special
+        command = TrajectoryCommand(numbers[:3], numbers[3:6], numbers[6:9], numbers[9])
+        msg = trajectory_from_command(k, command)
+        msg.points[0].transforms[0].rotation.w = numbers[10]  # any quaternion, also invalid
+        if k % 7 == 0:
+            msg.points[0].accelerations = []  # optional fields, as another publisher may send
+        if k % 11 == 0:
+            msg.joint_names = ['a', 'bc']
+        assert _command_bits(command_from_trajectory_cdr(serialized_as_sent(msg))) == \
+            _command_bits(command_from_trajectory(msg))
+
+        relative = [numbers[11], numbers[12], special or 1.0]
+        point = point_from_relative_position(k, relative)
+        expected = relative_position_from_point(point)
+        got = relative_position_from_point_cdr(serialized_as_sent(point))
+        assert (got is None and expected is None) or got.tobytes() == expected.tobytes()
+
+        names = actuators if k % 3 else actuators[:3] + ('yaw',)  # a wrong layout too
+        msg = joint_state_from_channels(k, dict(zip(names, numbers)), 'f' * (k % 5))
+        for read, expected_names in ((read_joints, actuators), (read_any, None)):
+            got = read(serialized_as_sent(msg))
+            expected = channels_from_joint_state(msg, expected_names)
+            assert got == expected and (got is None or [math.copysign(1, v) for v in got.values()]
+                                        == [math.copysign(1, v) for v in expected.values()])
+
+
+def test_a_truncated_message_is_rejected_not_raised():
+    command = TrajectoryCommand([1.0, 2.0, 3.0], [0.0] * 3, [0.0] * 3, 0.5)
+    for data, read in ((serialized_as_sent(trajectory_from_command(0, command)),
+                        command_from_trajectory_cdr),
+                       (serialized_as_sent(point_from_relative_position(0, [1.0, 2.0, 3.0])),
+                        relative_position_from_point_cdr),
+                       (serialized_as_sent(joint_state_from_channels(0, {'a': 1.0})),
+                        joint_state_reader())):
+        assert read(data) is not None
+        assert read(data[:len(data) // 2]) is None

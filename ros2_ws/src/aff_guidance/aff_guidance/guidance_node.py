@@ -27,7 +27,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from aff_common.config import check_choice
-from aff_common.ros.conversions import (joint_state_writer, relative_position_from_point,
+from aff_common.ros.conversions import (joint_state_writer, relative_position_from_point_cdr,
                                         state_from_odometry_cdr, TrajectoryCommand,
                                         trajectory_writer)
 from aff_common.ros.simnode import NS_PER_S, SimNode, run_node
@@ -40,9 +40,9 @@ from .guidance import make_guidance
 _NO_LOS = (math.nan, math.nan)
 
 
-def _los_from_point(msg):
-    """Return (range [m], lambda_A [rad]) of a LOS sample; NaN pair = no measurement."""
-    rel = relative_position_from_point(msg)
+def _los_from_point(data):
+    """Return (range [m], lambda_A [rad]) of a serialized LOS sample; NaN pair = none."""
+    rel = relative_position_from_point_cdr(data)
     if rel is None:
         return _NO_LOS
     return math.hypot(rel[0], rel[1]), math.atan2(rel[1], rel[0])
@@ -76,7 +76,7 @@ class GuidanceNode(SimNode):
         self._cmd_pub = self.add_output('guidance/command', MultiDOFJointTrajectory)
         self._state_pub = self.add_output('guidance/state', JointState)
         self._cmd_cdr, self._state_cdr = trajectory_writer(), joint_state_writer('map')
-        self.add_input('los', PointStamped, _los_from_point, 'latest', los_rate)
+        self.add_input('los', PointStamped, _los_from_point, 'latest', los_rate, raw=True)
         self.add_input('nav/odom', Odometry, state_from_odometry_cdr, raw=True)
         self.start_schedule()
 

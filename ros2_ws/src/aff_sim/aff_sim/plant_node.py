@@ -30,7 +30,7 @@ from std_msgs.msg import String
 
 from aff_common.choices import PLANT_FIDELITIES
 from aff_common.config import check_choice, check_number, ConfigError
-from aff_common.ros.conversions import (channels_from_joint_state, clock_writer,
+from aff_common.ros.conversions import (clock_writer, joint_state_reader,
                                         joint_state_writer, odometry_writer)
 from aff_common.ros.qos import LATCHED_QOS
 from aff_common.ros.simnode import NodeFailure, NS_PER_S, period_ns, run_node, SimNode
@@ -123,7 +123,7 @@ class PlantNode(SimNode):
         self._odom_cdr, self._clock_cdr = odometry_writer('follower/base_link'), clock_writer()
         self._rotor_cdr = joint_state_writer('follower/base_link')
         self.add_input('actuators', JointState,
-                       lambda m: channels_from_joint_state(m, self.backend.channels))
+                       joint_state_reader(self.backend.channels), raw=True)
         self.create_subscription(String, '/sim/start', self._on_start, LATCHED_QOS)
         self.start_schedule()
 

@@ -141,6 +141,103 @@ def state_from_odometry_cdr(data):
     return _state_from_values(*_ODOM_LE.unpack_from(data, offset + 4))
 
 
+class _CdrCursor:
+    """Reads plain little-endian CDR fields in order; offsets count from the body."""
+
+    def __init__(self, data, offset):
+        self.data, self.offset = data, offset
+
+    def count(self):
+        """Read a uint32 (a sequence's or a string's length)."""
+        self.offset += -self.offset % 4
+        (value,) = struct.unpack_from('<I', self.data, 4 + self.offset)
+        self.offset += 4
+        return value
+
+    def skip_string(self):
+        length = self.count()  # first: count() moves the offset past the length field
+        self.offset += length
+
+    def string(self):
+        length = self.count()
+        start = 4 + self.offset
+        self.offset += length
+        return self.data[start:start + length - 1].decode()
+
+    def doubles(self, n):
+        self.offset += -self.offset % 8
+        values = struct.unpack_from(f'<{n}d', self.data, 4 + self.offset)
+        self.offset += 8 * n
+        return values
+
+
+def joint_state_reader(expected_names=None):
+    """
+    Return ``read(data) -> {name: value} | None``: :func:`channels_from_joint_state` of CDR.
+
+    The reader remembers the bytes between the stamp and the positions of the last message
+    (frame, names, count): a message that repeats them is read with one struct call.
+    """
+    expected = None if expected_names is None else tuple(expected_names)
+    last = [None, (), 0, None]  # the repeated bytes, names, positions' offset, struct
+
+    def read(data):
+        if data[:2] != _CDR_LE:
+            return channels_from_joint_state(deserialize_message(data, JointState),
+                                             expected_names)
+        if last[0] is None or not data.startswith(last[0], 12):
+            cursor = _CdrCursor(data, 8)
+            cursor.skip_string()  # frame_id
+            names = tuple(cursor.string() for _ in range(cursor.count()))
+            if cursor.count() != len(names):
+                return None
+            cursor.offset += -cursor.offset % 8
+            last[:] = data[12:4 + cursor.offset], names, cursor.offset, struct.Struct(
+                f'<{len(names)}d')
+        _, names, offset, values = last
+        numbers = values.unpack_from(data, 4 + offset)
+        if not _finite(numbers) or (expected is not None and names != expected):
+            return None
+        return dict(zip(names, numbers))
+    return _or_none_if_malformed(read)
+
+
+def _or_none_if_malformed(read):
+    """Wrap a CDR reader: bytes too short or not UTF-8 where a string is give None."""
+    def guarded(data):
+        try:
+            return read(data)
+        except (struct.error, UnicodeDecodeError):
+            return None
+    return guarded
+
+
+@_or_none_if_malformed
+def command_from_trajectory_cdr(data):
+    """:func:`command_from_trajectory` of a serialized MultiDOFJointTrajectory."""
+    if data[:2] != _CDR_LE:
+        return command_from_trajectory(deserialize_message(data, MultiDOFJointTrajectory))
+    cursor = _CdrCursor(data, 8)
+    cursor.skip_string()  # frame_id
+    for _ in range(cursor.count()):  # joint_names
+        cursor.skip_string()
+    if cursor.count() != 1 or cursor.count() != 1:  # one point, one transform
+        return None
+    pose = cursor.doubles(7)  # translation xyz, rotation xyzw
+    twists = [cursor.doubles(6) if cursor.count() else None for _ in range(2)]
+    return _command_from_values(pose, *(t[:3] if t else None for t in twists))
+
+
+@_or_none_if_malformed
+def relative_position_from_point_cdr(data):
+    """:func:`relative_position_from_point` of a serialized PointStamped."""
+    if data[:2] != _CDR_LE:
+        return relative_position_from_point(deserialize_message(data, PointStamped))
+    cursor = _CdrCursor(data, 8)
+    cursor.skip_string()  # frame_id
+    return _relative_position_from_values(cursor.doubles(3))
+
+
 # --- serialized (CDR) messages of publishers --------------------------------------------
 #
 # A publisher's messages differ from one another only in their stamp and some float64
@@ -346,16 +443,21 @@ def command_from_trajectory(msg):
     tr, r = point.transforms[0].translation, point.transforms[0].rotation
     vel = point.velocities[0].linear if point.velocities else None
     acc = point.accelerations[0].linear if point.accelerations else None
-    values = [tr.x, tr.y, tr.z, r.w, r.x, r.y, r.z]
-    values += [vel.x, vel.y, vel.z] if vel else []
-    values += [acc.x, acc.y, acc.z] if acc else []
+    return _command_from_values((tr.x, tr.y, tr.z, r.x, r.y, r.z, r.w),
+                                (vel.x, vel.y, vel.z) if vel else None,
+                                (acc.x, acc.y, acc.z) if acc else None)
+
+
+def _command_from_values(pose, velocity, accel):
+    """Return the command of translation xyz + rotation xyzw, velocity, acceleration (or None)."""
+    values = [*pose, *(velocity or ()), *(accel or ())]
     if not _finite(values):
         return None
-    q = frames.quat_enu_flu_to_ned_frd(frames.quat_normalize([r.w, r.x, r.y, r.z]))
-    v = frames.enu_to_ned([vel.x, vel.y, vel.z]) if vel else np.zeros(3)
-    a = frames.enu_to_ned([acc.x, acc.y, acc.z]) if acc else np.zeros(3)
-    return TrajectoryCommand(frames.enu_to_ned([tr.x, tr.y, tr.z]), v, a,
-                             frames.quat_to_euler(q)[2])
+    x, y, z, w = pose[3:]
+    q = frames.quat_enu_flu_to_ned_frd(frames.quat_normalize([w, x, y, z]))
+    v = frames.enu_to_ned(velocity) if velocity else np.zeros(3)
+    a = frames.enu_to_ned(accel) if accel else np.zeros(3)
+    return TrajectoryCommand(frames.enu_to_ned(pose[:3]), v, a, frames.quat_to_euler(q)[2])
 
 
 # --- named channels (actuators, internal signals) ---------------------------------------
@@ -442,6 +544,10 @@ def point_writer():
 def relative_position_from_point(msg):
     """Return leader minus follower [m; NED] of a LOS PointStamped, or None if no measurement."""
     p = msg.point
-    if not _finite((p.x, p.y, p.z)):
+    return _relative_position_from_values((p.x, p.y, p.z))
+
+
+def _relative_position_from_values(xyz):
+    if not _finite(xyz):
         return None
-    return frames.enu_to_ned([p.x, p.y, p.z])
+    return frames.enu_to_ned(list(xyz))
