@@ -212,13 +212,30 @@ def _or_none_if_malformed(read):
     return guarded
 
 
-@_or_none_if_malformed
-def command_from_trajectory_cdr(data):
+def _header_message_reader(msg_type, read_object):
+    """
+    Make ``read(data)`` of a stamped message from ``read_fields(cursor)``.
+
+    The cursor stands after the header; bytes that are not plain little-endian CDR are
+    deserialised by rclpy and read as an object by ``read_object``.
+    """
+    def decorate(read_fields):
+        @_or_none_if_malformed
+        def read(data):
+            if data[:2] != _CDR_LE:
+                return read_object(deserialize_message(data, msg_type))
+            cursor = _CdrCursor(data, 8)
+            cursor.skip_string()  # the header's frame_id
+            return read_fields(cursor)
+        read.__doc__ = read_fields.__doc__
+        return read
+    return decorate
+
+
+# (lambdas: the object readers are defined further down)
+@_header_message_reader(MultiDOFJointTrajectory, lambda msg: command_from_trajectory(msg))
+def command_from_trajectory_cdr(cursor):
     """:func:`command_from_trajectory` of a serialized MultiDOFJointTrajectory."""
-    if data[:2] != _CDR_LE:
-        return command_from_trajectory(deserialize_message(data, MultiDOFJointTrajectory))
-    cursor = _CdrCursor(data, 8)
-    cursor.skip_string()  # frame_id
     for _ in range(cursor.count()):  # joint_names
         cursor.skip_string()
     if cursor.count() != 1 or cursor.count() != 1:  # one point, one transform
@@ -228,13 +245,9 @@ def command_from_trajectory_cdr(data):
     return _command_from_values(pose, *(t[:3] if t else None for t in twists))
 
 
-@_or_none_if_malformed
-def relative_position_from_point_cdr(data):
+@_header_message_reader(PointStamped, lambda msg: relative_position_from_point(msg))
+def relative_position_from_point_cdr(cursor):
     """:func:`relative_position_from_point` of a serialized PointStamped."""
-    if data[:2] != _CDR_LE:
-        return relative_position_from_point(deserialize_message(data, PointStamped))
-    cursor = _CdrCursor(data, 8)
-    cursor.skip_string()  # frame_id
     return _relative_position_from_values(cursor.doubles(3))
 
 
