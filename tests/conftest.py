@@ -20,12 +20,38 @@ import pytest
 from aff_common.choices import GUIDANCE_MODES
 
 AFF_SITL = [sys.executable, '-m', 'aff_bringup.cli']
+GRAPH_STARTED = 'clock started'  # the orchestrator's line once a graph flies
+
+_running = {}  # the test being run, its fixtures' set-up included
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_protocol(item, nextitem):
+    _running['item'] = item
+    try:
+        return (yield)
+    finally:
+        _running.clear()
+
+
+def require_graph_marker(output):
+    """
+    Fail the running test if ``output`` shows it flew a graph without ``@pytest.mark.graph``.
+
+    ``make test-fast`` leaves out the tests marked graph; one that is not marked would make
+    it slow without anyone noticing.
+    """
+    item = _running.get('item')
+    if GRAPH_STARTED in output and item is not None and not item.get_closest_marker('graph'):
+        pytest.fail(f'{item.nodeid} starts a whole graph: mark it @pytest.mark.graph')
 
 
 def aff_sitl(*args, timeout=900, **kwargs):
     """Run ``aff-sitl ARGS`` to completion; return the CompletedProcess (text output)."""
-    return subprocess.run(AFF_SITL + [str(a) for a in args], capture_output=True, text=True,
+    done = subprocess.run(AFF_SITL + [str(a) for a in args], capture_output=True, text=True,
                           timeout=timeout, stdin=subprocess.DEVNULL, **kwargs)
+    require_graph_marker(done.stdout or '')
+    return done
 
 
 DEMO_MODES = GUIDANCE_MODES
@@ -94,8 +120,9 @@ class LaunchedRun:
         """ReadyToTest: block until ``graphs`` graphs have reported their clock started."""
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
-            started = [ln for ln in self.stdout_lines if 'clock started' in ln]
+            started = [ln for ln in self.stdout_lines if GRAPH_STARTED in ln]
             if len(started) >= graphs:
+                require_graph_marker(started[0])
                 self.domain_id = int(started[0].split('ROS_DOMAIN_ID ')[1].split(')')[0])
                 return
             if self.proc.poll() is not None:

@@ -13,6 +13,7 @@ from sensor_msgs.msg import JointState
 from aff_recording.bag import open_bag
 from aff_bringup.graph import recorded_topics
 
+import conftest
 from conftest import aff_sitl, bag_message_count, DEMO_MODES, processes_of, WaitForTopics
 
 DATA_TOPICS = [t for t in recorded_topics('point_mass') if t != '/sim/status']
@@ -197,3 +198,24 @@ def test_demo_gives_the_same_bags_in_parallel_and_one_after_another(tmp_path):
         one, three = (payloads(tmp_path / f'jobs{jobs}' / mode) for jobs in (1, 3))
         assert len(one['/clock']) == 401
         assert one == three, mode
+
+
+class _FakeItem:
+    nodeid = 'tests/test_x.py::test_y'
+
+    def __init__(self, marked):
+        self.marked = marked
+
+    def get_closest_marker(self, name):
+        return name if self.marked and name == 'graph' else None
+
+
+@pytest.mark.parametrize('marked', [False, True])
+def test_a_test_that_flies_a_graph_must_be_marked(monkeypatch, marked):
+    monkeypatch.setitem(conftest._running, 'item', _FakeItem(marked))
+    conftest.require_graph_marker('[setup] ready')  # nothing flew: never a failure
+    if marked:
+        conftest.require_graph_marker('(ROS_DOMAIN_ID 7); clock started')
+    else:
+        with pytest.raises(pytest.fail.Exception, match='mark it @pytest.mark.graph'):
+            conftest.require_graph_marker('(ROS_DOMAIN_ID 7); clock started')
