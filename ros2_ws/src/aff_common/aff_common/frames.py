@@ -170,3 +170,37 @@ def euler_rates(roll, pitch, rates_body):
     sr, cr = np.sin(roll), np.cos(roll)
     qr = q * sr + r * cr
     return (p + qr * np.tan(pitch), q * cr - r * sr, qr / np.cos(pitch))
+
+
+def skew(v):
+    """Return the cross-product matrix ``[v x]`` of a 3-vector (``skew(a) @ b == a x b``)."""
+    x, y, z = _floats(v)
+    return np.array([0.0, -z, y, z, 0.0, -x, -y, x, 0.0]).reshape(3, 3)
+
+
+def quat_from_rotvec(phi):
+    """
+    Return the unit quaternion ``[w, x, y, z]`` of a rotation vector (the exponential map).
+
+    Parameters
+    ----------
+    phi : array_like, shape (3,)
+        Rotation axis times angle [rad], in the frame the rotation acts in.
+
+    """
+    x, y, z = _floats(phi)
+    angle = math.sqrt(x * x + y * y + z * z)
+    if angle < 1e-8:  # second-order series: exact to double precision there
+        return np.array([1.0 - angle * angle / 8.0, x / 2.0, y / 2.0, z / 2.0])
+    s = math.sin(angle / 2.0) / angle
+    return np.array([math.cos(angle / 2.0), x * s, y * s, z * s])
+
+
+def rotvec_from_quat(q):
+    """Return the rotation vector [rad] of a unit quaternion ``[w, x, y, z]`` (the log map)."""
+    w, x, y, z = _floats(quat_normalize(q))
+    s = math.sqrt(x * x + y * y + z * z)
+    if s < 1e-12:
+        return np.array([2.0 * x, 2.0 * y, 2.0 * z])
+    angle = 2.0 * math.atan2(s, w)
+    return np.array([x, y, z]) * (angle / s)

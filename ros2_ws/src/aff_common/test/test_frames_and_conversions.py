@@ -82,3 +82,19 @@ def test_los_geometry_equations_agree():
     assert lam == pytest.approx(math.atan2(50.0, 100.0))
     assert los.range_rate_cartesian(p_l, p_f, vel_l, vel_f) == pytest.approx(
         los.range_rate_polar(v_l, psi_l, v_f, psi_f, lam))
+
+
+def test_rotation_vector_maps_and_skew():
+    from aff_common.frames import quat_from_rotvec, rotvec_from_quat, skew
+    phi = np.array([0.3, -0.2, 1.1])
+    q = quat_from_rotvec(phi)
+    angle = np.linalg.norm(phi)
+    np.testing.assert_allclose(q, np.concatenate([[np.cos(angle / 2)],
+                                                  np.sin(angle / 2) * phi / angle]))
+    np.testing.assert_allclose(rotvec_from_quat(q), phi, atol=1e-15)
+    np.testing.assert_allclose(rotvec_from_quat(quat_from_rotvec([1e-10, 0.0, 0.0])),
+                               [1e-10, 0.0, 0.0], rtol=1e-12)
+    # A rotation about z by 90 deg takes x to y; skew(a) @ b is the cross product.
+    np.testing.assert_allclose(frames.quat_to_dcm(quat_from_rotvec([0, 0, np.pi / 2]))
+                               @ [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], atol=1e-15)
+    np.testing.assert_allclose(skew(phi) @ [1.0, 2.0, 3.0], np.cross(phi, [1.0, 2.0, 3.0]))
