@@ -3,7 +3,7 @@
 <package format="3">
   <name>aff_sensors</name>
   <version>0.1.0</version>
-  <description>Simulated passive line-of-sight range/angle sensor and own-ship navigation.</description>
+  <description>Simulated passive LOS sensor, navigation sensors and the navigation EKF.</description>
   <maintainer email="aff-sitl@example.org">AFF SITL developers</maintainer>
   <license>Apache-2.0</license>
 
@@ -13,6 +13,7 @@
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

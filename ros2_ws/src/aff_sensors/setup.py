@@ -17,12 +17,14 @@ setup(
     zip_safe=True,
     maintainer='AFF SITL developers',
     maintainer_email='aff-sitl@example.org',
-    description='Simulated passive line-of-sight range/angle sensor and own-ship navigation.',
+    description='Simulated passive LOS sensor, navigation sensors and the navigation EKF.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
             'los_sensor_node = aff_sensors.los_sensor_node:main',
             'navigation_node = aff_sensors.navigation_node:main',
+            'sensors_node = aff_sensors.sensors_node:main',
+            'ekf_node = aff_sensors.ekf_node:main',
         ],
     },
 )

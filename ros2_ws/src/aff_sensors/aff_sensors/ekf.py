@@ -157,6 +157,25 @@ class NavFilter:
         (self.t, self.position_ned, self.velocity_ned, self.quaternion, self.accel_bias,
          self.gyro_bias, self.rates_frd, self.covariance) = snap
 
+    def apply_error(self, error):
+        """
+        Move the estimate by ``error``, e.g. to start from an alignment error.
+
+        ``error`` has 9 components: position [m; NED], velocity [m/s; NED], attitude
+        [rad; a rotation in the body frame].
+        """
+        error = np.asarray(error, dtype=float)
+        self.position_ned = self.position_ned + error[P]
+        self.velocity_ned = self.velocity_ned + error[V]
+        self.quaternion = quat_normalize(quat_multiply(self.quaternion,
+                                                       quat_from_rotvec(error[TH])))
+
+    def draw_alignment_error(self, rng):
+        """Apply a position, velocity and attitude error drawn from the covariance; return it."""
+        error = rng.standard_normal(9) * np.sqrt(np.diag(self.covariance)[:9])
+        self.apply_error(error)
+        return error
+
     def error_state(self, position_ned, velocity_ned, quaternion, accel_bias, gyro_bias):
         """Return the 15 error-state components of a true state (true minus estimate)."""
         q_est = self.quaternion

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from aff_common.config import ConfigError
-from aff_common.frames import quat_from_euler, quat_from_rotvec, quat_multiply
+from aff_common.frames import quat_from_euler
 from aff_common.state import VehicleState
 from aff_common.units import G0
 from aff_sensors.ekf import EkfParams, NavFilter
@@ -56,9 +56,7 @@ def make_filter(sensors, params, seed, attitude_error=None, position_error=None)
         e[6:9] = attitude_error
     if position_error is not None:
         e[0:3] = position_error
-    f.position_ned = x0.position_ned - e[0:3]
-    f.velocity_ned = x0.velocity_ned - e[3:6]
-    f.quaternion = quat_multiply(x0.quaternion, quat_from_rotvec(-e[6:9]))
+    f.apply_error(-e)
     return f
 
 

@@ -16,11 +16,12 @@ import math
 import struct
 
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import PointStamped, Transform, Twist
+from geometry_msgs.msg import (PointStamped, PoseWithCovarianceStamped, Transform, Twist,
+                               TwistWithCovarianceStamped)
 from nav_msgs.msg import Odometry
 import numpy as np
 from rclpy.serialization import deserialize_message
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import Imu, JointState, MagneticField, Range
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
 from .. import frames
@@ -52,11 +53,17 @@ def _finite(values):
 
 # --- odometry ---------------------------------------------------------------------------
 
-def odometry_from_state(t_ns, child_frame, state, msg=None):
+def odometry_from_state(t_ns, child_frame, state, msg=None, pose_covariance=None,
+                        twist_covariance=None):
     """
     Return a nav_msgs/Odometry (map ENU, twist in the FLU child frame) of a VehicleState.
 
     ``msg``, if given, is filled and returned (a publisher's reused message).
+    ``pose_covariance`` (6x6: position [m^2; NED], then the attitude error as a small
+    rotation about the NED axes [rad^2]) and ``twist_covariance`` (6x6: body velocity
+    [(m/s)^2; FRD], body rates [(rad/s)^2; FRD]), if given, fill the message's covariances
+    in its frames (ENU for the pose, FLU for the twist); without them those are left as
+    they are (zero in a new message).
     """
     if msg is None:
         msg = Odometry()
@@ -74,7 +81,21 @@ def odometry_from_state(t_ns, child_frame, state, msg=None):
     lin.x, lin.y, lin.z = frames.frd_to_flu(v_frd)
     ang = twist.angular
     ang.x, ang.y, ang.z = frames.frd_to_flu(state.rates_frd)
+    if pose_covariance is not None:
+        msg.pose.covariance = _covariance_6(pose_covariance, _ENU_NED_6)
+    if twist_covariance is not None:
+        msg.twist.covariance = _covariance_6(twist_covariance, _FLU_FRD_6)
     return msg
+
+
+_ENU_NED_6 = np.kron(np.eye(2), frames.enu_to_ned(np.eye(3)))
+_FLU_FRD_6 = np.kron(np.eye(2), frames.flu_to_frd(np.eye(3)))
+
+
+def _covariance_6(cov, swap):
+    """Return a 6x6 covariance in the swapped axes, row-major, as the messages hold it."""
+    cov = np.asarray(cov, dtype=float)
+    return array('d', (swap @ cov @ swap.T).ravel().tolist())
 
 
 def state_from_odometry(msg):
@@ -276,3 +297,151 @@ def relative_position_from_point(msg):
     if not _finite((p.x, p.y, p.z)):
         return None
     return frames.enu_to_ned([p.x, p.y, p.z])
+
+
+# --- navigation sensors -----------------------------------------------------------------
+#
+# The sensors' frames: body readings in the vehicle's ``<name>/base_link`` (FLU on the wire,
+# FRD in the cores), GPS in ``map`` (ENU on the wire, NED in the cores). Variances go into
+# the messages' covariance fields, per axis; a part the sensor does not measure is marked
+# as the message defines (Imu: orientation_covariance[0] = -1) or with a huge variance.
+
+UNKNOWN_VARIANCE = 1.0e12
+"""The variance that marks a quantity a message carries but the sensor does not measure."""
+
+
+def _diag9(variances):
+    v = [float(x) for x in variances]
+    return array('d', [v[0], 0.0, 0.0, 0.0, v[1], 0.0, 0.0, 0.0, v[2]])
+
+
+def _diag36(variances):
+    cov = np.zeros((6, 6))
+    np.fill_diagonal(cov, variances)
+    return array('d', cov.ravel().tolist())
+
+
+def imu_from_sample(t_ns, frame_id, specific_force_frd, rate_frd, accel_variance,
+                    gyro_variance, msg=None):
+    """
+    Return a sensor_msgs/Imu of one IMU sample (no orientation: covariance[0] = -1).
+
+    Specific force [m/s^2; FRD] and rate [rad/s; FRD] become ``linear_acceleration`` and
+    ``angular_velocity`` in FLU; the variances [per axis] fill their covariance diagonals.
+    """
+    if msg is None:
+        msg = Imu()
+        msg.orientation_covariance[0] = -1.0
+    set_stamp(msg.header.stamp, t_ns)
+    msg.header.frame_id = frame_id
+    a, w = msg.linear_acceleration, msg.angular_velocity
+    a.x, a.y, a.z = frames.frd_to_flu(specific_force_frd)
+    w.x, w.y, w.z = frames.frd_to_flu(rate_frd)
+    msg.linear_acceleration_covariance = _diag9([accel_variance] * 3)
+    msg.angular_velocity_covariance = _diag9([gyro_variance] * 3)
+    return msg
+
+
+def sample_from_imu(msg):
+    """Return (specific force [m/s^2; FRD], rate [rad/s; FRD]) of an Imu, or None if NaN."""
+    a, w = msg.linear_acceleration, msg.angular_velocity
+    values = (a.x, a.y, a.z, w.x, w.y, w.z)
+    if not _finite(values):
+        return None
+    return frames.flu_to_frd(values[:3]), frames.flu_to_frd(values[3:])
+
+
+def pose_from_gps_position(t_ns, position_ned, variances_ned, msg=None):
+    """
+    Return a geometry_msgs/PoseWithCovarianceStamped in ``map`` of a GPS position fix.
+
+    ``variances_ned`` [m^2] per NED axis; the orientation (identity) is marked unknown.
+    """
+    if msg is None:
+        msg = PoseWithCovarianceStamped()
+        msg.pose.pose.orientation.w = 1.0
+    set_stamp(msg.header.stamp, t_ns)
+    msg.header.frame_id = WORLD_FRAME
+    p = msg.pose.pose.position
+    p.x, p.y, p.z = frames.ned_to_enu(position_ned)
+    var_enu = frames.ned_to_enu(variances_ned)
+    msg.pose.covariance = _diag36(list(var_enu) + [UNKNOWN_VARIANCE] * 3)
+    return msg
+
+
+def gps_position_from_pose(msg):
+    """Return the position [m; NED] of a GPS PoseWithCovarianceStamped, or None if NaN."""
+    p = msg.pose.pose.position
+    if not _finite((p.x, p.y, p.z)):
+        return None
+    return frames.enu_to_ned([p.x, p.y, p.z])
+
+
+def twist_from_gps_velocity(t_ns, velocity_ned, variance, msg=None):
+    """
+    Return a geometry_msgs/TwistWithCovarianceStamped in ``map`` of a GPS velocity.
+
+    ``variance`` [(m/s)^2] per axis; the angular part is marked unknown.
+    """
+    if msg is None:
+        msg = TwistWithCovarianceStamped()
+    set_stamp(msg.header.stamp, t_ns)
+    msg.header.frame_id = WORLD_FRAME
+    v = msg.twist.twist.linear
+    v.x, v.y, v.z = frames.ned_to_enu(velocity_ned)
+    msg.twist.covariance = _diag36([variance] * 3 + [UNKNOWN_VARIANCE] * 3)
+    return msg
+
+
+def gps_velocity_from_twist(msg):
+    """Return the velocity [m/s; NED] of a GPS TwistWithCovarianceStamped, or None if NaN."""
+    v = msg.twist.twist.linear
+    if not _finite((v.x, v.y, v.z)):
+        return None
+    return frames.enu_to_ned([v.x, v.y, v.z])
+
+
+def magnetic_field_from_vector(t_ns, frame_id, field_frd, variance, msg=None):
+    """Return a sensor_msgs/MagneticField of a body-frame reading [T; FRD -> FLU]."""
+    if msg is None:
+        msg = MagneticField()
+    set_stamp(msg.header.stamp, t_ns)
+    msg.header.frame_id = frame_id
+    m = msg.magnetic_field
+    m.x, m.y, m.z = frames.frd_to_flu(field_frd)
+    msg.magnetic_field_covariance = _diag9([variance] * 3)
+    return msg
+
+
+def vector_from_magnetic_field(msg):
+    """Return the field [T; FRD] of a MagneticField, or None if NaN."""
+    m = msg.magnetic_field
+    if not _finite((m.x, m.y, m.z)):
+        return None
+    return frames.flu_to_frd([m.x, m.y, m.z])
+
+
+def range_from_altimeter(t_ns, frame_id, measured, variance, min_range, max_range,
+                         field_of_view=0.35, msg=None):
+    """
+    Return a sensor_msgs/Range (ULTRASOUND) of an altimeter reading [m].
+
+    ``measured`` is the slant range, or -inf/+inf for too close/no return (REP 117).
+    The message's fields are float32.
+    """
+    if msg is None:
+        msg = Range()
+        msg.radiation_type = Range.ULTRASOUND
+    set_stamp(msg.header.stamp, t_ns)
+    msg.header.frame_id = frame_id
+    msg.field_of_view = float(field_of_view)
+    msg.min_range, msg.max_range = float(min_range), float(max_range)
+    msg.range = float(measured)
+    msg.variance = float(variance)
+    return msg
+
+
+def altimeter_from_range(msg):
+    """Return the range [m] of a Range (+-inf: no return), or None if NaN."""
+    value = float(msg.range)
+    return None if math.isnan(value) else value

@@ -66,7 +66,7 @@ _PARAMETER_TYPES = {
 
 
 class _Input:
-    def __init__(self, topic, convert, stamp_rule, producer_period, stamp_of):
+    def __init__(self, topic, convert, stamp_rule, producer_period, stamp_of, latency_ns=0):
         if stamp_rule not in STAMP_RULES:  # anything else would silently act as 'previous'
             raise ValueError(f'{topic}: stamp rule {stamp_rule!r} is not one of '
                              f'{", ".join(STAMP_RULES)}')
@@ -76,6 +76,7 @@ class _Input:
         self.stamp_rule = stamp_rule
         self.producer_period = producer_period
         self.stamp_of = stamp_of
+        self.latency_ns = latency_ns
         self.inbox = {}
         self.latest = None
         self.has_latest = False
@@ -83,6 +84,10 @@ class _Input:
 
     def needed_stamp(self, t_ns):
         """Return the producer stamp this input needs at tick t, or None if none exists."""
+        if self.latency_ns:  # the sample stamped s is published at the producer's s + latency
+            t_ns -= self.latency_ns
+            if t_ns < 0:
+                return None
         return needed_stamp(self.stamp_rule, t_ns, self.producer_period)
 
 
@@ -162,7 +167,7 @@ class SimNode(Node):
         return values
 
     def add_input(self, topic, msg_type, convert, stamp_rule='same', producer_rate_hz=None,
-                  stamp_of=None, raw=False):
+                  stamp_of=None, raw=False, latency_ns=0):
         """
         Subscribe to an input of the tick.
 
@@ -170,11 +175,16 @@ class SimNode(Node):
         With ``raw``, ``msg`` is the serialized message (CDR bytes, no Python message object
         is built) and ``convert`` and ``stamp_of`` read the bytes; ``stamp_of`` defaults to
         the header's stamp either way.
+
+        ``latency_ns`` is for a producer that stamps a sample with its measurement time and
+        publishes it that much later (a sensor's latency): the rule then picks among the
+        stamps at or before ``t - latency_ns``, and before the first such stamp the input
+        is None.
         """
         producer = period_ns(producer_rate_hz) if producer_rate_hz else self.period_ns
         if stamp_of is None:
             stamp_of = stamp_ns_from_cdr if raw else _header_stamp
-        item = _Input(topic, convert, stamp_rule, producer, stamp_of)
+        item = _Input(topic, convert, stamp_rule, producer, stamp_of, latency_ns)
         item.subscription = self.create_subscription(
             msg_type, topic, lambda msg, item=item: self._on_message(item, msg), DATA_QOS,
             raw=raw)
