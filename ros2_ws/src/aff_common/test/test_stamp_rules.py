@@ -27,3 +27,10 @@ def test_an_unknown_rule_is_refused_naming_the_topic_and_the_rules(rule):
     with pytest.raises(ValueError, match=f"/x: stamp rule '{rule}' is not one of same, "
                                          'latest, previous'):
         _needed(rule, 0)
+
+
+def test_a_producer_latency_shifts_the_rule_and_nothing_is_needed_before_it():
+    # A 10 Hz GPS stamped with its measurement time, published 50 ms later, read at 100 Hz.
+    gps = _Input('/gps', None, 'latest', 100 * MS, None, latency_ns=50 * MS)
+    assert [gps.needed_stamp(t * 10 * MS) for t in (0, 4, 5, 14, 15, 16)] == [
+        None, None, 0, 0, 100 * MS, 100 * MS]
