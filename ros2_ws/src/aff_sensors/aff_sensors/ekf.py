@@ -65,9 +65,9 @@ class EkfParams:
 
     """
 
-    initial_position_std: float = 1.0
-    initial_velocity_std: float = 0.2
-    initial_attitude_std: float = 0.035
+    initial_position_std: float = 0.5
+    initial_velocity_std: float = 0.05
+    initial_attitude_std: float = 0.01
     initial_accel_bias_std: float = 0.0
     initial_gyro_bias_std: float = 0.0
     process_noise_scale: float = 1.0
