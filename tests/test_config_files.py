@@ -26,7 +26,8 @@ def schema_defaults(node):
     return values
 
 
-@pytest.mark.parametrize('node', graph.NODES, ids=[n.name for n in graph.NODES])
+@pytest.mark.parametrize('node', graph.NODES + graph.OPTIONAL_NODES,
+                         ids=[n.name for n in graph.NODES + graph.OPTIONAL_NODES])
 def test_package_parameter_file_equals_the_schema_defaults(node):
     package = node.module.split('.')[0]
     with open(os.path.join(SRC, package, 'config', f'{node.name}.yaml'),

@@ -13,7 +13,7 @@ SRC = os.path.join(os.path.dirname(__file__), '..', 'ros2_ws', 'src')
 
 def main():
     """Write one parameter file per node of the graph."""
-    for node in graph.NODES:
+    for node in graph.NODES + graph.OPTIONAL_NODES:
         package, module = node.module.split('.')
         schema = importlib.import_module(node.module).SCHEMA
         flat = {'rate_hz': node.default_rate_hz, 'time_mode': 'lockstep'}

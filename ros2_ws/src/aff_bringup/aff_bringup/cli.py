@@ -22,7 +22,7 @@ import sys
 from aff_common.choices import GUIDANCE_MODES, PLANT_FIDELITIES, TIME_MODES, UNIT_SYSTEMS
 from aff_common.config import ConfigError
 
-from .graph import PROCESS_LAYOUTS
+from .graph import NAVIGATIONS, PROCESS_LAYOUTS
 
 EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 1, 2, 130
 
@@ -61,6 +61,14 @@ def _add_run_flags(parser, demo=False):
                             help='guidance law: adaptive (paper, NN + PCH; default), '
                                  'proportional (no NN, Fig. 9), acceleration (Ref. [10], '
                                  'Fig. 12)')
+        from aff_sensors.nav_sensors import SENSOR_PRESETS
+        parser.add_argument('--navigation', default='truth', choices=NAVIGATIONS,
+                            help='own-ship navigation: truth (the plant state plus the '
+                                 "navigation node's noise; default) or ekf (emulated IMU, "
+                                 'GPS, magnetometer and altimeter fused by the EKF, '
+                                 'docs/navigation.md)')
+        parser.add_argument('--sensors', default=None, choices=tuple(SENSOR_PRESETS),
+                            help='--navigation ekf: the sensor set (default ideal)')
     # The demo flies the highest fidelity there is; a single run defaults to the fast one.
     default_plant = 'helicopter' if demo else None
     parser.add_argument('--plant', default=default_plant, choices=PLANT_FIDELITIES,
@@ -256,7 +264,9 @@ def resolve_run(args, scenario, guidance, out_dir):
         config = runconfig.resolve(
             config_file=args.config, scenario=scenario, plant=args.plant, guidance=guidance,
             time_mode=args.mode, duration=args.duration, seed=args.seed,
-            realtime_factor=args.realtime_factor)
+            realtime_factor=args.realtime_factor,
+            navigation=getattr(args, 'navigation', 'truth'),
+            sensors=getattr(args, 'sensors', None))
     except ConfigError as exc:
         print(f'aff-sitl: error: {exc}', file=sys.stderr)
         return None

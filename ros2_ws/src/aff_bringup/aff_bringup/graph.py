@@ -25,17 +25,27 @@ TOPIC_TYPES = {
     '/follower/rotor_state': 'sensor_msgs/msg/JointState',
     '/follower/autopilot/state': 'sensor_msgs/msg/JointState',
     '/sim/status': 'std_msgs/msg/String',
+    '/follower/imu': 'sensor_msgs/msg/Imu',
+    '/follower/gps/pose': 'geometry_msgs/msg/PoseWithCovarianceStamped',
+    '/follower/gps/twist': 'geometry_msgs/msg/TwistWithCovarianceStamped',
+    '/follower/mag': 'sensor_msgs/msg/MagneticField',
+    '/follower/altimeter': 'sensor_msgs/msg/Range',
 }
 """Every topic the graph records, with its type."""
 
 HELICOPTER_ONLY = ('/follower/rotor_state', '/follower/autopilot/state')
 """Topics that only the helicopter fidelity publishes."""
 
+EKF_ONLY = ('/follower/imu', '/follower/gps/pose', '/follower/gps/twist', '/follower/mag',
+            '/follower/altimeter')
+"""Topics that only the ``ekf`` navigation publishes (its sensors)."""
 
-def recorded_topics(fidelity):
-    """Return ``{topic: type}`` of what a run with this plant fidelity publishes."""
+
+def recorded_topics(fidelity, navigation='truth'):
+    """Return ``{topic: type}`` of what a run with this plant and navigation publishes."""
     return {t: ty for t, ty in TOPIC_TYPES.items()
-            if fidelity == 'helicopter' or t not in HELICOPTER_ONLY}
+            if (fidelity == 'helicopter' or t not in HELICOPTER_ONLY)
+            and (navigation == 'ekf' or t not in EKF_ONLY)}
 
 
 FOLLOWER_NS = '/follower'
@@ -121,6 +131,29 @@ NODES = [
              ['actuators', 'autopilot/state'],
              {'guidance/command': 'previous', 'nav/odom': 'same'}, FOLLOWER_NS),
 ]
+# The ekf navigation: the emulated sensors and the filter in place of 'navigation' (docs/
+# navigation.md). The filter reads the truth at its first tick only (its initial alignment).
+SENSORS = NodeSpec('sensors', 'aff_sensors.sensors_node', 100.0,
+                   ['imu', 'gps/pose', 'gps/twist', 'mag', 'altimeter'], {'odom': 'same'},
+                   FOLLOWER_NS)
+EKF = NodeSpec('ekf', 'aff_sensors.ekf_node', 100.0, ['nav/odom'],
+               {'imu': 'same', 'gps/pose': 'latest', 'gps/twist': 'latest', 'mag': 'latest',
+                'altimeter': 'latest', 'odom': 'same'}, FOLLOWER_NS)
+OPTIONAL_NODES = [SENSORS, EKF]
+NAVIGATIONS = ('truth', 'ekf')
+"""The navigation choices: truth (plus noise, the 'navigation' node) or the sensors + EKF."""
+
+
+def navigation_nodes(navigation='truth'):
+    """Return the graph's NodeSpecs with the navigation chain of ``navigation``."""
+    if navigation == 'truth':
+        return list(NODES)
+    nodes = []
+    for node in NODES:
+        nodes += [SENSORS, EKF] if node.name == 'navigation' else [node]
+    return nodes
+
+
 PROCESS_LAYOUTS = ('per-node', 'one')
 """How the nodes are placed in OS processes: each its own (default), or one container."""
 
@@ -135,7 +168,7 @@ def follower_nodes(namespace=FOLLOWER_NS):
 
 def output_types(node, fidelity):
     """Return ``{topic: type}`` of what ``node`` (in any namespace) publishes with a plant."""
-    placed = next(n for n in NODES if n.name == node.name)
+    placed = next(n for n in NODES + OPTIONAL_NODES if n.name == node.name)
     recorded = recorded_topics(fidelity)
     return {topic: recorded[default]
             for topic, default in zip(node.outputs, placed.outputs) if default in recorded}
@@ -159,16 +192,16 @@ def expected_subscribers(node, nodes=NODES):
     return counts
 
 
-def rate_conflicts(rates):
+def rate_conflicts(rates, nodes=NODES):
     """
     Return a message per 'same' edge whose consumer does not tick on the producer's grid.
 
-    ``rates`` maps node name to rate [Hz].
+    ``rates`` maps node name to rate [Hz]; ``nodes`` is the graph.
     """
     problems = []
-    for node in NODES:
+    for node in nodes:
         for topic, rule in node.inputs.items():
-            producer = producer_of(topic)
+            producer = producer_of(topic, nodes)
             if rule != 'same':
                 continue
             ratio = rates[producer.name] / rates[node.name]

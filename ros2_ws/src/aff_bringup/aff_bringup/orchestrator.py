@@ -313,7 +313,8 @@ def run_graph(run_config, out_dir, label='run', metadata=None, domain_id=None,
 
     recorder_params = {
         'output_dir': os.path.abspath(out_dir),
-        'topics': [f'{t}:{ty}' for t, ty in graph.recorded_topics(run_config.fidelity).items()],
+        'topics': [f'{t}:{ty}' for t, ty in graph.recorded_topics(
+            run_config.fidelity, run_config.navigation).items()],
         'discover_all': False,
         'metadata_json': json.dumps(metadata or {}),
         # Lockstep: the bag is complete only with every topic's last tick in it.
@@ -332,16 +333,16 @@ def run_graph(run_config, out_dir, label='run', metadata=None, domain_id=None,
             graph.RECORDER, write_param_file(param_dir, graph.RECORDER, recorder_params),
             os.path.join(log_dir, 'recorder.log'), env)
         files = [write_param_file(param_dir, node, run_config.params[node.name])
-                 for node in graph.NODES]
+                 for node in run_config.nodes]
         if layout == 'one':
-            processes['container'] = Container(graph.NODES, files,
+            processes['container'] = Container(run_config.nodes, files,
                                                os.path.join(log_dir, 'container.log'), env)
         else:
-            for node, params_file in zip(graph.NODES, files):
+            for node, params_file in zip(run_config.nodes, files):
                 processes[node.name] = Process(node, params_file,
                                                os.path.join(log_dir, f'{node.name}.log'), env)
         # Nodes report ready by full name; the recorder (in /) by its name.
-        names = [graph.RECORDER.name] + [n.fqn for n in graph.NODES]
+        names = [graph.RECORDER.name] + [n.fqn for n in run_config.nodes]
         wait_until_ready(monitor, processes, names)
         shape = (f'{len(names)} processes' if layout == 'per-node' else
                  f'{len(names)} nodes in {len(processes)} processes')

@@ -25,13 +25,15 @@ def _schemas():
     # Imported here: the node modules pull in rclpy and the message packages.
     from aff_autopilot import autopilot_node
     from aff_guidance import guidance_node
-    from aff_sensors import los_sensor_node, navigation_node
+    from aff_sensors import ekf_node, los_sensor_node, navigation_node, sensors_node
     from aff_sim import leader_node, plant_node
     return {
         'plant': (plant_node.SCHEMA, lambda v, r: plant_node.build(v, r)),
         'leader': (leader_node.SCHEMA, lambda v, r: leader_node.build(v)),
         'los_sensor': (los_sensor_node.SCHEMA, lambda v, r: los_sensor_node.build(v)),
         'navigation': (navigation_node.SCHEMA, lambda v, r: navigation_node.build(v)),
+        'sensors': (sensors_node.SCHEMA, lambda v, r: sensors_node.build(v)),
+        'ekf': (ekf_node.SCHEMA, lambda v, r: ekf_node.build(v)),
         'guidance': (guidance_node.SCHEMA, lambda v, r: guidance_node.build(v, r)),
         'autopilot': (autopilot_node.SCHEMA, lambda v, r: autopilot_node.build(v)),
     }
@@ -65,12 +67,13 @@ def load_parameter_file(path):
         raise ConfigError(f'--config {path}: not a readable YAML file ({exc})') from None
     if not isinstance(content, dict):
         raise ConfigError(f'--config {path}: expected a mapping of node names')
-    full_names = {n.fqn.lstrip('/'): n.name for n in graph.NODES}
+    specs = graph.NODES + graph.OPTIONAL_NODES
+    full_names = {n.fqn.lstrip('/'): n.name for n in specs}
     overrides = {}
     for key, entry in content.items():
         node = str(key).lstrip('/')
         node = full_names.get(node, node)
-        check_choice('--config', 'node name', node, graph.NODE_NAMES)
+        check_choice('--config', 'node name', node, [n.name for n in specs])
         if node in overrides:
             raise ConfigError(f'--config {path}: {key}: {node} is given twice')
         if not isinstance(entry, dict) or not isinstance(entry.get('ros__parameters'), dict):
@@ -91,13 +94,19 @@ class RunConfig:
         ``{node: {param: value}}``, exactly what goes into each node's parameter file.
     rates : dict
         ``{node: rate [Hz]}``.
+    nodes : list of graph.NodeSpec
+        The graph of this run (:func:`aff_bringup.graph.navigation_nodes`).
+    navigation : str
+        ``truth`` or ``ekf``.
     duration : float
         Simulated time [s].
 
     """
 
-    def __init__(self, params, rates, time_mode, seed):
+    def __init__(self, params, rates, time_mode, seed, nodes=None, navigation='truth'):
         self.params = params
+        self.nodes = list(graph.NODES if nodes is None else nodes)
+        self.navigation = navigation
         self.fidelity = params['plant'].get('fidelity', 'point_mass')
         self.rates = rates
         self.time_mode = time_mode
@@ -106,13 +115,26 @@ class RunConfig:
 
 
 def resolve(config_file=None, scenario=None, plant=None, guidance=None, time_mode='lockstep',
-            duration=None, seed=0, realtime_factor=None):
-    """Build and validate a RunConfig; raises ConfigError with a one-line message."""
+            duration=None, seed=0, realtime_factor=None, navigation='truth', sensors=None):
+    """
+    Build and validate a RunConfig; raises ConfigError with a one-line message.
+
+    ``navigation`` (``truth`` | ``ekf``) chooses the navigation chain; ``sensors`` is the
+    sensor preset of ``ekf`` (default ``ideal``), given to both the sensors and the filter,
+    and so is every sensor figure a parameter file gives the sensors node.
+    """
     check_choice('--mode', 'value', time_mode, TIME_MODES)
+    check_choice('--navigation', 'value', navigation, graph.NAVIGATIONS)
+    nodes = graph.navigation_nodes(navigation)
+    names = [n.name for n in nodes]
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ConfigError(f'--seed: expected a whole number >= 0, got {seed!r}')
     overrides = load_parameter_file(config_file) if config_file else {}
-    params = {name: copy.deepcopy(overrides.get(name, {})) for name in graph.NODE_NAMES}
+    for name in overrides:
+        if name not in names:
+            raise ConfigError(f'--config: node {name!r} is not in the graph of --navigation '
+                              f'{navigation}: {", ".join(names)}')
+    params = {name: copy.deepcopy(overrides.get(name, {})) for name in names}
     if scenario is not None:
         params['leader']['scenario'] = scenario
     if plant is not None:
@@ -137,24 +159,38 @@ def resolve(config_file=None, scenario=None, plant=None, guidance=None, time_mod
         for key, value in JK_PAPER_LOOP.items():  # a parameter file can override them
             params['autopilot'].setdefault(f'jk.{key}', value)
     params['los_sensor'].setdefault('seed', 2 * seed + 1)
-    params['navigation'].setdefault('seed', 2 * seed + 2)
+    if navigation == 'truth':
+        params['navigation'].setdefault('seed', 2 * seed + 2)
+    else:
+        if sensors is not None:
+            params['sensors']['preset'] = sensors
+        params['sensors'].setdefault('seed', 2 * seed + 2)
+        params['ekf'].setdefault('seed', 2 * seed + 2 + 1_000_000)
+        # The filter is matched to its sensors: the same preset and figures.
+        for key, value in params['sensors'].items():
+            if key not in ('seed', 'rate_hz', 'time_mode', 'expected_subscribers',
+                           'use_sim_time'):
+                params['ekf'].setdefault('sensors.' + key, value)
 
     rates = {}
-    for node in graph.NODES:
+    for node in nodes:
         rate = params[node.name].get('rate_hz', node.default_rate_hz)
         if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not rate > 0:
             raise ConfigError(f'{node.name}.rate_hz: must be a number > 0, got {rate!r}')
         period_ns(rate)
         rates[node.name] = float(rate)
-    for problem in graph.rate_conflicts(rates):
+    for problem in graph.rate_conflicts(rates, nodes):
         raise ConfigError(problem)
+    if navigation == 'ekf' and rates['ekf'] != rates['sensors']:
+        raise ConfigError(f'ekf.rate_hz = {rates["ekf"]:g} Hz: the filter integrates every '
+                          f'IMU sample, so it must be the sensors rate, {rates["sensors"]:g} Hz')
 
-    for node in graph.NODES:
+    for node in nodes:
         p = params[node.name]
         p['rate_hz'] = rates[node.name]
         p['time_mode'] = time_mode
         p['use_sim_time'] = time_mode == 'realtime'
-        p['expected_subscribers'] = graph.expected_subscribers(node)
+        p['expected_subscribers'] = graph.expected_subscribers(node, nodes)
     params['guidance']['los_rate_hz'] = rates['los_sensor']
     params['autopilot']['command_rate_hz'] = rates['guidance']
 
@@ -163,4 +199,4 @@ def resolve(config_file=None, scenario=None, plant=None, guidance=None, time_mod
         schema, build = schemas[name]
         schema.check_keys(values)
         build(values, rates[name])
-    return RunConfig(params, rates, time_mode, seed)
+    return RunConfig(params, rates, time_mode, seed, nodes, navigation)

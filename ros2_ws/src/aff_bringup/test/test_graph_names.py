@@ -31,9 +31,14 @@ def plain(value):
 
 
 def test_the_table_resolves_to_the_recorded_names():
-    produced = [t for n in graph.NODES for t in n.outputs]
+    produced = {t for n in graph.NODES + graph.OPTIONAL_NODES for t in n.outputs}
     assert sorted(produced) == sorted(t for t in graph.TOPIC_TYPES if t != '/sim/status')
-    assert all(t in produced for n in graph.NODES for t in n.inputs)
+    for navigation in graph.NAVIGATIONS:  # each graph reads only what it produces
+        nodes = graph.navigation_nodes(navigation)
+        assert all(t in {t for n in nodes for t in n.outputs} for n in nodes for t in n.inputs)
+        assert [n.name for n in nodes].count('navigation') == (navigation == 'truth')
+        assert set(graph.recorded_topics('helicopter', navigation)) == {
+            t for n in nodes for t in n.outputs} | {'/sim/status'}
     los = graph.producer_of('/follower/los')
     assert los.inputs == {'/leader/odom': 'same', '/follower/odom': 'same'}
     assert los.ros_arguments() == ['-r', '__node:=los_sensor', '-r', '__ns:=/follower',

@@ -1,0 +1,56 @@
+"""
+The ekf navigation in the whole graph: the helicopter flies on the filter's estimate.
+
+``aff-sitl run --plant helicopter --navigation ekf --sensors gtmax`` for 10 s, read back from
+the bag: every sensor topic at its rate, each GPS fix stamped with its measurement time and
+matching the truth of that time, and the navigation estimate close to the truth with its
+covariance filled in.
+"""
+
+import numpy as np
+import pytest
+
+from aff_common.frames import quat_multiply, rotvec_from_quat
+from aff_common.ros.conversions import (gps_position_from_pose, stamp_to_ns,
+                                        state_from_odometry)
+from aff_recording.bag import message_counts, read_messages
+
+from conftest import aff_sitl
+
+pytestmark = pytest.mark.graph
+
+TOPICS = ('/follower/odom', '/follower/nav/odom', '/follower/gps/pose')
+
+
+def test_helicopter_flies_on_the_ekf_with_gtmax_sensors(tmp_path):
+    out = tmp_path / 'ekf'
+    done = aff_sitl('run', '--plant', 'helicopter', '--navigation', 'ekf', '--sensors',
+                    'gtmax', '--duration', '10', '--out', out, '--no-plot')
+    assert done.returncode == 0, done.stderr[-3000:]
+    counts = message_counts(str(out))
+    assert {t: counts[t] for t in ('/follower/imu', '/follower/gps/pose', '/follower/gps/twist',
+                                   '/follower/mag', '/follower/altimeter',
+                                   '/follower/nav/odom')} == {
+        '/follower/imu': 1001, '/follower/gps/pose': 100, '/follower/gps/twist': 100,
+        '/follower/mag': 201, '/follower/altimeter': 101, '/follower/nav/odom': 1001}
+    truth, nav, fixes = {}, {}, {}
+    for topic, _, msg in read_messages(str(out), TOPICS):
+        t = stamp_to_ns(msg.header.stamp)
+        if topic == '/follower/gps/pose':
+            fixes[t] = gps_position_from_pose(msg)
+        else:
+            (truth if topic == '/follower/odom' else nav)[t] = (state_from_odometry(msg), msg)
+    # Fixes measured every 0.1 s, published 50 ms later with their measurement stamps.
+    assert sorted(fixes) == [k * 100_000_000 for k in range(100)]
+    errors = np.array([fixes[t] - truth[t][0].position_ned for t in fixes])
+    assert np.all(np.abs(errors) < 5.0 * np.array([0.38, 0.38, 0.76]))
+    assert errors[:, :2].std() == pytest.approx(0.38, rel=0.25)  # 200 samples: within 25 %
+    late = [t for t in nav if t >= 2_000_000_000]
+    dp = np.array([nav[t][0].position_ned - truth[t][0].position_ned for t in late])
+    att = np.array([rotvec_from_quat(quat_multiply(
+        truth[t][0].quaternion * [1.0, -1.0, -1.0, -1.0], nav[t][0].quaternion))
+        for t in late])
+    assert np.sqrt((dp ** 2).mean()) < 0.3  # [m] from 2 s on (the alignment error is 0.5 m)
+    assert np.degrees(np.abs(att).max()) < 1.0
+    cov = np.array(nav[late[-1]][1].pose.covariance).reshape(6, 6)
+    assert 0.0 < cov[0, 0] < 0.3 ** 2 and 0.0 < cov[5, 5] < np.radians(1.0) ** 2
