@@ -194,7 +194,8 @@ class NavFilter:
         Parameters
         ----------
         imu : aff_sensors.nav_sensors.ImuSample
-            The sample of the tick ending at ``imu.t`` [s].
+            The sample of the tick ending at ``imu.t`` [s], normally one ``dt`` after the
+            last (a longer step, as a late realtime tick, integrates over its length).
         gps : aff_sensors.nav_sensors.GpsFix, optional
             A fix that arrived this tick, measured at ``gps.t`` <= ``imu.t``.
         mag_frd : array_like, shape (3,), optional
@@ -243,10 +244,12 @@ class NavFilter:
 
     def _propagate(self, imu):
         dt = imu.t - self.t
-        if not dt > 0.0 or abs(dt - self.dt) > 1e-6 * self.dt:
-            raise ValueError(f'IMU sample at t = {imu.t} s does not follow {self.t} s by '
-                             f'dt = {self.dt} s')
-        dt = self.dt
+        if not dt > 0.0:
+            raise ValueError(f'IMU sample at t = {imu.t} s does not follow {self.t} s')
+        if abs(dt - self.dt) <= 1e-6 * self.dt:
+            dt, q_scale = self.dt, 1.0  # lockstep: always the nominal tick
+        else:
+            q_scale = dt / self.dt  # realtime: a late tick integrates over its true length
         w = np.asarray(imu.rate_frd) - self.gyro_bias
         f = np.asarray(imu.specific_force_frd) - self.accel_bias
         q = self.quaternion
@@ -265,7 +268,7 @@ class NavFilter:
         phi[V, TH], phi[V, BA] = a_th, a_ba
         phi[TH, TH] = quat_to_dcm(quat_from_rotvec(-dt * w))
         phi[TH, BG] = -np.eye(3) * dt
-        self.covariance = phi @ self.covariance @ phi.T + self._q
+        self.covariance = phi @ self.covariance @ phi.T + q_scale * self._q
 
     # --- updates -----------------------------------------------------------------------------
 

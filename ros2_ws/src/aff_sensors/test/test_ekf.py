@@ -22,7 +22,7 @@ from aff_common.frames import quat_from_euler
 from aff_common.state import VehicleState
 from aff_common.units import G0
 from aff_sensors.ekf import EkfParams, NavFilter
-from aff_sensors.nav_sensors import sensor_params, SensorSuite
+from aff_sensors.nav_sensors import ImuSample, sensor_params, SensorSuite
 
 DT = 0.01
 RADIUS, OMEGA = 50.0, 0.1  # [m], [rad/s]
@@ -206,3 +206,17 @@ def test_a_fix_older_than_the_history_is_dropped_and_counted():
         EkfParams.from_config({'history_ticks': -1})
     with pytest.raises(ConfigError, match="'gain'"):
         EkfParams.from_config({'gain': 1.0})
+
+
+def test_a_long_step_integrates_over_its_length_and_a_step_back_is_refused():
+    sensors = sensor_params('ideal')
+    f = NavFilter(sensors, EkfParams(), DT, np.zeros(3), [1.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0])
+    level = np.array([0.0, 0.0, -G0])
+    f.step(ImuSample(0.0, level, np.zeros(3)))
+    f.covariance = np.zeros((15, 15))  # what the step adds is then its process noise alone
+    f.step(ImuSample(0.03, level, np.zeros(3)))  # three ticks' length
+    np.testing.assert_allclose(f.position_ned, [0.03, 0.0, 0.0], atol=1e-12)
+    # The velocity noise of 3 ticks at the filter's floor density, 1e-4 m/s^2/sqrt(Hz).
+    assert f.covariance[3, 3] == pytest.approx(3 * 1e-4 ** 2 * DT, rel=1e-9)
+    with pytest.raises(ValueError, match='does not follow'):
+        f.step(ImuSample(0.03, level, np.zeros(3)))
