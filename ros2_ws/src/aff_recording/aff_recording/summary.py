@@ -12,8 +12,8 @@ import os
 
 import numpy as np
 
-from aff_common.frames import wrap_angle, quat_to_euler, quat_enu_flu_to_ned_frd
-from aff_common.ros.conversions import stamp_to_ns
+from aff_common.frames import quat_enu_flu_to_ned_frd, quat_to_euler, wrap_angle
+from aff_common.ros.conversions import stamp_ns_from_cdr, stamp_to_ns, state_from_odometry_cdr
 from aff_common.units import FT
 
 from . import bag
@@ -81,6 +81,42 @@ def load_series(bag_dir):
     for name in names:
         series['sig_' + name] = np.array([signals[t].get(name, np.nan) for t in stamps])
     return series
+
+
+def navigation_errors(bag_dir):
+    """
+    Return the follower's navigation error (``nav/odom`` minus the truth ``odom``), or None.
+
+    ``{'position_m', 'velocity_mps', 'attitude_deg'}``, each ``{'rms', 'max'}`` of the error's
+    magnitude (the attitude's: the angle of the rotation between the two) over every tick
+    both were recorded; the truth navigation with no noise gives zeros.
+    """
+    states = {'/follower/odom': {}, '/follower/nav/odom': {}}
+    source = bag_dir if isinstance(bag_dir, bag.Bag) else bag.open_bag(bag_dir)
+    for topic, _, _, _, data in source.raw_messages(list(states), log_time_order=False):
+        states[topic][stamp_ns_from_cdr(data)] = state_from_odometry_cdr(data)
+    truth, nav = states['/follower/odom'], states['/follower/nav/odom']
+    stamps = [t for t in sorted(set(truth) & set(nav)) if truth[t] and nav[t]]
+    if not stamps:
+        return None
+    def arrays(states):
+        return (np.array([states[t].position_ned for t in stamps]),
+                np.array([states[t].velocity_ned for t in stamps]),
+                np.array([states[t].quaternion for t in stamps]))
+    (p_t, v_t, q_t), (p_n, v_n, q_n) = arrays(truth), arrays(nav)
+    dp, dv = p_n - p_t, v_n - v_t
+    # The rotation between the two attitudes: the angle of q_t^-1 q_n, from its scalar and
+    # vector parts (atan2 keeps small angles exact).
+    w = np.sum(q_t * q_n, axis=1)
+    vec = (q_t[:, :1] * q_n[:, 1:] - q_n[:, :1] * q_t[:, 1:]
+           - np.cross(q_t[:, 1:], q_n[:, 1:]))
+    da = 2.0 * np.arctan2(np.linalg.norm(vec, axis=1), np.abs(w))
+
+    def magnitude(x):
+        return {'rms': float(np.sqrt(np.mean(x * x))), 'max': float(np.max(x))}
+    return {'position_m': magnitude(np.linalg.norm(dp, axis=1)),
+            'velocity_mps': magnitude(np.linalg.norm(dv, axis=1)),
+            'attitude_deg': magnitude(np.degrees(da))}
 
 
 def _stats(x):
@@ -169,6 +205,7 @@ def summarize(bag_dir, run_result=None):
         'final_range_ft': float(s['R'][-1]) / FT,
         'final_range_m': float(s['R'][-1]),
         'max_weight_norm': float(np.nanmax(s['sig_W_norm'])) if 'sig_W_norm' in s else None,
+        'navigation_error': navigation_errors(bag_dir),
     }
     if run_result:
         wall = run_result.get('wall_time') or 0.0
@@ -226,6 +263,12 @@ def format_table(report, label):
         f'final range                        {report["final_range_ft"]:7.1f} ft '
         f'({report["final_range_m"]:.2f} m)',
     ]
+    nav = report.get('navigation_error')
+    if nav:
+        lines.append(f'navigation error RMS (max)         {nav["position_m"]["rms"]:7.2f} m '
+                     f'({nav["position_m"]["max"]:.2f}), {nav["velocity_mps"]["rms"]:.3f} m/s '
+                     f'({nav["velocity_mps"]["max"]:.3f}), {nav["attitude_deg"]["rms"]:.2f} '
+                     f'deg ({nav["attitude_deg"]["max"]:.2f})')
     if report.get('real_time_factor'):
         drain = (f', then {report["drain_s"]:.1f} s delivery wait'
                  if (report.get('drain_s') or 0.0) >= 0.05 else '')
