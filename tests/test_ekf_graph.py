@@ -7,6 +7,9 @@ matching the truth of that time, and the navigation estimate close to the truth 
 covariance filled in.
 """
 
+import os
+import sys
+
 import numpy as np
 import pytest
 
@@ -16,6 +19,9 @@ from aff_common.ros.conversions import (gps_position_from_pose, stamp_to_ns,
 from aff_recording.bag import message_counts, read_messages
 
 from conftest import aff_sitl
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), '..', 'tools'))
+from compare_bags import compare, payloads  # noqa: E402 (the tool's own comparison)
 
 pytestmark = pytest.mark.graph
 
@@ -54,3 +60,17 @@ def test_helicopter_flies_on_the_ekf_with_gtmax_sensors(tmp_path):
     assert np.degrees(np.abs(att).max()) < 1.0
     cov = np.array(nav[late[-1]][1].pose.covariance).reshape(6, 6)
     assert 0.0 < cov[0, 0] < 0.3 ** 2 and 0.0 < cov[5, 5] < np.radians(1.0) ** 2
+
+
+def test_the_ekf_graph_records_the_same_bag_per_node_and_composed(tmp_path):
+    """Lockstep with the sensors and the filter: every payload equal in both layouts."""
+    bags = {}
+    for layout in ('per-node', 'one'):
+        out = tmp_path / layout
+        done = aff_sitl('run', '--plant', 'helicopter', '--navigation', 'ekf', '--sensors',
+                        'degraded', '--duration', '4', '--seed', '3', '--processes', layout,
+                        '--out', out, '--no-plot')
+        assert done.returncode == 0, done.stderr[-3000:]
+        bags[layout] = payloads(str(out), {'/sim/status'})
+    assert len(bags['one']['/follower/gps/pose']) == 20  # 5 Hz
+    assert compare(bags['per-node'], bags['one']) == []
