@@ -30,6 +30,93 @@ ATTITUDE_AFTER_S = 15.0
 """Bank and pitch limits apply after the initial transient (paper §V: the large initial offset)."""
 TURN_ENTRY_S = 5.0
 """The heading may lag lambda_A for this long after a turn starts (docs/paper-notes.md §6.3)."""
+OSCILLATION_WINDOW_S = 4.0
+"""Width of the centred moving average the attitude oscillation is measured against."""
+OSCILLATION_REST_S = 40.0
+"""The oscillation at rest is measured over the run's last seconds (leader at rest)."""
+LEADER_MOVING_MPS = 1e-3
+"""The leader counts as moving above this speed [m/s]."""
+
+
+def detrended(t, x, window=OSCILLATION_WINDOW_S):
+    """
+    Return ``x`` minus its centred moving average over ``window`` and the mask where it exists.
+
+    Parameters
+    ----------
+    t : numpy.ndarray, shape (n,)
+        Sample times [s], evenly spaced.
+    x : numpy.ndarray, shape (n,)
+        The signal (any unit).
+    window : float
+        Width of the moving average [s]; rounded to an odd number of samples.
+
+    Returns
+    -------
+    (numpy.ndarray, numpy.ndarray)
+        ``x - mean(x over [t - window/2, t + window/2])`` (NaN within half a window of either
+        end, where the average is incomplete) and the boolean mask of the valid samples.
+
+    """
+    t = np.asarray(t, dtype=float)
+    x = np.asarray(x, dtype=float)
+    out = np.full(x.shape, np.nan)
+    if t.size < 2:
+        return out, np.isfinite(out)
+    half = int(round(0.5 * window / ((t[-1] - t[0]) / (t.size - 1))))
+    n = 2 * half + 1
+    if x.size >= n:
+        c = np.concatenate(([0.0], np.cumsum(x)))
+        out[half:x.size - half] = x[half:x.size - half] - (c[n:] - c[:-n]) / n
+    return out, np.isfinite(out)
+
+
+def attitude_oscillation(t, roll, pitch, leader_speed, settle=SETTLE_S,
+                         rest=OSCILLATION_REST_S, window=OSCILLATION_WINDOW_S):
+    """
+    Return the attitude-oscillation metric of a run (issue 13, docs/flight-quality.md).
+
+    Bank and pitch minus their centred moving average over ``window``; their standard
+    deviation and peak absolute value over ``t > settle`` while the leader moves, and over
+    the last ``rest`` seconds when the leader is at rest then.
+
+    Parameters
+    ----------
+    t : numpy.ndarray, shape (n,)
+        Sample times [s], evenly spaced.
+    roll, pitch : numpy.ndarray, shape (n,)
+        Follower bank and pitch [rad; ZYX Euler, NED/FRD].
+    leader_speed : numpy.ndarray, shape (n,)
+        Leader speed [m/s].
+    settle, rest, window : float
+        Window limits [s].
+
+    Returns
+    -------
+    dict
+        ``{'moving': {'roll_std_deg', 'pitch_std_deg', 'roll_peak_deg', 'pitch_peak_deg'},
+        'rest': {...}}`` [deg]; a window without samples (or without the leader at rest over
+        the last ``rest`` seconds) is None.
+
+    """
+    t = np.asarray(t, dtype=float)
+    leader_speed = np.asarray(leader_speed, dtype=float)
+    d_roll, valid = detrended(t, roll, window)
+    d_pitch, _ = detrended(t, pitch, window)
+    moving = leader_speed > LEADER_MOVING_MPS
+    last = t >= t[-1] - rest if t.size else moving
+    windows = {'moving': valid & moving & (t > settle),
+               'rest': valid & last if t.size and not moving[last].any() else None}
+    report = {}
+    for name, mask in windows.items():
+        if mask is None or not mask.any():
+            report[name] = None
+            continue
+        r, p = np.degrees(d_roll[mask]), np.degrees(d_pitch[mask])
+        report[name] = {'roll_std_deg': float(np.std(r)), 'pitch_std_deg': float(np.std(p)),
+                        'roll_peak_deg': float(np.max(np.abs(r))),
+                        'pitch_peak_deg': float(np.max(np.abs(p)))}
+    return report
 
 
 def _euler(msg):
@@ -169,6 +256,8 @@ def summarize(bag_dir, run_result=None):
         'final_range_ft': float(s['R'][-1]) / FT,
         'final_range_m': float(s['R'][-1]),
         'max_weight_norm': float(np.nanmax(s['sig_W_norm'])) if 'sig_W_norm' in s else None,
+        'attitude_oscillation': attitude_oscillation(t, s['follower_roll'], s['follower_pitch'],
+                                                     s['leader_speed']),
     }
     if run_result:
         wall = run_result.get('wall_time') or 0.0
@@ -226,6 +315,13 @@ def format_table(report, label):
         f'final range                        {report["final_range_ft"]:7.1f} ft '
         f'({report["final_range_m"]:.2f} m)',
     ]
+    for name, when in (('moving', f't > {SETTLE_S:.0f} s, leader moving'),
+                       ('rest', f'last {OSCILLATION_REST_S:.0f} s, leader at rest')):
+        o = (report.get('attitude_oscillation') or {}).get(name)
+        if o:
+            lines.append(f'bank/pitch oscillation std     {o["roll_std_deg"]:5.2f} /'
+                         f'{o["pitch_std_deg"]:5.2f} deg, peak {o["roll_peak_deg"]:4.1f} / '
+                         f'{o["pitch_peak_deg"]:4.1f} deg ({when})')
     if report.get('real_time_factor'):
         drain = (f', then {report["drain_s"]:.1f} s delivery wait'
                  if (report.get('drain_s') or 0.0) >= 0.05 else '')
@@ -251,5 +347,10 @@ def format_comparison(reports):
         row(f'turn {i + 1} peak |R-R_com|',
             lambda r, i=i: r['turn_peak_errors'][i]['peak_abs_range_error_ft'])
     row('final range', lambda r: r['final_range_ft'])
+    for name, when in (('moving', 'moving'), ('rest', 'at rest')):
+        for axis in ('roll', 'pitch'):
+            row(f'{axis} oscillation std {when} [deg]',
+                lambda r, n=name, a=axis: ((r.get('attitude_oscillation') or {}).get(n) or {})
+                .get(f'{a}_std_deg'))
     row('real-time factor', lambda r: r.get('real_time_factor'))
     return '\n'.join(lines)
