@@ -74,6 +74,10 @@ class GuidanceParams:
         Bounds on ``|W| / output_norm`` and ``|V|`` [-]; 0 disables.
     freeze_nn_in_remark1 : bool
         Stop adaptation while Remark 1 holds the speed.
+    nn_rate_lead : float
+        Lead T [s] of the NN output's adaptation rate in the pseudo-control,
+        ``nu = -h + alpha e + V_ad + T dV_ad/dt`` (velocity laws); it damps the adaptation loop
+        (docs/flight-quality.md). 0 is the paper's Eq. 8.
     c_min : float
         Remark 1 threshold on ``cos(psi_F - lambda_A)`` [-]; below it the speed is held.
     v_min, v_max : float
@@ -125,6 +129,7 @@ class GuidanceParams:
     nn_w_max: float = 0.0
     nn_v_max: float = 0.0
     freeze_nn_in_remark1: bool = False
+    nn_rate_lead: float = 0.5
     c_min: float = 0.3
     v_min: float = -15.0 * FT
     v_max: float = 60.0 * FT
@@ -153,7 +158,7 @@ class GuidanceParams:
                     'accel_lyap_q', 'v_max')
         for key in positive:
             check_number(SECTION, key, getattr(self, key), 0.0, low_open=True)
-        for key in ('gamma_w', 'gamma_v', 'k_w', 'k_v', 'nn_w_max', 'nn_v_max',
+        for key in ('gamma_w', 'gamma_v', 'k_w', 'k_v', 'nn_w_max', 'nn_v_max', 'nn_rate_lead',
                     'position_leash', 'accel_k_psi'):
             check_number(SECTION, key, getattr(self, key), 0.0)
         check_number(SECTION, 'c_min', self.c_min, 0.0, 1.0, low_open=True)

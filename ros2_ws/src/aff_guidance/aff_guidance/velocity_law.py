@@ -6,8 +6,11 @@ One :meth:`VelocityGuidance.step` per guidance tick (docs/paper-notes.md §2.8):
 * heading command ``psi_com = lambda_A`` (pure pursuit, Eq. 2), unwrapped;
 * command filter ``1/(tau s + 1)`` on R_com with unhedged derivative ``h = (R_com - R_c)/tau``;
 * error ``e = R - R_c`` (Eq. 6), ``c = cos(psi_F - lambda_A)``;
-* desired pseudo-control ``nu = -h + alpha e + V_ad`` and speed command ``V_com = nu / c`` (Eq. 8,
-  with the **unhedged** h: docs/paper-notes.md §0.2);
+* desired pseudo-control ``nu = -h + alpha e + V_ad + T_lead dV_ad/dt`` and speed command
+  ``V_com = nu / c`` (Eq. 8, with the **unhedged** h: docs/paper-notes.md §0.2). ``dV_ad/dt`` is
+  the rate at which this tick's weight update moves the NN output (same mu), ``T_lead`` is
+  ``nn_rate_lead``: the lead damps the adaptation loop e <-> V_ad, which the paper's gains
+  leave at a damping ratio of 0.05 (docs/flight-quality.md); 0 is the paper's Eq. 8;
 * SHL NN ``V_ad = W^T sigma_bar(V^T mu)`` (Eqs. 10-11) with
   ``mu = [1, u(t-), u(t-d-), ..., R(t), R(t-d), ...]`` normalised; u is the previous samples of the
   sent pseudo-control ``V_com_sat c`` (no algebraic loop);
@@ -35,8 +38,8 @@ Dropped LOS sample: ``hold`` (:class:`aff_guidance.interface.GuidanceLaw`; also 
 heading (or the last LOS angle) and the heading command, integrates P_com, and freezes R_c, the
 NN and the delay lines.
 
-Signals (SI): R, R_c, R_com, e, h, V_ad, V_h, V_com (unsaturated; the held value in Remark 1),
-V_com_sat, V_F, nu, cos_term, lambda, W_norm, V_norm, remark1 (0/1), hold (0/1).
+Signals (SI): R, R_c, R_com, e, h, V_ad, V_ad_rate, V_h, V_com (unsaturated; the held value in
+Remark 1), V_com_sat, V_F, nu, cos_term, lambda, W_norm, V_norm, remark1 (0/1), hold (0/1).
 """
 
 import math
@@ -97,19 +100,23 @@ class VelocityGuidance(GuidanceLaw):
         e = big_r - self.r_c
         mu = self._mu(prm.norm_speed)
         v_ad = float(self.nn.output(mu)[0]) if self.nn is not None else 0.0
-        feed_forward = h - self.v_h if prm.literal_hedged_derivative else h
-        nu = -feed_forward + prm.alpha * e + v_ad
         remark1 = c < prm.c_min
+        # The rate at which this tick's weight update moves the NN output (docs/
+        # flight-quality.md): its lead term damps the adaptation loop e <-> V_ad.
+        v_ad_rate = 0.0
+        if self.nn is not None and not (remark1 and prm.freeze_nn_in_remark1):
+            e_tilde = e if prm.literal_eq12_sign else -e
+            self.nn.update(mu, 2.0 * e_tilde * self.p_lyap, dt, prm.k_w, prm.k_v)
+            if prm.nn_rate_lead:
+                v_ad_rate = (float(self.nn.output(mu)[0]) - v_ad) / dt
+        feed_forward = h - self.v_h if prm.literal_hedged_derivative else h
+        nu = -feed_forward + prm.alpha * e + v_ad + prm.nn_rate_lead * v_ad_rate
         v_com = self.v_sat if remark1 else nu / c
 
         v_prev = self.v_sat
         step_max = prm.accel_limit * dt
         v_sat = v_prev + min(max(v_com - v_prev, -step_max), step_max)
         self.v_sat = min(max(v_sat, prm.v_min), prm.v_max)
-
-        if self.nn is not None and not (remark1 and prm.freeze_nn_in_remark1):
-            e_tilde = e if prm.literal_eq12_sign else -e
-            self.nn.update(mu, 2.0 * e_tilde * self.p_lyap, dt, prm.k_w, prm.k_v)
 
         v_h = v_f * c - nu
         self.v_h = v_h
@@ -121,7 +128,8 @@ class VelocityGuidance(GuidanceLaw):
         p_out = self._advance_position(meas.position_ne, v_cmd, dt)
         signals = {
             'R': big_r, 'R_c': self.r_c, 'R_com': prm.range_cmd, 'e': e, 'h': h,
-            'V_ad': v_ad, 'V_h': v_h, 'V_com': v_com, 'V_com_sat': self.v_sat, 'V_F': v_f,
+            'V_ad': v_ad, 'V_ad_rate': v_ad_rate, 'V_h': v_h, 'V_com': v_com,
+            'V_com_sat': self.v_sat, 'V_F': v_f,
             'nu': nu, 'cos_term': c, 'lambda': self.lam,
             'W_norm': self.nn.w_norm if self.nn is not None else 0.0,
             'V_norm': self.nn.v_norm if self.nn is not None else 0.0,

@@ -25,6 +25,7 @@ guidance:
     nn_w_max: 0.0
     nn_v_max: 0.0
     freeze_nn_in_remark1: false
+    nn_rate_lead: 0.5
     c_min: 0.3
     v_min: -4.572
     v_max: 18.288

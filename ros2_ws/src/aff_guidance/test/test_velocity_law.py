@@ -70,6 +70,8 @@ def test_hedge_makes_error_follow_eq9_exactly():
     """
     Whatever the speed (lag, saturation, Remark 1), e follows Eq. 9 (docs/paper-notes.md §2.6).
 
+    With the rate lead (docs/flight-quality.md) the NN's part of Eq. 9 is V_ad + T dV_ad/dt.
+
     The range is propagated with the exact Euler form of Eq. 5 from arbitrary follower
     speeds and headings and an arbitrary leader LOS speed.
     """
@@ -88,7 +90,7 @@ def test_hedge_makes_error_follow_eq9_exactly():
             e0, v_ad0, delta0 = prev
             assert s['e'] == pytest.approx(
                 e0 + (delta0 - prm.alpha * e0 - v_ad0) * DT, abs=1e-9)
-        prev = (s['e'], s['V_ad'], delta)
+        prev = (s['e'], s['V_ad'] + prm.nn_rate_lead * s['V_ad_rate'], delta)
         r += (-v_f * math.cos(psi - lam) + delta) * DT
         lam += rng.normal(scale=0.01)
     assert remark > 100          # Remark 1 was exercised
@@ -278,3 +280,36 @@ def test_hedged_derivative_in_eq8_rings_at_period_two():
 
     assert ringing(good) < 0.05
     assert ringing(bad) > 5.0
+
+
+def _ringing(lead):
+    """Ideal loop, Delta ramps down 9 -> 8 m/s over 40-50 s: std of V_ad - Delta, 0.3-0.7 Hz."""
+    from scipy.signal import butter, filtfilt
+
+    def delta(t):
+        return 9.0 - min(max(t - 40.0, 0.0), 10.0) * 0.1
+
+    outs = ideal_loop(GuidanceParams(nn_rate_lead=lead), 4000, delta)
+    t = np.arange(4000) * DT
+    err = np.array([o.signals['V_ad'] for o in outs]) - np.array([delta(x) for x in t])
+    b, a = butter(2, [0.3 * 2 * DT, 0.7 * 2 * DT], 'band')
+    band = filtfilt(b, a, err)
+    return np.std(band[(t > 52.0) & (t < 70.0)]), outs
+
+
+def test_rate_lead_damps_the_adaptation_loop():
+    """
+    The e <-> V_ad loop rings at sqrt(K) after a kink in Delta; the rate lead damps it.
+
+    docs/flight-quality.md §2.1, §3: with the paper's Eq. 8 (lead 0) the ringing after the ramp's
+    end decays at about alpha/2; with T = 0.5 s the damping ratio is above 0.5.
+    """
+    paper, outs0 = _ringing(0.0)
+    lead, outs = _ringing(0.5)
+    assert paper > 0.02                   # [m/s] the paper's law rings
+    assert lead < 0.1 * paper
+    # Steady state: the lead vanishes and V_ad settles where the paper's law still rings about.
+    assert outs[-1].signals['V_ad_rate'] == pytest.approx(0.0, abs=1e-3)
+    paper_mean = np.mean([o.signals['V_ad'] for o in outs0[-500:]])
+    assert outs[-1].signals['V_ad'] == pytest.approx(paper_mean, abs=0.02)
+    assert outs0[-1].signals['V_ad_rate'] == 0.0   # lead 0: not even computed
