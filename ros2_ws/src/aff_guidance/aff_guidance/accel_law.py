@@ -22,11 +22,14 @@ kinematics (exact, 2-D), with ``e_R = [cos l, sin l]``, ``e_l = [-sin l, cos l]`
   notes' check), normalised by ``accel_norm`` and ``norm_range``. Training signal
   ``r = -E^T P B`` with ``E = [e, e_dot]``, ``B = [0, 1]^T``, ``A^T P + P A = -q I``,
   ``A = [[0, 1], [-K_p, -K_d]]``; the minus is the Eq. 12 sign correction (e = R - R_c).
-* Lateral channel (pure pursuit on the track): ``a_l = (v_F . e_R) l_dot - k_psi (v_F . e_l)``,
-  which makes ``v_F . e_l`` decay at the rate ``k_psi``
+* Lateral channel (pure pursuit on the track): ``a_l = (v . e_R) l_dot - k_psi (v . e_l)``,
+  which makes ``v . e_l`` decay at the rate ``k_psi``
   (``d/dt (v . e_l) = a . e_l - l_dot v . e_R``);
   for a velocity along the heading and small angles it is the notes'
-  ``V_F (l_dot + k_psi (l - psi_F))``, but it stays correct for any speed sign.
+  ``V_F (l_dot + k_psi (l - psi_F))``, but it stays correct for any speed sign. ``v`` is the
+  commanded velocity ``v_com`` (``accel_lateral_on_command``, default) or the measured ``v_F``.
+* The NN's adaptation rate (this tick's update, same mu) is added to ``a_R`` with the lead
+  ``nn_rate_lead``, as in the velocity law (docs/flight-quality.md §3, §5).
 * ``a_com = a_R e_R + a_l e_l`` limited to ``|a_com| <= accel_limit``, integrated twice:
   ``v_com += a_com dt`` (``|v_com| <= v_max``), ``P_com += v_com dt`` (leashed like the velocity
   law). The output carries ``a_com`` as feed-forward and ``psi_com = lambda_A``.
@@ -34,8 +37,8 @@ kinematics (exact, 2-D), with ``e_R = [cos l, sin l]``, ``e_l = [-sin l, cos l]`
 Mode ``'acceleration'`` with ``gamma_w = gamma_v = 0`` is the PD-only variant.
 
 Signals (SI): R, R_c, R_c_dot, R_com, e, e_dot, R_dot, lambda_dot, a_crm, a_R, a_lat, a_ad,
-a_h, a_F_R, V_com (along-LOS speed of v_com), V_com_sat (|v_com|), V_F, cos_term, lambda,
-W_norm, V_norm, V_ad (= a_ad), V_h (= a_h), remark1 (always 0), hold (0/1).
+a_ad_rate, a_h, a_F_R, V_com (along-LOS speed of v_com), V_com_sat (|v_com|), V_F, cos_term,
+lambda, W_norm, V_norm, V_ad (= a_ad), V_h (= a_h), remark1 (always 0), hold (0/1).
 """
 
 import math
@@ -110,18 +113,24 @@ class AccelerationGuidance(GuidanceLaw):
                  - 2.0 * prm.accel_zeta_c * prm.accel_omega_c * self.r_c_dot)
         mu = self._mu(prm.accel_norm)
         a_ad = float(self.nn.output(mu)[0])
-        a_r = big_r * lam_dot ** 2 - a_crm + self.k_p * e + self.k_d * e_dot + a_ad
-        # Pure pursuit on the track: turn the velocity with the LOS and null its lateral part.
-        a_lat = float(vel @ e_r) * lam_dot - prm.accel_k_psi * float(vel @ e_l)
-        a_cmd = a_r * e_r + a_lat * e_l
-        n = math.hypot(a_cmd[0], a_cmd[1])
-        if n > prm.accel_limit:
-            a_cmd = a_cmd * (prm.accel_limit / n)
-
         pb = self.p_lyap[:, 1]
         e_vec = np.array([e, e_dot])
         sign = 1.0 if prm.literal_eq12_sign else -1.0
         self.nn.update(mu, sign * float(e_vec @ pb), dt, prm.k_w, prm.k_v)
+        # The adaptation rate as a lead, as in the velocity law (docs/flight-quality.md §3).
+        a_ad_rate = ((float(self.nn.output(mu)[0]) - a_ad) / dt if prm.nn_rate_lead else 0.0)
+        a_r = (big_r * lam_dot ** 2 - a_crm + self.k_p * e + self.k_d * e_dot + a_ad
+               + prm.nn_rate_lead * a_ad_rate)
+        # Pure pursuit on the track: turn the velocity with the LOS and null its lateral part.
+        # On the commanded velocity (default): the channel shapes the command's own track and
+        # the autopilot closes the loop on the vehicle once; on the measured velocity it closes
+        # a second, unhedged loop around the autopilot's lag (docs/flight-quality.md §5).
+        v_lat = self.v_com if prm.accel_lateral_on_command else vel
+        a_lat = float(v_lat @ e_r) * lam_dot - prm.accel_k_psi * float(v_lat @ e_l)
+        a_cmd = a_r * e_r + a_lat * e_l
+        n = math.hypot(a_cmd[0], a_cmd[1])
+        if n > prm.accel_limit:
+            a_cmd = a_cmd * (prm.accel_limit / n)
 
         a_f_r = float(a_meas @ e_r)
         a_h = a_r - a_f_r
@@ -138,7 +147,8 @@ class AccelerationGuidance(GuidanceLaw):
         signals = {
             'R': big_r, 'R_c': self.r_c, 'R_c_dot': self.r_c_dot, 'R_com': prm.range_cmd,
             'e': e, 'e_dot': e_dot, 'R_dot': r_dot, 'lambda_dot': lam_dot, 'a_crm': a_crm,
-            'a_R': a_r, 'a_lat': a_lat, 'a_ad': a_ad, 'a_h': a_h, 'a_F_R': a_f_r,
+            'a_R': a_r, 'a_lat': a_lat, 'a_ad': a_ad, 'a_ad_rate': a_ad_rate, 'a_h': a_h,
+            'a_F_R': a_f_r,
             'V_com': float(self.v_com @ e_r), 'V_com_sat': math.hypot(*self.v_com), 'V_F': v_f,
             'cos_term': math.cos(psi - self.lam), 'lambda': self.lam,
             'W_norm': self.nn.w_norm, 'V_norm': self.nn.v_norm, 'V_ad': a_ad, 'V_h': a_h,

@@ -76,8 +76,9 @@ class GuidanceParams:
         Stop adaptation while Remark 1 holds the speed.
     nn_rate_lead : float
         Lead T [s] of the NN output's adaptation rate in the pseudo-control,
-        ``nu = -h + alpha e + V_ad + T dV_ad/dt`` (velocity laws); it damps the adaptation loop
-        (docs/flight-quality.md). 0 is the paper's Eq. 8.
+        ``nu = -h + alpha e + V_ad + T dV_ad/dt`` (velocity laws; the acceleration law adds
+        ``T da_ad/dt`` to a_R); it damps the adaptation loop (docs/flight-quality.md). 0 is the
+        paper's Eq. 8.
     c_min : float
         Remark 1 threshold on ``cos(psi_F - lambda_A)`` [-]; below it the speed is held.
     v_min, v_max : float
@@ -107,6 +108,9 @@ class GuidanceParams:
         NN input normalisation of the acceleration pseudo-control [m/s^2] (10 ft/s^2).
     accel_lyap_q : float
         Q = accel_lyap_q * I of the 2x2 Lyapunov equation [-].
+    accel_lateral_on_command : bool
+        The lateral pure-pursuit channel acts on the commanded velocity (True) or on the
+        measured one (False, the original reconstruction; limit-cycles on the helicopter).
 
     """
 
@@ -146,6 +150,7 @@ class GuidanceParams:
     accel_deriv_tau: float = 0.2
     accel_norm: float = 10.0 * FT
     accel_lyap_q: float = 1.0
+    accel_lateral_on_command: bool = True
 
     def __post_init__(self):
         """Check ranges; raise ConfigError naming the field."""

@@ -42,3 +42,4 @@ guidance:
     accel_deriv_tau: 0.2
     accel_norm: 3.048
     accel_lyap_q: 1.0
+    accel_lateral_on_command: true

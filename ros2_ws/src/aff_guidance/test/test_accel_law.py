@@ -50,6 +50,19 @@ def test_lateral_channel_nulls_the_lateral_velocity():
     np.testing.assert_allclose(out.accel_cmd_ne, [0.0, -0.7 * 2.0], atol=1e-15)
 
 
+@pytest.mark.parametrize('on_command', [True, False])
+def test_lateral_channel_acts_on_the_commanded_or_the_measured_velocity(on_command):
+    """By default a . e_l = -k_psi (v_com . e_l): the measured lateral velocity stays out."""
+    prm = GuidanceParams(mode='acceleration', accel_k_psi=0.7,
+                         accel_lateral_on_command=on_command)
+    law = make_guidance(prm)
+    law.step(0.0, DT, meas(prm.range_cmd, 0.0, vel=(0.0, 2.0)))
+    v_com_east = 2.0 - 0.7 * 2.0 * DT              # after the first step's lateral command
+    out = law.step(DT, DT, meas(prm.range_cmd, 0.0, vel=(0.0, 5.0)))
+    expected = -0.7 * (v_com_east if on_command else 5.0)
+    assert out.signals['a_lat'] == pytest.approx(expected, abs=1e-12)
+
+
 def test_training_signal_uses_the_2x2_lyapunov_solution_with_corrected_sign():
     prm = GuidanceParams(mode='acceleration')
     law = make_guidance(prm)
