@@ -48,12 +48,52 @@ def test_nn_follows_the_leader_los_velocity_with_the_helicopter(heli):
     assert heli[2]['adaptive']['nn_vs_leader_los_velocity_rms_ftps'] <= 3.0
 
 
+def test_adaptive_flight_quality_with_the_helicopter(heli):
+    """
+    Issue 13: the adaptation loop's 0.44 Hz ringing is damped (docs/flight-quality.md).
+
+    Bank and pitch minus their 4 s moving average (in-process: 0.66 / 0.86 deg while the leader
+    moves, 1.99 / 3.06 before the rate lead; what is left is the path the turn entries and
+    exits demand); tracking and Fig. 11 within the issue's limits.
+    """
+    s = heli[2]['adaptive']
+    osc = s['attitude_oscillation']
+    assert osc['moving']['roll_std_deg'] <= 1.0 and osc['moving']['pitch_std_deg'] <= 1.0, osc
+    assert osc['rest']['roll_std_deg'] <= 0.5 and osc['rest']['pitch_std_deg'] <= 0.5, osc
+    assert s['settled_range_error']['ft']['max_abs'] <= 2.0
+    assert s['settled_range_error']['ft']['rms'] <= 0.6
+    assert s['nn_vs_leader_los_velocity_rms_ftps'] <= 0.5
+    # Proportional guidance is the smooth reference (0.13 / 0.17 deg).
+    prop = heli[2]['proportional']['attitude_oscillation']['moving']
+    assert prop['roll_std_deg'] <= 0.3 and prop['pitch_std_deg'] <= 0.3, prop
+
+
+@pytest.mark.xfail(strict=True, reason='issue 13 target not reached: the turn entries and exits '
+                   'leave 0.66 / 0.86 deg (docs/flight-quality.md §4)')
+def test_adaptive_oscillation_meets_the_issue_target(heli):
+    """Issue 13's acceptance: bank and pitch oscillation std <= 0.5 deg while the leader moves."""
+    osc = heli[2]['adaptive']['attitude_oscillation']['moving']
+    assert osc['roll_std_deg'] <= 0.5 and osc['pitch_std_deg'] <= 0.5, osc
+
+
 def test_acceleration_mode_is_reported_with_its_turn_errors(heli):
     """Fig. 12: the baseline runs bounded and its per-turn peaks sit beside adaptive's."""
     accel = heli[2]['acceleration']
     assert accel['settled_range_error']['ft']['max_abs'] < 60.0
     assert len(accel['turn_peak_errors']) == 3
     assert 'turn 3 peak |R-R_com|' in heli[1].stdout
+
+
+def test_acceleration_mode_has_no_limit_cycle(heli):
+    """
+    Issue 13: the acceleration law's 0.4 Hz pitch cycle and its bank cycle are gone.
+
+    In-process: 0.45 / 1.15 deg while the leader moves (11.43 / 7.81 before), 0.00 at rest
+    (13.8 deg pitch before); docs/flight-quality.md §5.
+    """
+    osc = heli[2]['acceleration']['attitude_oscillation']
+    assert osc['moving']['roll_std_deg'] <= 2.0 and osc['moving']['pitch_std_deg'] <= 2.0, osc
+    assert osc['rest']['roll_std_deg'] <= 0.5 and osc['rest']['pitch_std_deg'] <= 0.5, osc
 
 
 def test_helicopter_runs_exit_cleanly_and_record_the_rotor(heli):

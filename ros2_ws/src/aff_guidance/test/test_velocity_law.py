@@ -283,18 +283,14 @@ def test_hedged_derivative_in_eq8_rings_at_period_two():
 
 
 def _ringing(lead):
-    """Ideal loop, Delta ramps down 9 -> 8 m/s over 40-50 s: std of V_ad - Delta, 0.3-0.7 Hz."""
-    from scipy.signal import butter, filtfilt
-
+    """Ideal loop, Delta ramps down 9 -> 8 m/s over 40-50 s: swing of V_ad - Delta over 55-70 s."""
     def delta(t):
         return 9.0 - min(max(t - 40.0, 0.0), 10.0) * 0.1
 
     outs = ideal_loop(GuidanceParams(nn_rate_lead=lead), 4000, delta)
     t = np.arange(4000) * DT
     err = np.array([o.signals['V_ad'] for o in outs]) - np.array([delta(x) for x in t])
-    b, a = butter(2, [0.3 * 2 * DT, 0.7 * 2 * DT], 'band')
-    band = filtfilt(b, a, err)
-    return np.std(band[(t > 52.0) & (t < 70.0)]), outs
+    return np.ptp(err[(t > 55.0) & (t < 70.0)]), outs
 
 
 def test_rate_lead_damps_the_adaptation_loop():
@@ -306,8 +302,8 @@ def test_rate_lead_damps_the_adaptation_loop():
     """
     paper, outs0 = _ringing(0.0)
     lead, outs = _ringing(0.5)
-    assert paper > 0.02                   # [m/s] the paper's law rings
-    assert lead < 0.1 * paper
+    assert paper > 0.1                    # [m/s] the paper's law rings
+    assert lead < 0.05 * paper
     # Steady state: the lead vanishes and V_ad settles where the paper's law still rings about.
     assert outs[-1].signals['V_ad_rate'] == pytest.approx(0.0, abs=1e-3)
     paper_mean = np.mean([o.signals['V_ad'] for o in outs0[-500:]])
