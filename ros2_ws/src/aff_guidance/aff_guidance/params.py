@@ -74,6 +74,11 @@ class GuidanceParams:
         Bounds on ``|W| / output_norm`` and ``|V|`` [-]; 0 disables.
     freeze_nn_in_remark1 : bool
         Stop adaptation while Remark 1 holds the speed.
+    nn_rate_lead : float
+        Lead T [s] of the NN output's adaptation rate in the pseudo-control,
+        ``nu = -h + alpha e + V_ad + T dV_ad/dt`` (velocity laws; the acceleration law adds
+        ``T da_ad/dt`` to a_R); it damps the adaptation loop (docs/flight-quality.md). 0 is the
+        paper's Eq. 8.
     c_min : float
         Remark 1 threshold on ``cos(psi_F - lambda_A)`` [-]; below it the speed is held.
     v_min, v_max : float
@@ -103,6 +108,9 @@ class GuidanceParams:
         NN input normalisation of the acceleration pseudo-control [m/s^2] (10 ft/s^2).
     accel_lyap_q : float
         Q = accel_lyap_q * I of the 2x2 Lyapunov equation [-].
+    accel_lateral_on_command : bool
+        The lateral pure-pursuit channel acts on the commanded velocity (True) or on the
+        measured one (False, the original reconstruction; limit-cycles on the helicopter).
 
     """
 
@@ -125,6 +133,7 @@ class GuidanceParams:
     nn_w_max: float = 0.0
     nn_v_max: float = 0.0
     freeze_nn_in_remark1: bool = False
+    nn_rate_lead: float = 0.5
     c_min: float = 0.3
     v_min: float = -15.0 * FT
     v_max: float = 60.0 * FT
@@ -141,6 +150,7 @@ class GuidanceParams:
     accel_deriv_tau: float = 0.2
     accel_norm: float = 10.0 * FT
     accel_lyap_q: float = 1.0
+    accel_lateral_on_command: bool = True
 
     def __post_init__(self):
         """Check ranges; raise ConfigError naming the field."""
@@ -153,7 +163,7 @@ class GuidanceParams:
                     'accel_lyap_q', 'v_max')
         for key in positive:
             check_number(SECTION, key, getattr(self, key), 0.0, low_open=True)
-        for key in ('gamma_w', 'gamma_v', 'k_w', 'k_v', 'nn_w_max', 'nn_v_max',
+        for key in ('gamma_w', 'gamma_v', 'k_w', 'k_v', 'nn_w_max', 'nn_v_max', 'nn_rate_lead',
                     'position_leash', 'accel_k_psi'):
             check_number(SECTION, key, getattr(self, key), 0.0)
         check_number(SECTION, 'c_min', self.c_min, 0.0, 1.0, low_open=True)

@@ -25,6 +25,7 @@ guidance:
     nn_w_max: 0.0
     nn_v_max: 0.0
     freeze_nn_in_remark1: false
+    nn_rate_lead: 0.5
     c_min: 0.3
     v_min: -4.572
     v_max: 18.288
@@ -41,3 +42,4 @@ guidance:
     accel_deriv_tau: 0.2
     accel_norm: 3.048
     accel_lyap_q: 1.0
+    accel_lateral_on_command: true
