@@ -44,7 +44,7 @@ def test_composed_and_per_node_graphs_record_identical_bags(launch_run, plant):
     per_node, one = (payloads(runs[layout].out_dir, {'/sim/status'})
                      for layout in ('per-node', 'one'))
     assert set(per_node) == set(graph.recorded_topics(plant)) - {'/sim/status'}
-    assert len(one['/clock']) == 2001 and len(one['/follower/los']) == 1001
+    assert len(one['/clock']) == 2001 and len(one['/follower/secondary/los']) == 1001
     assert compare(per_node, one) == []
     # Per node as in its own process: an exit code and a counters record each.
     summary = _summary(runs['one'].out_dir)
@@ -131,7 +131,7 @@ def test_a_bad_parameter_in_the_container_exits_2_naming_the_node(tmp_path):
     assert done.returncode == 2, done.stderr
     lines = done.stderr.splitlines()
     assert any(ln.startswith('error: guidance.alpha: wrong type') for ln in lines), lines
-    assert 'AFF_FAILED /follower/guidance' in lines
+    assert 'AFF_FAILED /follower/secondary/guidance' in lines
     assert 'Traceback' not in done.stderr
     # The node built before it was stopped cleanly and reported, as in its own process.
     records = [json.loads(ln.split(' ', 1)[1]) for ln in lines
@@ -182,8 +182,8 @@ def test_the_orchestrator_names_the_failed_node_of_a_container(tmp_path):
     log = tmp_path / 'container.log'
     proc = orchestrator.Container.__new__(orchestrator.Container)
     proc.name, proc.nodes, proc.log_path = 'container', ['plant', 'guidance'], str(log)
-    log.write_text('error: guidance.alpha: wrong type\nAFF_FAILED /follower/guidance\n')
-    assert proc.exit_message(2) == ("node 'guidance' (/follower/guidance) failed in the "
+    log.write_text('error: guidance.alpha: wrong type\nAFF_FAILED /follower/secondary/guidance\n')
+    assert proc.exit_message(2) == ("node 'guidance' (/follower/secondary/guidance) failed in the "
                                     'container, which exited with code 2')
     log.write_text('AFF_COUNTERS {"node": "plant", "ticks": 5}\n')
     assert proc.exit_message(-9) == ('the container of nodes plant, guidance exited with '

@@ -64,4 +64,4 @@ def test_helicopter_runs_exit_cleanly_and_record_the_rotor(heli):
         assert processes_of(os.path.join(heli[0], mode)) == []
     counts = message_counts(os.path.join(heli[0], 'adaptive'))
     assert counts['/follower/rotor_state'] == counts['/follower/odom'] == 20001
-    assert counts['/follower/autopilot/state'] == 20001
+    assert counts['/follower/primary/autopilot/state'] == 20001

@@ -1,7 +1,7 @@
 """
 Two followers side by side in one ROS domain, in the namespaces /follower and /follower_2.
 
-Each follower is the whole chain (plant, los_sensor, navigation, guidance, autopilot) with
+Each follower is the whole chain (plant, its two computers and the datalink) with
 its own configuration, both measuring the one leader. Two reference graphs, each in a
 domain of its own, fly one follower alone. Lockstep makes every payload a function of
 the configuration only, so a follower flown beside another must publish byte for byte
@@ -145,7 +145,7 @@ def test_two_followers_in_one_domain_do_not_cross_talk(tmp_path):
     follower_2 = placed_follower(SECOND, second)
     both_nodes = [spec for spec, _ in leader + follower_1 + follower_2]
     expected = expected_counts(both_nodes, first.rates)
-    assert expected['/follower/los'] == expected[SECOND + '/los'] == 101
+    assert expected['/follower/secondary/los'] == expected[SECOND + '/secondary/los'] == 101
 
     graphs = {}
     try:  # the three graphs at once, each in its own domain
@@ -182,8 +182,8 @@ def test_two_followers_in_one_domain_do_not_cross_talk(tmp_path):
                     assert set(readers) <= set(own), topic
         pubs, subs = both.endpoints('/leader/odom')
         assert pubs == ['/leader/leader']
-        assert sorted(subs) == sorted([collector, '/follower/los_sensor',
-                                       SECOND + '/los_sensor'])
+        assert sorted(subs) == sorted([collector, '/follower/secondary/los_sensor',
+                                       SECOND + '/secondary/los_sensor'])
     finally:
         for g in graphs.values():
             g.close()
@@ -198,7 +198,8 @@ def test_two_followers_in_one_domain_do_not_cross_talk(tmp_path):
     # ...and the two are different flights, so the equalities above are not trivial.
     for spec in graph.follower_nodes():
         for topic in spec.outputs:
-            if topic in expected:
+            # (an ideal link's counters are the same on both: nothing random in them)
+            if topic in expected and not topic.endswith('link/status'):
                 other = SECOND + topic[len(graph.FOLLOWER_NS):]
                 assert received[topic] != received[other], topic
     start = [deserialize_message(received[ns + '/odom'][0], bag.get_message_class(

@@ -51,10 +51,10 @@ def test_lockstep_is_deterministic_and_parallel_runs_do_not_cross_talk(tmp_path,
     assert [r[0] for r in results] == [0, 0, 0], [r[2][-2000:] for r in results]
     assert len({run.domain_id for run in runs}) == 3
     a, b, c = (payloads(run.out_dir) for run in runs)
-    assert len(a['/clock']) == 1201 and len(a['/follower/los']) == 601
+    assert len(a['/clock']) == 1201 and len(a['/follower/secondary/los']) == 601
     for topic in DATA_TOPICS:
         assert a[topic] == b[topic], f'{topic} differs between two runs with the same seed'
-    assert a['/follower/los'] != c['/follower/los']
+    assert a['/follower/secondary/los'] != c['/follower/secondary/los']
     assert a['/follower/actuators'] != c['/follower/actuators']
 
 

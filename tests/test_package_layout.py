@@ -243,7 +243,8 @@ def test_every_import_is_declared_and_the_packages_form_the_intended_dag():
 def test_aff_sim_has_only_the_world_and_its_nodes():
     """No orchestrator, CLI, bag, plot or summary code: the imports and scripts say so."""
     scripts = setup_keywords(SRC / 'aff_sim' / 'setup.py')['entry_points']['console_scripts']
-    assert sorted(s.split('=')[0].strip() for s in scripts) == ['leader_node', 'plant_node']
+    assert sorted(s.split('=')[0].strip() for s in scripts) == [
+        'downlink_node', 'leader_node', 'plant_node', 'uplink_node']
     modules = {m for _, _, tree in sources(SRC, 'aff_sim') for m, _ in imports(tree)}
     assert modules & NOT_IN_SIM == set()
     assert declared(SRC, 'aff_sim', ALL_TAGS) & set(packages(SRC)) == {'aff_common'}

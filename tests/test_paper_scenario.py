@@ -81,7 +81,8 @@ def test_bags_are_read_by_independent_readers(demo):
     with Reader(bag_dir) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
         assert set(recorded_topics('point_mass')) == set(counts)
-        assert counts['/clock'] == 20001 and counts['/follower/guidance/command'] == 10001
+        assert counts['/clock'] == 20001
+        assert counts['/follower/secondary/guidance/command'] == 10001
         first = {}
         for conn, _, raw in reader.messages():
             first.setdefault(conn.topic, typestore.deserialize_cdr(raw, conn.msgtype))
@@ -95,7 +96,7 @@ def test_bags_are_read_by_independent_readers(demo):
             decoded.setdefault(channel.topic, msg)
         metadata = {m.name: m.metadata for m in reader.iter_metadata()}
     assert set(recorded_topics('point_mass')) == set(decoded)
-    assert decoded['/follower/guidance/command'].joint_names == ['follower']
+    assert decoded['/follower/secondary/guidance/command'].joint_names == ['follower']
     assert json.loads(metadata['config']['guidance'])['mode'] == 'adaptive'
     assert metadata['aff_sitl']['seed'] == '0'
 

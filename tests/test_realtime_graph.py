@@ -25,12 +25,12 @@ def test_realtime_graph_publishes_paced_topics_and_shuts_down_cleanly(launch_run
     run = launch_run('--mode', 'realtime', '--realtime-factor', 2.0, '--duration', 8)
     run.wait_until_started()  # ReadyToTest
     topics = [('/clock', Clock), ('/follower/odom', Odometry),
-              ('/follower/guidance/command', MultiDOFJointTrajectory)]
+              ('/follower/secondary/guidance/command', MultiDOFJointTrajectory)]
     with WaitForTopics(run.domain_id, topics) as waiter:
         assert waiter.wait(30.0), {t: len(m) for t, m in waiter.received.items()}
         odom = waiter.received['/follower/odom'][0]
         assert (odom.header.frame_id, odom.child_frame_id) == ('map', 'follower/base_link')
-        command = waiter.received['/follower/guidance/command'][-1]
+        command = waiter.received['/follower/secondary/guidance/command'][-1]
         assert command.joint_names == ['follower']
         assert all(math.isfinite(v) for v in (command.points[0].transforms[0].translation.x,
                                               command.points[0].velocities[0].linear.y))
@@ -47,7 +47,7 @@ def test_realtime_graph_publishes_paced_topics_and_shuts_down_cleanly(launch_run
     # Guidance ticks on sim-time timers: stamps on its 50 Hz grid, increasing, spanning
     # the run (a loaded machine may skip ticks, as a real computer would).
     stamps = [stamp_to_ns(m.header.stamp) for _, _, m in
-              read_messages(run.out_dir, ['/follower/guidance/command'])]
+              read_messages(run.out_dir, ['/follower/secondary/guidance/command'])]
     assert all(t % 20_000_000 == 0 for t in stamps)
     assert stamps == sorted(set(stamps))
     assert stamps[-1] - stamps[0] > 6_000_000_000

@@ -23,6 +23,7 @@ from aff_recording import bag
 from conftest import AFF_SITL, aff_sitl, processes_of
 
 DURATION = 4.0
+STATE = '/follower/secondary/guidance/state'
 
 
 @pytest.fixture(scope='module')
@@ -106,7 +107,7 @@ def test_replay_delivers_the_recorded_payloads_in_order(recorded, subset):
     if subset == 'all':
         topics, args, window = sorted(counts), ['--rate', 20], {}
     else:
-        topics = ['/follower/guidance/state', '/leader/odom']
+        topics = ['/follower/secondary/guidance/state', '/leader/odom']
         args = ['--rate', 5, '--topics', *topics, '--start', 1.0, '--end', 2.5]
         window = {'start': 1.0, 'end': 2.5}
     expected = _recorded_payloads(recorded, topics, **window)
@@ -125,12 +126,12 @@ def test_replay_delivers_the_recorded_payloads_in_order(recorded, subset):
         assert got == expected[topic], topic
     if subset == 'window':
         # 1.0 s .. 2.5 s at 50 Hz, both ends included
-        assert len(expected['/follower/guidance/state']) == 76
+        assert len(expected['/follower/secondary/guidance/state']) == 76
 
 
 @pytest.mark.graph
 def test_replay_loop_repeats_the_window_until_interrupted(recorded):
-    topic = '/follower/guidance/state'
+    topic = '/follower/secondary/guidance/state'
     expected = _recorded_payloads(recorded, [topic], end=1.0)[topic]
     assert len(expected) == 51
     listener, proc = _replay_and_listen(recorded, [topic], '--rate', 10, '--topics', topic,
@@ -260,7 +261,7 @@ def test_resim_reports_the_first_divergence_field_and_values(recorded, tmp_path)
     original = {}
 
     def change(topic, t_ns, data):
-        if topic == '/follower/guidance/state' and t_ns in (2_000_000_000, 3_000_000_000):
+        if topic == STATE and t_ns in (2_000_000_000, 3_000_000_000):
             msg = deserialize_message(data, JointState)
             original[t_ns] = msg.position[msg.name.index('R_com')]
             msg.position[msg.name.index('R_com')] += 0.25
@@ -269,14 +270,14 @@ def test_resim_reports_the_first_divergence_field_and_values(recorded, tmp_path)
     copy_bag(recorded, tampered, change)
     result = aff_sitl('resim', tampered, '--nodes', 'guidance', cwd=tmp_path)
     assert result.returncode == 1, result.stdout + result.stderr
-    names = next(m for _, _, m in bag.read_messages(recorded, ['/follower/guidance/state'])).name
+    names = next(m for _, _, m in bag.read_messages(recorded, [STATE])).name
     index = names.index('R_com')
     r_com = original[2_000_000_000]
-    assert (f'first divergence: /follower/guidance/state at t = 2.000 s (message 100), field '
+    assert (f'first divergence: {STATE} at t = 2.000 s (message 100), field '
             f'position[{index}] (R_com): recorded {r_com + 0.25!r}, re-run {r_com!r}'
             in result.stdout)
-    n = bag.message_counts(recorded)['/follower/guidance/state']
-    assert f'{"/follower/guidance/state":<30}{n:>9}{n:>8}{n - 2:>10}' in result.stdout
+    n = bag.message_counts(recorded)['/follower/secondary/guidance/state']
+    assert f'{"/follower/secondary/guidance/state":<30}{n:>9}{n:>8}{n - 2:>10}' in result.stdout
 
 
 @pytest.mark.graph
@@ -285,7 +286,7 @@ def test_resim_set_writes_a_new_bag_and_a_comparison(recorded, tmp_path):
     result = aff_sitl('resim', recorded, '--nodes', 'guidance', '--set', 'guidance.alpha=0.5',
                       '--out', out)
     assert result.returncode == 1, result.stderr  # the outputs differ from the recording
-    assert 'first divergence: /follower/guidance/state at t = 0.020 s' in result.stdout
+    assert 'first divergence: /follower/secondary/guidance/state at t = 0.020 s' in result.stdout
     assert f'new bag and resim.json: {out}' in result.stdout
     with open(out / 'resim.json', encoding='utf-8') as f:
         report = json.load(f)
@@ -298,7 +299,7 @@ def test_resim_set_writes_a_new_bag_and_a_comparison(recorded, tmp_path):
     config = json.loads(new.mcap_metadata()['config']['guidance'])
     assert config['alpha'] == 0.5
     # Topics not re-run are copied unchanged; the re-run ones are the new outputs.
-    for topic in ('/follower/los', '/follower/nav/odom', '/follower/actuators'):
+    for topic in ('/follower/secondary/los', '/follower/primary/nav/odom', '/follower/actuators'):
         assert ([d for *_, d in new.raw_messages(topic)]
                 == [d for *_, d in old.raw_messages(topic)])
     # The new bag is self-consistent: re-running it reproduces it bit for bit.
@@ -339,7 +340,7 @@ def test_resim_bad_input_exits_2_and_writes_nothing(recorded, case, tmp_path):
         copy_bag(recorded, path, metadata=False)
     elif case == 'no_topic':
         path = tmp_path / 'no_los'
-        copy_bag(recorded, path, skip=('/follower/los',))
+        copy_bag(recorded, path, skip=('/follower/secondary/los',))
     elif case == 'missing':
         path = tmp_path / 'missing'
     else:
@@ -373,12 +374,12 @@ def test_resim_of_a_truncated_bag_compares_the_recovered_part(recorded, tmp_path
     assert 'bit-identical' in result.stdout
     # The comparison stops where the first played input or recorded output ends.
     cutoff = min(max(log_ns for topic_, _, log_ns, _, _ in bag.open_bag(cut).raw_messages(t))
-                 for t in ('/follower/los', '/follower/nav/odom', '/follower/guidance/state',
-                           '/follower/guidance/command'))
+                 for t in ('/follower/secondary/los', '/follower/secondary/nav/odom', STATE,
+                           '/follower/secondary/guidance/command'))
     assert f'comparing up to t = {cutoff * 1e-9:.2f} s' in result.stdout
     compared = sum(1 for *_, log_ns, _, _ in bag.open_bag(cut).raw_messages(
-        '/follower/guidance/state') if log_ns <= cutoff)
-    assert f'{"/follower/guidance/state":<30}{compared:>9}{compared:>8}{compared:>10}' \
+        '/follower/secondary/guidance/state') if log_ns <= cutoff)
+    assert f'{"/follower/secondary/guidance/state":<30}{compared:>9}{compared:>8}{compared:>10}' \
         in result.stdout
 
 
@@ -421,11 +422,11 @@ def test_resim_of_a_helicopter_bag_compares_its_extra_outputs(tmp_path):
                       '--out', run)
     assert result.returncode == 0, result.stderr
     counts = bag.message_counts(run)
-    assert counts['/follower/rotor_state'] == counts['/follower/autopilot/state'] == 101
+    assert counts['/follower/rotor_state'] == counts['/follower/primary/autopilot/state'] == 101
     result = aff_sitl('resim', run, '--nodes',
                       'plant,leader,los_sensor,navigation,guidance,autopilot', cwd=tmp_path)
     assert result.returncode == 0, result.stdout + result.stderr
-    for topic in ('/follower/rotor_state', '/follower/autopilot/state'):
+    for topic in ('/follower/rotor_state', '/follower/primary/autopilot/state'):
         assert f'{topic:<30}{101:>9}{101:>8}{101:>10}' in result.stdout
 
 

@@ -2,13 +2,14 @@
 """
 Compare the message payloads of two bags topic by topic; exit 0 if they are identical.
 
-    .venv/bin/python tools/compare_bags.py BAG_A BAG_B [--ignore TOPIC ...]
+    .venv/bin/python tools/compare_bags.py BAG_A BAG_B [--ignore TOPIC ...] [--map A=B ...]
 
 Each topic's messages are compared in the order they were recorded (one publisher per topic,
 reliable QoS, so that order is the publish order): the topic sets, the counts and the CDR
 bytes of every message. Receive times are not compared: they are wall-clock. Used to show
 that a change of the middleware path (executor, publish order, composition) leaves what is
-computed unchanged.
+computed unchanged. ``--map OLD=NEW`` renames topic OLD of BAG_A before the comparison
+(a bag recorded before a topic moved, e.g. ``/follower/los=/follower/secondary/los``).
 """
 
 import argparse
@@ -17,10 +18,12 @@ import sys
 from aff_recording.bag import open_bag
 
 
-def payloads(path, ignore):
-    """Return ``{topic: [cdr bytes, ...]}`` of a bag, in recorded order."""
+def payloads(path, ignore, rename=None):
+    """Return ``{topic: [cdr bytes, ...]}`` of a bag, in recorded order (``rename``d)."""
     out = {}
+    rename = rename or {}
     for topic, _type, _log, _pub, data in open_bag(path).raw_messages(log_time_order=False):
+        topic = rename.get(topic, topic)
         if topic not in ignore:
             out.setdefault(topic, []).append(bytes(data))
     return out
@@ -48,8 +51,12 @@ def main(argv=None):
     parser.add_argument('b', metavar='BAG_B')
     parser.add_argument('--ignore', nargs='*', default=[], metavar='TOPIC',
                         help='topics left out of the comparison')
+    parser.add_argument('--map', nargs='*', default=[], metavar='OLD=NEW',
+                        help="rename BAG_A's topic OLD to NEW before comparing")
     args = parser.parse_args(argv)
-    a, b = payloads(args.a, set(args.ignore)), payloads(args.b, set(args.ignore))
+    rename = dict(item.split('=', 1) for item in args.map)
+    a = payloads(args.a, set(args.ignore), rename)
+    b = payloads(args.b, set(args.ignore))
     problems = compare(a, b)
     for topic in sorted(a):
         print(f'{topic:32s} {len(a[topic]):7d} messages')

@@ -3,7 +3,7 @@
 <package format="3">
   <name>aff_sim</name>
   <version>0.1.0</version>
-  <description>The simulated world: the leader trajectory and the follower plant (point mass and 6-DOF helicopter), with their nodes.</description>
+  <description>The simulated world: the leader trajectory, the follower plant (point mass and 6-DOF helicopter) and the datalink between its flight computers, with their nodes.</description>
   <maintainer email="aff-sitl@example.org">AFF SITL developers</maintainer>
   <license>Apache-2.0</license>
 
@@ -17,6 +17,7 @@
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
+  <exec_depend>trajectory_msgs</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

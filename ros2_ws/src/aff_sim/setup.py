@@ -18,13 +18,16 @@ setup(
     zip_safe=True,
     maintainer='AFF SITL developers',
     maintainer_email='aff-sitl@example.org',
-    description=('The simulated world: the leader trajectory and the follower plant (point mass '
-                 'and 6-DOF helicopter), with their nodes.'),
+    description=('The simulated world: the leader trajectory, the follower plant (point mass '
+                 'and 6-DOF helicopter) and the datalink between its flight computers, with '
+                 'their nodes.'),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
+            'downlink_node = aff_sim.downlink_node:main',
             'leader_node = aff_sim.leader_node:main',
             'plant_node = aff_sim.plant_node:main',
+            'uplink_node = aff_sim.uplink_node:main',
         ],
     },
 )

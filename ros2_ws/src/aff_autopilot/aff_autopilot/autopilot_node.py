@@ -1,12 +1,13 @@
 """
 The autopilot node (the paper's primary flight computer).
 
-Ticks at its rate (default 100 Hz) on ``/follower/nav/odom`` (same tick) and
-``/follower/guidance/command`` (the newest command stamped strictly before the tick: a
-real computer's one-sample delay, which also lets guidance and autopilot run in
-parallel) and publishes ``/follower/actuators`` (sensor_msgs/JointState). The names are
-relative (``nav/odom``, ``guidance/command``, ``actuators``); the graph starts the node in
-``/follower``.
+Ticks at its rate (default 100 Hz) on ``/follower/primary/nav/odom`` (same tick) and
+``/follower/primary/guidance/command`` (from the uplink; the newest command stamped
+strictly before the tick: a real computer's one-sample delay, which also lets guidance and
+autopilot run in parallel) and publishes ``/follower/actuators`` (sensor_msgs/JointState).
+The names are relative (``nav/odom``, ``guidance/command``, ``actuators``); the graph
+starts the node in ``/follower/primary`` and remaps ``actuators`` to the vehicle's
+``/follower/actuators``.
 
 ``fidelity`` selects the law, matching the plant:
 
@@ -17,7 +18,7 @@ relative (``nav/odom``, ``guidance/command``, ``actuators``); the graph starts t
   PCH); its inversion model is computed at start-up from the linearisation of the
   helicopter parameter set ``helicopter_params`` at hover trim, never typed in. Channels
   ``collective`` [rad], ``lateral_cyclic``, ``longitudinal_cyclic`` [-1..1], ``pedal``
-  [rad]. It also publishes ``/follower/autopilot/state`` (JointState: pseudo-controls,
+  [rad]. It also publishes ``/follower/primary/autopilot/state`` (JointState: pseudo-controls,
   hedges, NN outputs and weight norms, SI; ``_x/_y/_z`` = NED for accelerations, FRD for
   angular accelerations).
 
@@ -32,7 +33,8 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from aff_common.choices import PLANT_FIDELITIES
 from aff_common.config import check_choice
-from aff_common.ros.conversions import (command_from_trajectory, joint_state_from_channels,
+from aff_common.ros.conversions import (command_from_trajectory, gap_aware,
+                                        joint_state_from_channels,
                                         state_from_odometry_cdr)
 from aff_common.ros.simnode import NS_PER_S, run_node, SimNode
 from aff_common.schema import NodeSchema
@@ -82,7 +84,7 @@ class AutopilotNode(SimNode):
         self._pub = self.add_output('actuators', JointState)
         self._msg, self._state_msg = JointState(), JointState()  # reused: publish sends at once
         self.add_input('guidance/command', MultiDOFJointTrajectory,
-                       command_from_trajectory, 'previous',
+                       gap_aware(command_from_trajectory), 'previous',
                        SCHEMA.scalar(values, 'command_rate_hz'))
         self.add_input('nav/odom', Odometry, state_from_odometry_cdr, raw=True)
         self.start_schedule()

@@ -21,6 +21,7 @@ import sys
 
 from aff_common.choices import GUIDANCE_MODES, PLANT_FIDELITIES, TIME_MODES, UNIT_SYSTEMS
 from aff_common.config import ConfigError
+from aff_sim.datalink import PRESETS as LINK_PRESETS
 
 from .graph import PROCESS_LAYOUTS
 
@@ -77,10 +78,15 @@ def _add_run_flags(parser, demo=False):
                         help='simulated time [s] (default: 200, the paper scenario)')
     parser.add_argument('--seed', type=int, default=0, metavar='N',
                         help='seed of every noise source (default 0)')
+    parser.add_argument('--datalink', default=None, choices=tuple(LINK_PRESETS),
+                        help='the link between the two flight computers, both directions: '
+                             'ideal (every message at once, the paper numbers; default), '
+                             'default (healthy: 50 Hz, 1-2 ticks, 0.1 %% loss), lossy (30 %% '
+                             'loss), outage (nothing from 60 to 63 s)')
     parser.add_argument('--config', metavar='FILE.yaml',
                         help='ROS 2 parameter file of overrides: "<node>: ros__parameters: '
-                             '{...}" for nodes plant, leader, los_sensor, navigation, '
-                             'guidance, autopilot')
+                             '{...}" for nodes plant, leader, navigation, autopilot, '
+                             'downlink, uplink, los_sensor, guidance')
     parser.add_argument('--out', metavar='DIR',
                         help='output directory (default runs/<timestamp>)')
     parser.add_argument('--domain-id', type=int, default=None, metavar='ID',
@@ -256,7 +262,7 @@ def resolve_run(args, scenario, guidance, out_dir):
         config = runconfig.resolve(
             config_file=args.config, scenario=scenario, plant=args.plant, guidance=guidance,
             time_mode=args.mode, duration=args.duration, seed=args.seed,
-            realtime_factor=args.realtime_factor)
+            realtime_factor=args.realtime_factor, datalink=args.datalink)
     except ConfigError as exc:
         print(f'aff-sitl: error: {exc}', file=sys.stderr)
         return None

@@ -6,9 +6,12 @@ their namespaces and remappings), the subscriber counts of the start-up handshak
 recorder's topic list and the rate checks of lockstep (a consumer that needs a producer's
 sample at exactly its own tick must tick on a multiple of the producer's period).
 
-Nodes name their topics relative to their namespace, as ROS 2 nodes do: the follower's
-nodes run in ``/follower`` (``odom`` is ``/follower/odom``), the leader in ``/leader``.
-The LOS sensor's ``leader/odom`` is the vehicle it measures, remapped to ``/leader/odom``.
+Nodes name their topics relative to their namespace, as ROS 2 nodes do. The follower is
+the vehicle ``/follower`` (the plant: ``odom`` is ``/follower/odom``) with two flight
+computers, ``/follower/primary`` (navigation, autopilot) and ``/follower/secondary`` (LOS
+sensor, guidance), joined by a datalink node per direction in ``/follower``: nothing on
+the secondary reads a primary topic. The leader runs in ``/leader``; the LOS sensor's
+``leader/odom`` is the vehicle it measures, remapped to ``/leader/odom``.
 Here each node is listed with the names its code uses; the table resolves them to the
 fully-qualified names that the handshake, the recorder and the bag use.
 """
@@ -17,18 +20,22 @@ TOPIC_TYPES = {
     '/clock': 'rosgraph_msgs/msg/Clock',
     '/leader/odom': 'nav_msgs/msg/Odometry',
     '/follower/odom': 'nav_msgs/msg/Odometry',
-    '/follower/los': 'geometry_msgs/msg/PointStamped',
-    '/follower/nav/odom': 'nav_msgs/msg/Odometry',
-    '/follower/guidance/command': 'trajectory_msgs/msg/MultiDOFJointTrajectory',
-    '/follower/guidance/state': 'sensor_msgs/msg/JointState',
     '/follower/actuators': 'sensor_msgs/msg/JointState',
     '/follower/rotor_state': 'sensor_msgs/msg/JointState',
-    '/follower/autopilot/state': 'sensor_msgs/msg/JointState',
+    '/follower/primary/nav/odom': 'nav_msgs/msg/Odometry',
+    '/follower/primary/guidance/command': 'trajectory_msgs/msg/MultiDOFJointTrajectory',
+    '/follower/primary/autopilot/state': 'sensor_msgs/msg/JointState',
+    '/follower/secondary/nav/odom': 'nav_msgs/msg/Odometry',
+    '/follower/secondary/los': 'geometry_msgs/msg/PointStamped',
+    '/follower/secondary/guidance/command': 'trajectory_msgs/msg/MultiDOFJointTrajectory',
+    '/follower/secondary/guidance/state': 'sensor_msgs/msg/JointState',
+    '/follower/downlink/status': 'sensor_msgs/msg/JointState',
+    '/follower/uplink/status': 'sensor_msgs/msg/JointState',
     '/sim/status': 'std_msgs/msg/String',
 }
 """Every topic the graph records, with its type."""
 
-HELICOPTER_ONLY = ('/follower/rotor_state', '/follower/autopilot/state')
+HELICOPTER_ONLY = ('/follower/rotor_state', '/follower/primary/autopilot/state')
 """Topics that only the helicopter fidelity publishes."""
 
 
@@ -39,7 +46,14 @@ def recorded_topics(fidelity):
 
 
 FOLLOWER_NS = '/follower'
+GUIDANCE_COMMAND = '/follower/secondary/guidance/command'
+"""What guidance sends over the uplink (the link nodes tick at its rate unless set)."""
+LINK_NODES = ('downlink', 'uplink')
 LEADER_NS = '/leader'
+PRIMARY, SECONDARY = 'primary', 'secondary'
+"""The follower's two flight computers: sub-namespaces of its vehicle namespace."""
+VEHICLE = '{vehicle}'
+"""In a remapping target: the vehicle's namespace (``/follower``), wherever it is placed."""
 
 
 def resolve_name(name, namespace):
@@ -62,9 +76,14 @@ class NodeSpec:
     inputs : dict
         ``{topic: 'same' | 'latest' | 'previous'}``, named as in its code.
     namespace : str
-        The namespace it is started in (``-r __ns:=``).
+        The vehicle's namespace (``/follower``).
     remaps : dict
-        ``{name in its code: name in the graph}``, standard ``-r from:=to`` remappings.
+        ``{name in its code: name in the graph}``, standard ``-r from:=to`` remappings;
+        ``{vehicle}`` in a target stands for the vehicle's namespace.
+    computer : str
+        The flight computer it runs on, a sub-namespace of the vehicle's (``primary``);
+        empty for what is not flight software (the plant, the datalink). The node is
+        started in the namespace ``vehicle/computer`` (``-r __ns:=``).
 
     Attributes ``outputs`` and ``inputs`` hold the fully-qualified names (remapped, in the
     namespace); ``local_outputs`` and ``local_inputs`` the names of the node's code.
@@ -72,12 +91,16 @@ class NodeSpec:
     """
 
     def __init__(self, name, module, default_rate_hz, outputs, inputs, namespace='/',
-                 remaps=None):
+                 remaps=None, computer=''):
         self.name = name
         self.module = module
         self.default_rate_hz = default_rate_hz
-        self.namespace = namespace
-        self.remaps = dict(remaps or {})
+        self.vehicle = namespace
+        self.computer = computer
+        self.namespace = resolve_name(computer, namespace) if computer else namespace
+        self.local_remaps = dict(remaps or {})
+        self.remaps = {k: v.replace(VEHICLE, namespace.rstrip('/'))
+                       for k, v in self.local_remaps.items()}
         self.local_outputs = list(outputs)
         self.local_inputs = dict(inputs)
         self.outputs = [self.resolve(t) for t in outputs]
@@ -100,26 +123,38 @@ class NodeSpec:
         return args
 
     def in_namespace(self, namespace):
-        """Return this node placed in another ``namespace`` (e.g. a second follower)."""
+        """Return this node placed on another vehicle ``namespace`` (e.g. a second follower)."""
         return NodeSpec(self.name, self.module, self.default_rate_hz, self.local_outputs,
-                        self.local_inputs, namespace, self.remaps)
+                        self.local_inputs, namespace, self.local_remaps, self.computer)
 
 
 NODES = [
     NodeSpec('plant', 'aff_sim.plant_node', 100.0, ['/clock', 'odom', 'rotor_state'],
              {'actuators': 'same'}, FOLLOWER_NS),
     NodeSpec('leader', 'aff_sim.leader_node', 50.0, ['odom'], {'/clock': 'same'}, LEADER_NS),
-    NodeSpec('los_sensor', 'aff_sensors.los_sensor_node', 50.0, ['los'],
-             {'leader/odom': 'same', 'odom': 'same'}, FOLLOWER_NS,
-             {'leader/odom': '/leader/odom'}),
+    # The primary flight computer: navigation and the autopilot.
     NodeSpec('navigation', 'aff_sensors.navigation_node', 100.0, ['nav/odom'],
-             {'odom': 'same'}, FOLLOWER_NS),
-    NodeSpec('guidance', 'aff_guidance.guidance_node', 50.0,
-             ['guidance/command', 'guidance/state'],
-             {'los': 'latest', 'nav/odom': 'same'}, FOLLOWER_NS),
+             {'odom': 'same'}, FOLLOWER_NS, {'odom': VEHICLE + '/odom'}, PRIMARY),
     NodeSpec('autopilot', 'aff_autopilot.autopilot_node', 100.0,
              ['actuators', 'autopilot/state'],
-             {'guidance/command': 'previous', 'nav/odom': 'same'}, FOLLOWER_NS),
+             {'guidance/command': 'previous', 'nav/odom': 'same'}, FOLLOWER_NS,
+             {'actuators': VEHICLE + '/actuators'}, PRIMARY),
+    # The secondary flight computer: the LOS sensor's processing and guidance. The sensor
+    # sees the world (the leader's and the vehicle's truth); everything else it gets from
+    # the primary comes over the downlink.
+    NodeSpec('los_sensor', 'aff_sensors.los_sensor_node', 50.0, ['los'],
+             {'leader/odom': 'same', 'odom': 'same'}, FOLLOWER_NS,
+             {'leader/odom': '/leader/odom', 'odom': VEHICLE + '/odom'}, SECONDARY),
+    NodeSpec('guidance', 'aff_guidance.guidance_node', 50.0,
+             ['guidance/command', 'guidance/state'],
+             {'los': 'latest', 'nav/odom': 'same'}, FOLLOWER_NS, computer=SECONDARY),
+    # The datalink, one node per direction, between the two computers.
+    NodeSpec('downlink', 'aff_sim.downlink_node', 50.0, ['rx', 'status'], {'tx': 'same'},
+             FOLLOWER_NS, {'tx': 'primary/nav/odom', 'rx': 'secondary/nav/odom',
+                           'status': 'downlink/status'}),
+    NodeSpec('uplink', 'aff_sim.uplink_node', 50.0, ['rx', 'status'], {'tx': 'latest'},
+             FOLLOWER_NS, {'tx': 'secondary/guidance/command', 'rx': 'primary/guidance/command',
+                           'status': 'uplink/status'}),
 ]
 PROCESS_LAYOUTS = ('per-node', 'one')
 """How the nodes are placed in OS processes: each its own (default), or one container."""
@@ -130,7 +165,7 @@ NODE_NAMES = [n.name for n in NODES]
 
 def follower_nodes(namespace=FOLLOWER_NS):
     """Return the follower's NodeSpecs (all but the leader) placed in ``namespace``."""
-    return [n.in_namespace(namespace) for n in NODES if n.namespace == FOLLOWER_NS]
+    return [n.in_namespace(namespace) for n in NODES if n.vehicle == FOLLOWER_NS]
 
 
 def output_types(node, fidelity):

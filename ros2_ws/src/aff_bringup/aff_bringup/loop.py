@@ -14,9 +14,10 @@ rates, so it cannot drift from the ROS lockstep graph:
   actuator command of tick t, so its outputs are stamped one period later; within one instant
   the other nodes run in the order of their same-tick inputs.
 
-The cores are the nodes' own: leader trajectory, LOS sensor, navigation, guidance law,
-autopilot (point-mass tracker or Johnson-Kannan) and the plant backends of
-:mod:`aff_sim.plant_backends`. What the graph adds on top is the message conversion (ENU/FLU,
+The cores are the nodes' own: leader trajectory, LOS sensor, navigation, guidance law, the
+datalink (ideal only: every sample handed on in its own tick), autopilot (point-mass tracker
+or Johnson-Kannan) and the plant backends of :mod:`aff_sim.plant_backends`. What the graph
+adds on top is the message conversion (ENU/FLU,
 a LOS sample as a relative position), which can change the last digits (checked: 20 s of the
 point-mass graph and of this loop agree bit for bit; the helicopter's navigation node rebuilds
 the attitude from Euler angles).
@@ -41,8 +42,11 @@ from aff_common.units import FT
 from . import graph
 
 CLOCK, LEADER, ODOM = '/clock', '/leader/odom', '/follower/odom'
-LOS, NAV = '/follower/los', '/follower/nav/odom'
-COMMAND, ACTUATORS = '/follower/guidance/command', '/follower/actuators'
+LOS, ACTUATORS = '/follower/secondary/los', '/follower/actuators'
+NAV, NAV_LINKED = '/follower/primary/nav/odom', '/follower/secondary/nav/odom'
+COMMAND_SENT = '/follower/secondary/guidance/command'
+COMMAND = '/follower/primary/guidance/command'
+# The datalink is ideal here: each direction hands its sample on in its own tick.
 
 
 @dataclasses.dataclass
@@ -205,6 +209,8 @@ def _rates(rates):
     """Return {node: period [ns]} from the graph's default rates and ``rates`` (node -> Hz)."""
     merged = {n.name: float(n.default_rate_hz) for n in graph.NODES}
     merged.update(rates or {})
+    for link in graph.LINK_NODES:  # at the guidance rate unless given, as in a run
+        merged[link] = float((rates or {}).get(link, merged['guidance']))
     problems = graph.rate_conflicts(merged)
     if problems:
         raise ValueError(problems[0])
@@ -451,7 +457,7 @@ def fly_formation(fidelity='point_mass', duration=200.0, *, rates=None, guidance
     down = []
 
     def guidance_step(t, inputs):
-        nav_state, m = inputs[NAV], inputs[LOS]
+        nav_state, m = inputs[NAV_LINKED], inputs[LOS]
         out = law.step(t / NS_PER_S, dt_g, GuidanceMeasurement(
             m.range, m.azimuth, nav_state.position_ned[:2], nav_state.velocity_ned[:2],
             nav_state.heading))
@@ -467,7 +473,7 @@ def fly_formation(fidelity='point_mass', duration=200.0, *, rates=None, guidance
                      m.range, m.azimuth, *out.position_cmd_ne, *out.velocity_cmd_ne,
                      *out.accel_cmd_ne, out.heading_cmd))
         signals.append(out.signals)
-        return {COMMAND: TrajectoryCommand([*out.position_cmd_ne, down[0]],
+        return {COMMAND_SENT: TrajectoryCommand([*out.position_cmd_ne, down[0]],
                                            [*out.velocity_cmd_ne, 0.0],
                                            [*out.accel_cmd_ne, 0.0], out.heading_cmd)}
 
@@ -475,6 +481,10 @@ def fly_formation(fidelity='point_mass', duration=200.0, *, rates=None, guidance
         'plant': _plant_stage(specs['plant'], periods['plant'], backend),
         'leader': _Stage(specs['leader'], periods['leader'], leader_step),
         'los_sensor': _Stage(specs['los_sensor'], periods['los_sensor'], los_step),
+        'downlink': _Stage(specs['downlink'], periods['downlink'],
+                           lambda t, inputs: {NAV_LINKED: inputs[NAV]}),
+        'uplink': _Stage(specs['uplink'], periods['uplink'],
+                         lambda t, inputs: {COMMAND: inputs[COMMAND_SENT]}),
         'navigation': _navigation_stage(specs['navigation'], periods['navigation'], nav,
                                         recorder),
         'guidance': _Stage(specs['guidance'], periods['guidance'], guidance_step),

@@ -17,8 +17,11 @@ from aff_autopilot.jk_autopilot import PAPER_LOOP as JK_PAPER_LOOP
 from aff_common.choices import GUIDANCE_MODES, PLANT_FIDELITIES, TIME_MODES
 from aff_common.config import check_choice, ConfigError
 from aff_common.ros.simnode import period_ns
+from aff_sim.datalink import PRESETS as LINK_PRESETS
 
 from . import graph
+
+LINKS = graph.LINK_NODES
 
 
 def _schemas():
@@ -26,8 +29,10 @@ def _schemas():
     from aff_autopilot import autopilot_node
     from aff_guidance import guidance_node
     from aff_sensors import los_sensor_node, navigation_node
-    from aff_sim import leader_node, plant_node
+    from aff_sim import downlink_node, leader_node, plant_node, uplink_node
     return {
+        'downlink': (downlink_node.SCHEMA, lambda v, r: downlink_node.build(v)),
+        'uplink': (uplink_node.SCHEMA, lambda v, r: uplink_node.build(v)),
         'plant': (plant_node.SCHEMA, lambda v, r: plant_node.build(v, r)),
         'leader': (leader_node.SCHEMA, lambda v, r: leader_node.build(v)),
         'los_sensor': (los_sensor_node.SCHEMA, lambda v, r: los_sensor_node.build(v)),
@@ -106,7 +111,7 @@ class RunConfig:
 
 
 def resolve(config_file=None, scenario=None, plant=None, guidance=None, time_mode='lockstep',
-            duration=None, seed=0, realtime_factor=None):
+            duration=None, seed=0, realtime_factor=None, datalink=None):
     """Build and validate a RunConfig; raises ConfigError with a one-line message."""
     check_choice('--mode', 'value', time_mode, TIME_MODES)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
@@ -121,6 +126,13 @@ def resolve(config_file=None, scenario=None, plant=None, guidance=None, time_mod
     if guidance is not None:
         params['guidance']['mode'] = check_choice('--guidance', 'value', guidance,
                                                   GUIDANCE_MODES)
+    if datalink is not None:  # both directions; a parameter file can still set either
+        check_choice('--datalink', 'value', datalink, tuple(LINK_PRESETS))
+        for link in LINKS:
+            params[link].setdefault('preset', datalink)
+    for link in LINKS:  # a link's rate is the guidance rate unless set (ideal: today's timing)
+        params[link].setdefault('rate_hz', params['guidance'].get(
+            'rate_hz', graph.producer_of(graph.GUIDANCE_COMMAND).default_rate_hz))
     if duration is not None:
         params['plant']['duration'] = float(duration)
     if realtime_factor is not None:
@@ -138,6 +150,8 @@ def resolve(config_file=None, scenario=None, plant=None, guidance=None, time_mod
             params['autopilot'].setdefault(f'jk.{key}', value)
     params['los_sensor'].setdefault('seed', 2 * seed + 1)
     params['navigation'].setdefault('seed', 2 * seed + 2)
+    params['downlink'].setdefault('seed', 2 * seed + 1001)
+    params['uplink'].setdefault('seed', 2 * seed + 1002)
 
     rates = {}
     for node in graph.NODES:
@@ -156,7 +170,9 @@ def resolve(config_file=None, scenario=None, plant=None, guidance=None, time_mod
         p['use_sim_time'] = time_mode == 'realtime'
         p['expected_subscribers'] = graph.expected_subscribers(node)
     params['guidance']['los_rate_hz'] = rates['los_sensor']
-    params['autopilot']['command_rate_hz'] = rates['guidance']
+    params['uplink']['tx_rate_hz'] = rates['guidance']
+    params['downlink']['tx_rate_hz'] = rates['navigation']
+    params['autopilot']['command_rate_hz'] = rates['uplink']
 
     schemas = _schemas()
     for name, values in params.items():

@@ -34,15 +34,32 @@ def test_the_table_resolves_to_the_recorded_names():
     produced = [t for n in graph.NODES for t in n.outputs]
     assert sorted(produced) == sorted(t for t in graph.TOPIC_TYPES if t != '/sim/status')
     assert all(t in produced for n in graph.NODES for t in n.inputs)
-    los = graph.producer_of('/follower/los')
+    los = graph.producer_of('/follower/secondary/los')
     assert los.inputs == {'/leader/odom': 'same', '/follower/odom': 'same'}
-    assert los.ros_arguments() == ['-r', '__node:=los_sensor', '-r', '__ns:=/follower',
-                                   '-r', 'leader/odom:=/leader/odom']
+    assert los.ros_arguments() == ['-r', '__node:=los_sensor', '-r', '__ns:=/follower/secondary',
+                                   '-r', 'leader/odom:=/leader/odom', '-r', 'odom:=/follower/odom']
     assert [n.fqn for n in graph.follower_nodes('/follower_2')] == [
-        '/follower_2/plant', '/follower_2/los_sensor', '/follower_2/navigation',
-        '/follower_2/guidance', '/follower_2/autopilot']
-    assert graph.producer_of('/follower_2/los', graph.follower_nodes('/follower_2')).inputs \
+        '/follower_2/plant', '/follower_2/primary/navigation', '/follower_2/primary/autopilot',
+        '/follower_2/secondary/los_sensor', '/follower_2/secondary/guidance',
+        '/follower_2/downlink', '/follower_2/uplink']
+    second = graph.follower_nodes('/follower_2')
+    assert graph.producer_of('/follower_2/secondary/los', second).inputs \
         == {'/leader/odom': 'same', '/follower_2/odom': 'same'}
+    assert graph.producer_of('/follower_2/actuators', second).fqn == \
+        '/follower_2/primary/autopilot'
+
+
+def test_nothing_on_the_secondary_reads_the_primary():
+    # The two computers meet only through the datalink nodes.
+    for node in graph.NODES:
+        for topic in node.inputs:
+            producer = graph.producer_of(topic)
+            if node.computer and producer.computer:
+                assert producer.computer == node.computer, (node.fqn, topic)
+    downlink, uplink = graph.producer_of('/follower/secondary/nav/odom'), graph.producer_of(
+        '/follower/primary/guidance/command')
+    assert downlink.inputs == {'/follower/primary/nav/odom': 'same'}
+    assert uplink.inputs == {'/follower/secondary/guidance/command': 'latest'}
 
 
 @pytest.mark.parametrize('spec', graph.NODES, ids=graph.NODE_NAMES)
@@ -73,14 +90,14 @@ def test_a_config_file_may_key_nodes_by_name_or_full_name(tmp_path):
     short, full = tmp_path / 'short.yaml', tmp_path / 'full.yaml'
     short.write_text('guidance:\n  ros__parameters: {alpha: 0.4}\n'
                      'leader:\n  ros__parameters: {initial_east: 3.0}\n')
-    full.write_text('/follower/guidance:\n  ros__parameters: {alpha: 0.4}\n'
+    full.write_text('/follower/secondary/guidance:\n  ros__parameters: {alpha: 0.4}\n'
                     'leader/leader:\n  ros__parameters: {initial_east: 3.0}\n')
     expected = {'guidance': {'alpha': 0.4}, 'leader': {'initial_east': 3.0}}
     assert runconfig.load_parameter_file(str(short)) == expected
     assert runconfig.load_parameter_file(str(full)) == expected
     # A run's own parameter file, as written for the node, reads back as its values.
     written = orchestrator.write_param_file(str(tmp_path), graph.producer_of(
-        '/follower/los'), {'seed': 11, 'preset': 'noisy'})
+        '/follower/secondary/los'), {'seed': 11, 'preset': 'noisy'})
     assert runconfig.load_parameter_file(written) == {'los_sensor': {'seed': 11,
                                                                      'preset': 'noisy'}}
     twice = tmp_path / 'twice.yaml'

@@ -202,5 +202,9 @@ def test_guidance_reads_the_latest_los_sample():
 
 
 def test_rates_that_do_not_fit_the_schedule_are_refused():
-    with pytest.raises(ValueError, match='guidance.rate_hz = 30 Hz'):
+    # The datalink ticks at the guidance rate and takes navigation's 100 Hz samples.
+    with pytest.raises(ValueError, match='downlink.rate_hz = 30 Hz: it needs '
+                       '/follower/primary/nav/odom from navigation'):
         fly_formation(duration=1.0, rates={'guidance': 30.0})
+    with pytest.raises(ValueError, match='guidance.rate_hz = 30 Hz'):
+        fly_formation(duration=1.0, rates={'guidance': 30.0, 'downlink': 50.0})

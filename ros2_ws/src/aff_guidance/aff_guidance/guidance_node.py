@@ -1,19 +1,20 @@
 """
 The guidance node (the paper's secondary flight computer).
 
-Ticks at its rate (default 50 Hz) on ``/follower/los`` (the latest LOS sample) and
-``/follower/nav/odom`` (own ship), runs the guidance law of ``mode`` (adaptive,
-proportional or acceleration; :mod:`aff_guidance.velocity_law`,
-:mod:`aff_guidance.accel_law`) and publishes
+Ticks at its rate (default 50 Hz) on ``/follower/secondary/los`` (the latest LOS sample)
+and ``/follower/secondary/nav/odom`` (own ship, from the primary over the downlink), runs
+the guidance law of ``mode`` (adaptive, proportional or acceleration;
+:mod:`aff_guidance.velocity_law`, :mod:`aff_guidance.accel_law`) and publishes
 
-* ``/follower/guidance/command``: trajectory_msgs/MultiDOFJointTrajectory, one point:
+* ``/follower/secondary/guidance/command``: trajectory_msgs/MultiDOFJointTrajectory, one point:
   integrated position command, velocity and acceleration feed-forward (map ENU), heading
   lambda_A as the orientation (paper Eq. 23, REP 147 ``command_trajectory``);
-* ``/follower/guidance/state``: sensor_msgs/JointState whose ``name``/``position`` are the
-  law's internal signals in SI (R, R_c, R_com, e, V_ad, V_h, V_com, W_norm, ...).
+* ``/follower/secondary/guidance/state``: sensor_msgs/JointState whose ``name``/``position``
+  are the law's internal signals in SI (R, R_c, R_com, e, V_ad, V_h, V_com, W_norm, ...).
 
 Topic names are relative (``los``, ``nav/odom``, ``guidance/...``); the graph starts the
-node in ``/follower``, which gives the names above.
+node in ``/follower/secondary`` (the secondary flight computer), which gives the names
+above; the uplink carries the command to the primary.
 
 Parameters: the fields of :class:`aff_guidance.params.GuidanceParams`, in the units of
 ``units`` (``si`` or the paper's ``ft``; converted once, here), and ``los_rate_hz``.
@@ -27,7 +28,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from aff_common.config import check_choice
-from aff_common.ros.conversions import (TrajectoryCommand, joint_state_from_channels,
+from aff_common.ros.conversions import (gap_aware, TrajectoryCommand, joint_state_from_channels,
                                         relative_position_from_point, state_from_odometry_cdr,
                                         trajectory_from_command)
 from aff_common.ros.simnode import NS_PER_S, SimNode, run_node
@@ -77,7 +78,7 @@ class GuidanceNode(SimNode):
         self._state_pub = self.add_output('guidance/state', JointState)
         self._cmd_msg = self._state_msg = None  # reused: publish sends them at once
         self.add_input('los', PointStamped, _los_from_point, 'latest', los_rate)
-        self.add_input('nav/odom', Odometry, state_from_odometry_cdr, raw=True)
+        self.add_input('nav/odom', Odometry, gap_aware(state_from_odometry_cdr), raw=True)
         self.start_schedule()
 
     def on_tick(self, t_ns, inputs):

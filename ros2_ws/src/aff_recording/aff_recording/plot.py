@@ -32,7 +32,7 @@ from aff_guidance.params import GuidanceParams  # noqa: E402
 
 from . import baginput, summary  # noqa: E402
 
-NEEDED_TOPICS = ('/leader/odom', '/follower/odom', '/follower/guidance/state')
+NEEDED_TOPICS = ('/leader/odom', '/follower/odom', summary.GUIDANCE_STATE)
 """Topics every figure needs (truth of both vehicles and the guidance's signals)."""
 UNITS = {'ft': (FT, 'ft', 'ft/s'), 'si': (1.0, 'm', 'm/s')}
 """``units`` -> (metres per length unit, length label, speed label)."""

@@ -32,6 +32,10 @@ TURN_ENTRY_S = 5.0
 """The heading may lag lambda_A for this long after a turn starts (docs/paper-notes.md §6.3)."""
 
 
+GUIDANCE_STATE = '/follower/secondary/guidance/state'
+"""The guidance's signals (on the secondary flight computer, aff_bringup.graph)."""
+
+
 def _euler(msg):
     """Return ``(roll, pitch, heading)`` [rad; NED/FRD, ZYX] of an ENU/FLU odometry."""
     o = msg.pose.pose.orientation
@@ -50,11 +54,11 @@ def load_series(bag_dir):
     paper Fig. 11) [m/s], and every guidance signal under ``sig_<name>``.
     """
     leader, follower, signals = {}, {}, {}
-    topics = ['/leader/odom', '/follower/odom', '/follower/guidance/state']
+    topics = ['/leader/odom', '/follower/odom', GUIDANCE_STATE]
     source = bag_dir if isinstance(bag_dir, bag.Bag) else bag.open_bag(bag_dir)
     for topic, _, msg in source.messages(topics):
         t = stamp_to_ns(msg.header.stamp)
-        if topic == '/follower/guidance/state':
+        if topic == GUIDANCE_STATE:
             signals[t] = dict(zip(msg.name, msg.position))
         else:
             p, v = msg.pose.pose.position, msg.twist.twist.linear

@@ -47,7 +47,7 @@ def write_synthetic_bag(path, mode='adaptive', v_ad_gain=1.0):
     with bag.BagWriter(path, metadata=metadata, chunk_size=4096) as writer:
         writer.add_topic('/leader/odom', 'nav_msgs/msg/Odometry')
         writer.add_topic('/follower/odom', 'nav_msgs/msg/Odometry')
-        writer.add_topic('/follower/guidance/state', 'sensor_msgs/msg/JointState')
+        writer.add_topic('/follower/secondary/guidance/state', 'sensor_msgs/msg/JointState')
         for k in range(N):
             ns = k * DT_NS
             t = ns * 1e-9
@@ -58,7 +58,7 @@ def write_synthetic_bag(path, mode='adaptive', v_ad_gain=1.0):
             state = JointState(name=['R_c', 'R_com', 'V_ad'],
                                position=[RADIUS + 0.1 * t, 30.48, v_ad_gain * t])
             state.header.stamp = ns_to_stamp(ns)
-            writer.write('/follower/guidance/state', serialize_message(state), ns)
+            writer.write('/follower/secondary/guidance/state', serialize_message(state), ns)
     return np.arange(N) * DT_NS * 1e-9
 
 
@@ -172,7 +172,7 @@ def test_cli_plot_bad_input_exits_2_and_writes_nothing(case, tmp_path):
     expected = {'missing': 'no such file', 'not_mcap': 'not an MCAP file',
                 'empty_dir': 'not a bag directory',
                 'no_topics': 'no messages on /leader/odom, /follower/odom, '
-                             '/follower/guidance/state'}[case]
+                             '/follower/secondary/guidance/state'}[case]
     assert expected in result.stderr
     assert not (tmp_path / 'fig').exists()
 

@@ -2,14 +2,16 @@
 The passive line-of-sight sensor node: range and angles of the leader, from the two truths.
 
 Ticks at its rate (default 50 Hz) on ``/leader/odom`` and ``/follower/odom`` and
-publishes ``/follower/los`` (geometry_msgs/PointStamped): the measured leader position
+publishes ``/follower/secondary/los`` (geometry_msgs/PointStamped): the measured leader position
 relative to the follower in ``follower/level`` (follower-centred, axes of ``map`` ENU),
 built from the noisy range, azimuth and elevation. A dropped sample is published with NaN
 coordinates, an explicit "no measurement this tick" that keeps lockstep going.
 
-The names are relative: in its namespace (``/follower``) the node reads its own ``odom``
-and publishes ``los``; ``leader/odom`` is the vehicle it measures, which the graph remaps
-to ``/leader/odom`` (``-r leader/odom:=/leader/odom``), so another follower can be told
+The names are relative: in its namespace (the secondary flight computer,
+``/follower/secondary``) the node publishes ``los`` and reads ``odom``, the geometry of its
+own vehicle (remapped to the vehicle's truth ``/follower/odom``: the sensor sees the
+world); ``leader/odom`` is the vehicle it measures, which the graph remaps to
+``/leader/odom`` (``-r leader/odom:=/leader/odom``), so another follower can be told
 to measure any vehicle without a change here.
 
 Parameters: ``seed``, ``preset`` (a name of :data:`aff_sensors.los_sensor.LOS_PRESETS`,

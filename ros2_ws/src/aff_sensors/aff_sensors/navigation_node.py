@@ -2,9 +2,10 @@
 The own-ship navigation node: what the follower knows of itself.
 
 Ticks at its rate (default 100 Hz) on ``/follower/odom`` (truth) and publishes
-``/follower/nav/odom`` (nav_msgs/Odometry): truth plus seeded noise
+``/follower/primary/nav/odom`` (nav_msgs/Odometry): truth plus seeded noise
 (:mod:`aff_sensors.navigation`; an IMU/GPS/magnetometer filter comes later). The names
-are relative (``odom``, ``nav/odom``); the graph starts the node in ``/follower``.
+are relative (``odom``, ``nav/odom``); the graph starts the node in ``/follower/primary``
+(the primary flight computer) with ``odom`` remapped to the vehicle's ``/follower/odom``.
 """
 
 from nav_msgs.msg import Odometry

@@ -71,17 +71,13 @@ PRESETS = {
     'lossy': {'latency_ticks': 1, 'loss_probability': 0.3},
     'outage': {'latency_ticks': 1, 'outages': (60.0, 63.0)},
 }
-"""Named link configurations; a run's link rate goes with them (``PRESET_RATES_HZ``).
+"""Named link configurations (the link's rate is its node's ``rate_hz``).
 
 ``ideal`` delivers every sample in its own tick (today's direct topics, the paper's
 numbers); ``default`` a healthy link (one to two ticks of delay at 50 Hz, 0.1 % loss);
 ``lossy`` loses 30 % of the samples and ``outage`` every sample for 3 s (from 60 s), the
 test cases of the hold and fallback behaviour.
 """
-
-PRESET_RATES_HZ = {'ideal': 50.0, 'default': 50.0, 'lossy': 50.0, 'outage': 50.0}
-"""Link rate of each preset [Hz] (the rate of the link nodes)."""
-
 
 def preset_params(name, overrides=None, section='datalink'):
     """Return the LinkParams of preset ``name`` with ``overrides`` (a mapping) applied."""

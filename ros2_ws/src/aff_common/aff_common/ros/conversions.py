@@ -19,7 +19,7 @@ from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PointStamped, Transform, Twist
 from nav_msgs.msg import Odometry
 import numpy as np
-from rclpy.serialization import deserialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
@@ -48,6 +48,61 @@ def set_stamp(stamp, t_ns):
 
 def _finite(values):
     return all(math.isfinite(v) for v in values)
+
+
+# --- datalink gaps ---------------------------------------------------------------------
+#
+# In lockstep a receiver waits for a message at each of its ticks, so a link that delivers
+# nothing at a tick still publishes: the message type's default message, stamped with the
+# tick, whose header.frame_id is LINK_GAP_FRAME. Readers of a link's output take it as
+# NO_SAMPLE (no data this tick; not a rejected input).
+
+LINK_GAP_FRAME = 'datalink/gap'
+
+
+class _NoSample:
+    __slots__ = ()
+
+    def __repr__(self):
+        return 'NO_SAMPLE'
+
+
+NO_SAMPLE = _NoSample()
+"""What a reader's convert returns for a datalink gap: no sample this tick."""
+
+_GAP_FRAME_CDR = struct.pack('<I', len(LINK_GAP_FRAME) + 1) + LINK_GAP_FRAME.encode() + b'\x00'
+
+
+def link_gap_cdr(msg_type):
+    """Return the serialized gap message of ``msg_type`` (a type with a Header), stamp 0."""
+    msg = msg_type()
+    msg.header.frame_id = LINK_GAP_FRAME
+    return serialize_message(msg)
+
+
+def is_link_gap(msg):
+    """Return True if ``msg`` (a message with a Header, or its CDR bytes) is a link gap."""
+    if isinstance(msg, (bytes, bytearray, memoryview)):
+        data = bytes(msg)
+        if data[:2] == _CDR_LE:
+            return data[12:12 + len(_GAP_FRAME_CDR)] == _GAP_FRAME_CDR
+        return False
+    return msg.header.frame_id == LINK_GAP_FRAME
+
+
+def gap_aware(convert):
+    """Return ``convert`` wrapped so that a link gap gives NO_SAMPLE (messages or CDR bytes)."""
+    def wrapped(msg):
+        return NO_SAMPLE if is_link_gap(msg) else convert(msg)
+    return wrapped
+
+
+def restamp_cdr(data, t_ns):
+    """Return CDR bytes of a message with a leading Header, its stamp set to ``t_ns`` [ns]."""
+    out = bytearray(data)
+    fmt = _STAMP_LE if out[:2] == _CDR_LE else struct.Struct('>iI')
+    fmt.pack_into(out, 4, *divmod(t_ns, 1_000_000_000))
+    return bytes(out)
 
 
 # --- odometry ---------------------------------------------------------------------------

@@ -53,7 +53,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import String
 
-from .conversions import stamp_ns_from_cdr, stamp_to_ns
+from .conversions import NO_SAMPLE, stamp_ns_from_cdr, stamp_to_ns
 from .qos import DATA_QOS, LATCHED_QOS
 from ..choices import STAMP_RULES, TIME_MODES
 from ..config import ConfigError
@@ -123,6 +123,7 @@ class SimNode(Node):
         self.ticks = 0
         self._inputs = []
         self._held = {}  # topic -> last valid value (see held())
+        self._held_age = {}  # topic -> ticks since it
         self._outputs = {}
         self._next_tick = 0
         self._last_realtime_tick = -1
@@ -201,16 +202,27 @@ class SimNode(Node):
         raise NotImplementedError
 
     def held(self, inputs, topic):
-        """Return this tick's value of ``topic``, or the last valid one if it was rejected."""
+        """
+        Return this tick's value of ``topic``, or the last valid one if there is none.
+
+        None (rejected) and NO_SAMPLE (a datalink gap) keep the last valid value; its age
+        is :meth:`held_age`. None before the first valid value.
+        """
         value = inputs[topic]
-        if value is None:
+        if value is None or value is NO_SAMPLE:
+            self._held_age[topic] = self._held_age.get(topic, 0) + 1
             return self._held.get(topic)
         self._held[topic] = value
+        self._held_age[topic] = 0
         return value
+
+    def held_age(self, topic):
+        """Return the ticks since :meth:`held` last got a valid ``topic`` (0: this tick)."""
+        return self._held_age.get(topic, 0)
 
     def _on_message(self, item, msg):
         value = item.convert(msg)
-        if value is None:
+        if value is None:  # NO_SAMPLE (a datalink gap) is no rejection
             self.rejected[item.resolved_name] += 1
             self.get_logger().warn(
                 f'rejected a message on {item.resolved_name} (non-finite or malformed); '

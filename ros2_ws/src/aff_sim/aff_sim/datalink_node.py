@@ -1,0 +1,105 @@
+"""
+The datalink between the follower's flight computers: one direction per node.
+
+A link node takes what one computer sends (``tx``) and publishes what the other receives
+(``rx``), through :class:`aff_sim.datalink.Datalink` (rate = the node's tick rate, latency
+and jitter in ticks, seeded loss, outage windows). Messages are relayed as they were sent
+(the CDR bytes), restamped with the delivery tick; a tick at which nothing arrives
+publishes a gap message (header.frame_id ``datalink/gap``,
+:data:`aff_common.ros.conversions.LINK_GAP_FRAME`), which readers take as "no sample", so
+lockstep never stalls on a lost message.
+
+``status`` (sensor_msgs/JointState, stamped with the tick) carries the counters: ``sent``,
+``dropped``, ``delivered``, ``stale`` (overtaken by a newer sample) [count], ``age`` (delay
+of the sample delivered at this tick [s], NaN if none) and ``source_time`` (its stamp on
+the sending computer [s], NaN if none: the time onboard the primary of the paper's
+downlink).
+
+Two directions, each its own module and node (:mod:`aff_sim.downlink_node`,
+:mod:`aff_sim.uplink_node`):
+
+* down (primary -> secondary): nav_msgs/Odometry, the navigation state (inertial
+  position, body velocity and rates, stamped with the primary's time), taken at the same
+  tick;
+* up (secondary -> primary): trajectory_msgs/MultiDOFJointTrajectory, the guidance
+  command, the sender's newest at or before the tick (``tx_rate_hz``).
+
+Parameters: ``preset`` (:data:`aff_sim.datalink.PRESETS`), ``seed``, ``tx_rate_hz`` and the
+fields of :class:`aff_sim.datalink.LinkParams`, which override the preset's.
+"""
+
+import math
+
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+from aff_common.ros.conversions import (is_link_gap, joint_state_from_channels, link_gap_cdr,
+                                        restamp_cdr, stamp_ns_from_cdr)
+from aff_common.ros.simnode import NS_PER_S, SimNode
+from aff_common.schema import NodeSchema
+
+from .datalink import Datalink, LinkParams, preset_params, PRESETS
+
+DIRECTIONS = {'down': (Odometry, 'same'), 'up': (MultiDOFJointTrajectory, 'latest')}
+"""Message type and stamp rule of what each direction carries."""
+
+SCHEMA = NodeSchema('datalink', {
+    'preset': ('ideal', 'link configuration: ' + ', '.join(PRESETS)),
+    'seed': (3, 'loss and jitter seed'),
+    'tx_rate_hz': (50.0, 'rate of the sending node [Hz] (uplink: the guidance rate)'),
+}, {'': LinkParams})
+
+
+def build(values):
+    """Validate the link parameters; return (LinkParams, seed)."""
+    given = SCHEMA.section(values, '')
+    return (preset_params(SCHEMA.scalar(values, 'preset'), given),
+            SCHEMA.scalar(values, 'seed'))
+
+
+def _sample(data):
+    return None if is_link_gap(data) else bytes(data)
+
+
+class DatalinkNode(SimNode):
+    """Relays one direction of the link (base of the downlink and uplink nodes)."""
+
+    def __init__(self, name, direction, **kwargs):
+        super().__init__(name, 50.0, **kwargs)
+        values = self.declare_schema(SCHEMA)
+        params, seed = build(values)
+        self.link = Datalink(params, seed)
+        msg_type, rule = DIRECTIONS[direction]
+        self._gap = link_gap_cdr(msg_type)
+        self._period_s = self.period_ns / NS_PER_S
+        self._rx = self.add_output('rx', msg_type)
+        self._status = self.add_output('status', JointState)
+        self._status_msg = JointState()
+        self.add_input('tx', msg_type, _sample, rule, SCHEMA.scalar(values, 'tx_rate_hz'),
+                       raw=True)
+        self.start_schedule()
+
+    def on_tick(self, t_ns, inputs):
+        """Offer this tick's sample to the link; publish what arrives (or a gap) and counters."""
+        tick = t_ns // self.period_ns
+        out = self.link.step(tick, t_ns, inputs['tx'])
+        age = source = math.nan
+        if out is None:
+            self._rx.publish(restamp_cdr(self._gap, t_ns))
+        else:
+            data, _ = out
+            source = stamp_ns_from_cdr(data) / NS_PER_S
+            age = self.link.last_age_ticks * self._period_s
+            self._rx.publish(restamp_cdr(data, t_ns))
+        link = self.link
+        self._status.publish(joint_state_from_channels(t_ns, {
+            'sent': float(link.sent), 'dropped': float(link.dropped),
+            'delivered': float(link.delivered), 'stale': float(link.stale),
+            'age': age, 'source_time': source}, msg=self._status_msg))
+
+    def report_counters(self, **extra):
+        """Add the link's counters."""
+        link = self.link
+        super().report_counters(sent=link.sent, dropped=link.dropped,
+                                delivered=link.delivered, stale=link.stale, **extra)

@@ -1,0 +1,27 @@
+"""
+The downlink node: primary -> secondary flight computer (:mod:`aff_sim.datalink_node`).
+
+Relays the primary's navigation state (nav_msgs/Odometry, ``tx``) to the secondary
+(``rx``); the graph places ``tx`` on ``primary/nav/odom`` and ``rx`` on
+``secondary/nav/odom``.
+"""
+
+from aff_common.ros.simnode import run_node
+
+from .datalink_node import DatalinkNode, SCHEMA, build  # noqa: F401 (the graph's schema)
+
+
+class DownlinkNode(DatalinkNode):
+    """The primary-to-secondary direction."""
+
+    def __init__(self, **kwargs):
+        super().__init__('downlink', 'down', **kwargs)
+
+
+def main(args=None):
+    """Run the downlink node."""
+    raise SystemExit(run_node(lambda: DownlinkNode(), args))
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,103 @@
+"""
+The downlink node in-process: delay, loss and gaps on the wire, and its counters.
+
+What it relays is the sender's message byte for byte but for the stamp (the delivery tick);
+a tick without delivery publishes the gap message, which readers take as "no sample".
+"""
+
+import math
+
+from nav_msgs.msg import Odometry
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.serialization import serialize_message
+from sensor_msgs.msg import JointState
+
+from aff_common.frames import quat_from_euler
+from aff_common.ros.conversions import (gap_aware, NO_SAMPLE, odometry_from_state,
+                                        restamp_cdr, state_from_odometry_cdr)
+from aff_common.ros.domain import DomainLease
+from aff_common.ros.qos import DATA_QOS
+from aff_common.state import VehicleState
+from aff_sim.downlink_node import DownlinkNode
+
+TICK = 20_000_000  # 50 Hz [ns]
+
+
+def odometry(k):
+    """Return the sender's sample of tick k: its North position is k metres."""
+    state = VehicleState([float(k), 2.0, -20.0], [1.0, 0.0, 0.0],
+                         quat_from_euler(0.0, 0.0, 0.3), [0.0, 0.0, 0.1])
+    return odometry_from_state(k * TICK, 'follower/base_link', state)
+
+
+@pytest.fixture
+def link():
+    lease = DomainLease()
+    context = rclpy.context.Context()
+    rclpy.init(context=context, domain_id=lease.domain_id)
+    params = [Parameter('latency_ticks', value=2),
+              Parameter('outages', value=[5 * TICK * 1e-9, 7 * TICK * 1e-9])]
+    node = DownlinkNode(context=context, namespace='/follower', parameter_overrides=params)
+    peer = rclpy.create_node('link_test_peer', context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    executor.add_node(peer)
+    got = {'rx': [], 'status': []}
+    tx = peer.create_publisher(Odometry, '/follower/tx', DATA_QOS)
+    peer.create_subscription(Odometry, '/follower/rx', got['rx'].append, DATA_QOS, raw=True)
+    peer.create_subscription(JointState, '/follower/status', got['status'].append, DATA_QOS)
+
+    def spin_until(condition, timeout=10.0):
+        deadline = peer.get_clock().now().nanoseconds + timeout * 1e9
+        while not condition():
+            assert peer.get_clock().now().nanoseconds < deadline, 'timed out'
+            executor.spin_once(timeout_sec=0.05)
+
+    spin_until(lambda: tx.get_subscription_count() == 1 and node._rx.get_subscription_count()
+               == 1 and node._status.get_subscription_count() == 1)
+    yield node, tx, got, spin_until
+    executor.shutdown()
+    node.destroy_node()
+    peer.destroy_node()
+    rclpy.try_shutdown(context=context)
+    lease.release()
+
+
+def test_delay_outage_and_gaps_on_the_wire(link):
+    node, tx, got, spin_until = link
+    for k in range(10):
+        tx.publish(odometry(k))
+    spin_until(lambda: len(got['rx']) == len(got['status']) == 10)
+    read = gap_aware(state_from_odometry_cdr)
+    delivered = {}
+    for k, data in enumerate(got['rx']):
+        value = read(data)
+        if value is NO_SAMPLE:
+            continue
+        offer = round(value.position_ned[0])
+        delivered[k] = offer
+        # byte for byte what was sent, restamped with the delivery tick
+        assert data == restamp_cdr(serialize_message(odometry(offer)), k * TICK)
+    # two ticks late; the samples offered at ticks 5 and 6 (in the outage) never arrive
+    assert delivered == {2: 0, 3: 1, 4: 2, 5: 3, 6: 4, 9: 7}
+    last = dict(zip(got['status'][-1].name, got['status'][-1].position))
+    assert (last['sent'], last['dropped'], last['delivered'], last['stale']) == (10, 2, 6, 0)
+    assert last['age'] == pytest.approx(2 * TICK * 1e-9)
+    assert last['source_time'] == pytest.approx(7 * TICK * 1e-9)
+    gap = dict(zip(got['status'][7].name, got['status'][7].position))
+    assert math.isnan(gap['age']) and math.isnan(gap['source_time'])
+    assert node.rejected == {}
+
+
+def test_a_gap_sent_into_the_link_is_not_a_sample(link):
+    # A sender with nothing valid (e.g. guidance in its fallback) sends a gap: not counted sent.
+    node, tx, got, spin_until = link
+    gap = Odometry()
+    gap.header.frame_id = 'datalink/gap'
+    tx.publish(gap)
+    tx.publish(odometry(1))
+    spin_until(lambda: len(got['status']) == 2)
+    assert dict(zip(got['status'][1].name, got['status'][1].position))['sent'] == 1
