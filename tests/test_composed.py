@@ -40,7 +40,7 @@ def test_composed_and_per_node_graphs_record_identical_bags(launch_run, plant):
     results = {layout: run.finish() for layout, run in runs.items()}
     assert {r[0] for r in results.values()} == {0}, {k: r[2][-2000:] for k, r in
                                                      results.items()}
-    assert '7 nodes in 2 processes' in results['one'][1]
+    assert '9 nodes in 2 processes' in results['one'][1]
     per_node, one = (payloads(runs[layout].out_dir, {'/sim/status'})
                      for layout in ('per-node', 'one'))
     assert set(per_node) == set(graph.recorded_topics(plant)) - {'/sim/status'}
@@ -55,7 +55,7 @@ def test_composed_and_per_node_graphs_record_identical_bags(launch_run, plant):
                    if line.startswith('AFF_COUNTERS ')]
     ticks = {r['node']: r['ticks'] for r in records}
     assert ticks == {'plant': 2001, 'leader': 1001, 'los_sensor': 1001, 'navigation': 2001,
-                     'guidance': 1001, 'autopilot': 2001}
+                     'guidance': 1001, 'autopilot': 2001, 'downlink': 1001, 'uplink': 1001}
 
 
 @pytest.mark.graph

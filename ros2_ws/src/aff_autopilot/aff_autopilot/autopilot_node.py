@@ -23,19 +23,24 @@ starts the node in ``/follower/primary`` and remaps ``actuators`` to the vehicle
   angular accelerations).
 
 Before the first command it holds (point mass: zero velocity, current heading;
-helicopter: the current position and heading). A rejected command (NaN/Inf) keeps the
-last valid one.
+helicopter: the current position and heading). A rejected command (NaN/Inf) or one that
+does not arrive (a datalink gap, or guidance's own fallback) is replaced by the last valid
+one for up to ``command_age_limit_s``; then the autopilot falls back to a hover hold: the
+position and heading of the vehicle at that moment, zero velocity and acceleration
+command, until a fresh command arrives (docs/datalink.md).
 """
 
 from nav_msgs.msg import Odometry
+import numpy as np
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from aff_common.choices import PLANT_FIDELITIES
-from aff_common.config import check_choice
+from aff_common.config import check_choice, check_number
 from aff_common.ros.conversions import (command_from_trajectory, gap_aware,
                                         joint_state_from_channels,
-                                        state_from_odometry_cdr)
+                                        state_from_odometry_cdr,
+                                        TrajectoryCommand as WireCommand)
 from aff_common.ros.simnode import NS_PER_S, run_node, SimNode
 from aff_common.schema import NodeSchema
 
@@ -50,6 +55,7 @@ SCHEMA = NodeSchema('autopilot', {
     'fidelity': ('point_mass', 'plant the law is for: ' + ', '.join(FIDELITIES)),
     'command_rate_hz': (50.0, 'rate of the guidance command [Hz]'),
     'helicopter_params': ('rmax', 'helicopter: parameter set of the inversion model'),
+    'command_age_limit_s': (0.5, 'hold the last guidance command this long, then hover [s]'),
 }, {'': TrackerParams, 'jk.': JkParams})
 
 
@@ -57,6 +63,8 @@ def build(values):
     """Validate the autopilot parameters; return (fidelity, TrackerParams, JkParams)."""
     fidelity = check_choice('autopilot', 'fidelity', SCHEMA.scalar(values, 'fidelity'),
                             FIDELITIES)
+    check_number('autopilot', 'command_age_limit_s',
+                 SCHEMA.scalar(values, 'command_age_limit_s'), 0.0)
     if fidelity == 'helicopter':
         from aff_sim.helicopter import load_params
         load_params(SCHEMA.scalar(values, 'helicopter_params'))
@@ -81,6 +89,9 @@ class AutopilotNode(SimNode):
         else:
             self.tracker = PointMassTracker(tracker)
         self._command = None  # the guidance command in force (None before the first)
+        self._age_limit = SCHEMA.scalar(values, 'command_age_limit_s') / self.dt  # [ticks]
+        self._hover = None  # the hover hold of the fallback: (position [m; NED], heading)
+        self.fallback_ticks = 0
         self._pub = self.add_output('actuators', JointState)
         self._msg, self._state_msg = JointState(), JointState()  # reused: publish sends at once
         self.add_input('guidance/command', MultiDOFJointTrajectory,
@@ -95,6 +106,10 @@ class AutopilotNode(SimNode):
         if nav is None:  # only if the very first sample was rejected
             return
         self._command = self.held(inputs, 'guidance/command')
+        if self._command is not None and self.held_age('guidance/command') > self._age_limit:
+            self._command = self._hover_command(nav)
+        else:
+            self._hover = None  # fresh commands: the fallback is over
         if self.fidelity == 'helicopter':
             channels = self._helicopter(t_ns, nav)
         else:
@@ -103,6 +118,14 @@ class AutopilotNode(SimNode):
         self._pub.publish(joint_state_from_channels(t_ns, channels, msg=self._msg))
         if self.fidelity == 'helicopter':
             self._publish_state(t_ns)
+
+    def _hover_command(self, nav):
+        """Return the fallback's command: hover where the vehicle was when it began."""
+        self.fallback_ticks += 1
+        if self._hover is None:
+            self._hover = WireCommand(nav.position_ned.copy(), np.zeros(3), np.zeros(3),
+                                      nav.heading)
+        return self._hover
 
     def _point_mass(self, nav):
         c = self._command
@@ -140,6 +163,10 @@ class AutopilotNode(SimNode):
         self._state_pub.publish(joint_state_from_channels(t_ns, signals, msg=self._state_msg))
 
     _hold = None
+
+    def report_counters(self, **extra):
+        """Add the count of ticks flown in the fallback hover."""
+        super().report_counters(fallback_ticks=self.fallback_ticks, **extra)
 
 
 def main(args=None):

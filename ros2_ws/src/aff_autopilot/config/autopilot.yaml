@@ -8,6 +8,7 @@ autopilot:
     fidelity: point_mass
     command_rate_hz: 50.0
     helicopter_params: rmax
+    command_age_limit_s: 0.5
     position_gain: 0.5
     max_position_error: 15.24
     jk: {outer_wn_horizontal: 1.0, outer_zeta_horizontal: 1.0, outer_wn_vertical: 1.5, outer_zeta_vertical: 1.0,

@@ -16,8 +16,17 @@ Topic names are relative (``los``, ``nav/odom``, ``guidance/...``); the graph st
 node in ``/follower/secondary`` (the secondary flight computer), which gives the names
 above; the uplink carries the command to the primary.
 
+Stale inputs (docs/datalink.md): a navigation sample that does not arrive (a datalink gap)
+or is rejected is replaced by the last valid one for up to ``nav_age_limit_s``; a dropped
+LOS sample is the law's own hold (velocity command kept, NN and filters frozen) for up to
+``los_age_limit_s``. Beyond either limit the node falls back: it publishes a gap instead of
+a command (the autopilot then holds a hover), does not step the law (its NN state stays as
+it was) and publishes the last signals with ``hold`` = 2; it resumes with the first tick
+whose inputs are fresh again.
+
 Parameters: the fields of :class:`aff_guidance.params.GuidanceParams`, in the units of
-``units`` (``si`` or the paper's ``ft``; converted once, here), and ``los_rate_hz``.
+``units`` (``si`` or the paper's ``ft``; converted once, here), ``los_rate_hz``,
+``nav_age_limit_s`` and ``los_age_limit_s`` [s].
 """
 
 import math
@@ -27,9 +36,10 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from aff_common.config import check_choice
-from aff_common.ros.conversions import (gap_aware, TrajectoryCommand, joint_state_from_channels,
-                                        relative_position_from_point, state_from_odometry_cdr,
+from aff_common.config import check_choice, check_number
+from aff_common.ros.conversions import (gap_aware, joint_state_from_channels, link_gap_cdr,
+                                        relative_position_from_point, restamp_cdr,
+                                        state_from_odometry_cdr, TrajectoryCommand,
                                         trajectory_from_command)
 from aff_common.ros.simnode import NS_PER_S, SimNode, run_node
 from aff_common.schema import NodeSchema
@@ -52,11 +62,15 @@ def _los_from_point(msg):
 SCHEMA = NodeSchema('guidance', {
     'units': ('si', 'units of the length parameters: si or ft (the paper)'),
     'los_rate_hz': (50.0, 'rate of the LOS sensor [Hz]'),
+    'nav_age_limit_s': (0.5, 'hold the last navigation sample this long, then fall back [s]'),
+    'los_age_limit_s': (2.0, 'hold through LOS dropouts this long, then fall back [s]'),
 }, {'': GuidanceParams}, skip=('rate_hz',))
 
 
 def build(values, rate_hz):
     """Validate the guidance parameters; return GuidanceParams in SI (raises ConfigError)."""
+    for key in ('nav_age_limit_s', 'los_age_limit_s'):
+        check_number('guidance', key, SCHEMA.scalar(values, key), 0.0)
     units = check_choice('guidance', 'units', SCHEMA.scalar(values, 'units'), UNITS)
     given = SCHEMA.section(values, '')
     given['rate_hz'] = rate_hz  # the node's tick rate is the law's rate
@@ -74,6 +88,11 @@ class GuidanceNode(SimNode):
         self.law = make_guidance(self.params)
         self.dt = self.period_ns / NS_PER_S
         self.los_missing = 0
+        self.fallback_ticks = 0
+        self._los_age = 0  # ticks since the last valid LOS sample
+        self._limits = (SCHEMA.scalar(values, 'nav_age_limit_s') / self.dt,
+                        SCHEMA.scalar(values, 'los_age_limit_s') / self.dt)  # [ticks]
+        self._gap = link_gap_cdr(MultiDOFJointTrajectory)
         self._cmd_pub = self.add_output('guidance/command', MultiDOFJointTrajectory)
         self._state_pub = self.add_output('guidance/state', JointState)
         self._cmd_msg = self._state_msg = None  # reused: publish sends them at once
@@ -82,13 +101,20 @@ class GuidanceNode(SimNode):
         self.start_schedule()
 
     def on_tick(self, t_ns, inputs):
-        """Run one guidance step and publish its command and signals."""
+        """Run one guidance step and publish its command and signals (or hold, or fall back)."""
         nav = self.held(inputs, 'nav/odom')
-        if nav is None:  # only if the very first sample was rejected
+        if nav is None:  # before the first valid sample: nothing to guide with
             return
         los = inputs['los'] or _NO_LOS
         if not math.isfinite(los[0]):
             self.los_missing += 1
+            self._los_age += 1
+        else:
+            self._los_age = 0
+        if (self.held_age('nav/odom') > self._limits[0]
+                or self._los_age > self._limits[1]):
+            self._fall_back(t_ns)
+            return
         meas = GuidanceMeasurement(range=los[0], los_angle=los[1],
                                    position_ne=nav.position_ned[:2],
                                    velocity_ne=nav.velocity_ned[:2], heading=nav.heading)
@@ -100,15 +126,33 @@ class GuidanceNode(SimNode):
                                     [*out.accel_cmd_ne, 0.0], out.heading_cmd)
         self._cmd_msg = trajectory_from_command(t_ns, command, self._cmd_msg)
         self._cmd_pub.publish(self._cmd_msg)
-        signals = {**out.signals, 'los_missing': float(self.los_missing)}
+        self._signals = {**out.signals, 'los_missing': float(self.los_missing)}
+        self._publish_state(t_ns, self._signals)
+
+    def _fall_back(self, t_ns):
+        """
+        Publish no command (a gap: the autopilot falls back to its hover hold).
+
+        Called when the inputs are too old. The law is not stepped, so its NN weights,
+        filters and delay lines stay as they were at the last valid tick and it resumes from
+        there when the data returns. The state repeats the last signals with ``hold`` = 2.
+        """
+        self.fallback_ticks += 1
+        self._cmd_pub.publish(restamp_cdr(self._gap, t_ns))
+        self._publish_state(t_ns, {**self._signals, 'hold': 2.0,
+                                   'los_missing': float(self.los_missing)})
+
+    def _publish_state(self, t_ns, signals):
         self._state_msg = joint_state_from_channels(t_ns, signals, 'map', self._state_msg)
         self._state_pub.publish(self._state_msg)
 
     _down = None
+    _signals = {}  # the last published signals (none before the first step)
 
     def report_counters(self, **extra):
         """Add the count of ticks without a LOS measurement."""
-        super().report_counters(los_missing=self.los_missing, **extra)
+        super().report_counters(los_missing=self.los_missing,
+                                fallback_ticks=self.fallback_ticks, **extra)
 
 
 def main(args=None):

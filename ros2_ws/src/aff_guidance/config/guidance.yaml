@@ -7,6 +7,8 @@ guidance:
     time_mode: lockstep
     units: si
     los_rate_hz: 50.0
+    nav_age_limit_s: 0.5
+    los_age_limit_s: 2.0
     mode: adaptive
     range_cmd: 30.48
     alpha: 0.25

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
@@ -32,11 +33,13 @@ TICK = 20_000_000  # 50 Hz [ns]
 class Harness:
     """A GuidanceNode and a test node sharing one private context."""
 
-    def __init__(self):
+    def __init__(self, **params):
         self.lease = DomainLease()
         self.context = rclpy.context.Context()
         rclpy.init(context=self.context, domain_id=self.lease.domain_id)
-        self.node = GuidanceNode(context=self.context, namespace='/follower')
+        self.node = GuidanceNode(context=self.context, namespace='/follower',
+                                 parameter_overrides=[Parameter(k, value=v)
+                                                      for k, v in params.items()])
         self.peer = rclpy.create_node('guidance_test_peer', context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
@@ -129,3 +132,31 @@ def test_nan_inputs_are_rejected_counted_and_never_propagated(harness):
     for msg in harness.commands:
         c = command_from_trajectory(msg)
         assert c is not None and np.all(np.isfinite(c.position_ned))
+
+
+def test_stale_navigation_is_held_then_falls_back_and_recovers():
+    """A downlink outage: the last sample for 0.1 s, then no command; back with the data."""
+    h = Harness(nav_age_limit_s=0.1)  # 5 ticks
+    try:
+        gap = Odometry()
+        gap.header.frame_id = 'datalink/gap'
+        for k in range(20):
+            h.publish_los(k * TICK, [60.96 - 0.01 * k, 0.0, 20.0])
+            if 1 <= k <= 10:  # ticks 1..10: nothing over the link
+                gap.header.stamp.sec, gap.header.stamp.nanosec = divmod(k * TICK, 10**9)
+                h.nav_pub.publish(gap)
+            else:
+                h.publish_nav(k * TICK, -60.96 + 0.01 * k, 0.0, 0.0)
+        h.spin_until(lambda: len(h.commands) == len(h.states) == 20)
+        commands = [command_from_trajectory(m) for m in h.commands]
+        # held for ticks 1..5 (age 1..5 ticks <= 0.1 s), no command at ticks 6..10
+        assert [k for k, c in enumerate(commands) if c is None] == list(range(6, 11))
+        assert all(m.header.frame_id == 'datalink/gap' for m in h.commands[6:11])
+        holds = [dict(zip(m.name, m.position))['hold'] for m in h.states]
+        assert holds == [0.0] * 6 + [2.0] * 5 + [0.0] * 9
+        assert h.node.fallback_ticks == 5 and h.node.rejected == {}
+        # the law is frozen in the fallback: the weights and R_com are those of tick 5
+        s5, s8 = (dict(zip(h.states[k].name, h.states[k].position)) for k in (5, 8))
+        assert s8['W_norm'] == s5['W_norm'] and s8['R_com'] == s5['R_com']
+    finally:
+        h.close()
