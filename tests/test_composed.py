@@ -69,8 +69,9 @@ def test_a_killed_container_stops_the_run_with_a_finalised_bag(launch_run):
     os.kill(pid, 9)
     code, _, err = run.finish(timeout=120)
     assert code == 1, err
-    assert ('run failed: the container of nodes plant, leader, los_sensor, navigation, '
-            'guidance, autopilot exited with code -9 before the end of the run') in err
+    assert ('run failed: the container of nodes plant, leader, navigation, autopilot, '
+            'los_sensor, guidance, downlink, uplink exited with code -9 before the end of the '
+            'run') in err
     assert 'Traceback' not in err
     assert bag_message_count(run.out_dir) > 50
     assert processes_of(run.out_dir) == []

@@ -20,9 +20,9 @@ Stale inputs (docs/datalink.md): a navigation sample that does not arrive (a dat
 or is rejected is replaced by the last valid one for up to ``nav_age_limit_s``; a dropped
 LOS sample is the law's own hold (velocity command kept, NN and filters frozen) for up to
 ``los_age_limit_s``. Beyond either limit the node falls back: it publishes a gap instead of
-a command (the autopilot then holds a hover), does not step the law (its NN state stays as
-it was) and publishes the last signals with ``hold`` = 2; it resumes with the first tick
-whose inputs are fresh again.
+a command (the autopilot then holds a hover), does not step the law (its NN weights stay
+as they were) and publishes the last signals with ``hold`` = 2; at the first tick whose
+inputs are fresh again it restarts the law from them, the weights kept.
 
 Parameters: the fields of :class:`aff_guidance.params.GuidanceParams`, in the units of
 ``units`` (``si`` or the paper's ``ft``; converted once, here), ``los_rate_hz``,
@@ -103,18 +103,20 @@ class GuidanceNode(SimNode):
     def on_tick(self, t_ns, inputs):
         """Run one guidance step and publish its command and signals (or hold, or fall back)."""
         nav = self.held(inputs, 'nav/odom')
-        if nav is None:  # before the first valid sample: nothing to guide with
-            return
         los = inputs['los'] or _NO_LOS
         if not math.isfinite(los[0]):
             self.los_missing += 1
             self._los_age += 1
         else:
             self._los_age = 0
-        if (self.held_age('nav/odom') > self._limits[0]
+        if (nav is None  # before the first valid sample (a link's latency): nothing to guide
+                or self.held_age('nav/odom') > self._limits[0]
                 or self._los_age > self._limits[1]):
             self._fall_back(t_ns)
             return
+        if self._fell_back:  # fresh inputs again: restart the law from them, NN weights kept
+            self.law.restart()
+            self._fell_back = False
         meas = GuidanceMeasurement(range=los[0], los_angle=los[1],
                                    position_ne=nav.position_ned[:2],
                                    velocity_ne=nav.velocity_ned[:2], heading=nav.heading)
@@ -133,11 +135,14 @@ class GuidanceNode(SimNode):
         """
         Publish no command (a gap: the autopilot falls back to its hover hold).
 
-        Called when the inputs are too old. The law is not stepped, so its NN weights,
-        filters and delay lines stay as they were at the last valid tick and it resumes from
-        there when the data returns. The state repeats the last signals with ``hold`` = 2.
+        Called when the inputs are too old. The law is not stepped (its NN weights stay as
+        they were at the last valid tick); when the data returns it restarts from it
+        (:meth:`aff_guidance.interface.GuidanceLaw.restart`: filter, hedge, position command
+        and delay lines from the fresh sample, the weights kept). The state repeats the last
+        signals with ``hold`` = 2.
         """
         self.fallback_ticks += 1
+        self._fell_back = True
         self._cmd_pub.publish(restamp_cdr(self._gap, t_ns))
         self._publish_state(t_ns, {**self._signals, 'hold': 2.0,
                                    'los_missing': float(self.los_missing)})
@@ -147,6 +152,7 @@ class GuidanceNode(SimNode):
         self._state_pub.publish(self._state_msg)
 
     _down = None
+    _fell_back = False
     _signals = {}  # the last published signals (none before the first step)
 
     def report_counters(self, **extra):

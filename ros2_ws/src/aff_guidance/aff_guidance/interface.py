@@ -192,6 +192,17 @@ class GuidanceLaw:
         self.last = self._tick(dt, meas)
         return self.last
 
+    def restart(self):
+        """
+        Start again at the next valid sample, as after a gap in the inputs.
+
+        The next :meth:`step` re-initialises the command filter, the hedge, the position
+        command and the NN input delay lines from that sample, as at the first one; the
+        NN weights are kept (what the network learnt stays). Resuming from states seconds
+        old instead would feed the filter and the NN a step of the whole gap.
+        """
+        self._initialised = False
+
     def hold(self, t, dt, meas):
         """
         Handle a dropped LOS sample: keep the last commands, no NN or filter update.
