@@ -46,6 +46,10 @@ def test_composed_and_per_node_graphs_record_identical_bags(launch_run, plant):
     assert set(per_node) == set(graph.recorded_topics(plant)) - {'/sim/status'}
     assert len(one['/clock']) == 2001 and len(one['/follower/secondary/los']) == 1001
     assert compare(per_node, one) == []
+    # The ideal datalink hands on every message as it was sent, in its own tick.
+    assert one['/follower/secondary/nav/odom'] == one['/follower/primary/nav/odom'][::2]
+    assert one['/follower/primary/guidance/command'] == one[
+        '/follower/secondary/guidance/command']
     # Per node as in its own process: an exit code and a counters record each.
     summary = _summary(runs['one'].out_dir)
     assert summary['exit_codes'] == {name: 0 for name in graph.NODE_NAMES + ['recorder']}

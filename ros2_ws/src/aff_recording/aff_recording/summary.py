@@ -65,7 +65,9 @@ def load_series(bag_dir):
             roll, pitch, heading = _euler(msg)
             record = (p.y, p.x, math.hypot(v.x, v.y), heading, roll, pitch)  # ENU -> N, E
             (leader if topic == '/leader/odom' else follower)[t] = record
-    stamps = sorted(set(signals) & set(leader) & set(follower))
+    # Guidance ticks without signals (before its first input, over a datalink) are left out.
+    stamps = sorted(t for t in set(signals) & set(leader) & set(follower)
+                    if 'R_com' in signals[t])
     if not stamps:
         raise ValueError(f'{bag_dir}: no guidance ticks with both truths recorded')
     lead = np.array([leader[t] for t in stamps])
