@@ -321,7 +321,7 @@ def test_resim_bad_input_exits_2_and_writes_nothing(recorded, case, tmp_path):
         'set_schedule': 'rate_hz sets the recorded schedule',
         'set_bad_value': 'alpha',
         'no_config': 'no recorded configuration',
-        'no_topic': 'no messages on /follower/los (aff-sitl resim needs them)',
+        'no_topic': 'no messages on /follower/secondary/los (aff-sitl resim needs them)',
         'missing': 'no such file or directory',
         'not_mcap': 'not an MCAP file',
     }[case]
@@ -394,7 +394,9 @@ def test_resim_alpha_study_gives_the_proportional_offset_v_over_alpha(tmp_path):
                       '--out', run)
     assert result.returncode == 0, result.stderr
     study = tmp_path / 'alpha_0.5'
-    result = aff_sitl('resim', run, '--nodes', 'plant,los_sensor,navigation,guidance,autopilot',
+    # The whole loop, the datalink included (its recorded outputs would cut the loop open).
+    result = aff_sitl('resim', run, '--nodes',
+                      'plant,los_sensor,navigation,guidance,autopilot,downlink,uplink',
                       '--set', 'guidance.alpha=0.5', '--out', study)
     assert result.returncode == 1, result.stderr  # a different law: outputs differ
     v_leader = 30.0  # [ft/s] from t = 20 s; 12 s later the offset has settled

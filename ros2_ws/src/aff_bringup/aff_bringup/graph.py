@@ -140,10 +140,10 @@ NODES = [
              {'guidance/command': 'previous', 'nav/odom': 'same'}, FOLLOWER_NS,
              {'actuators': VEHICLE + '/actuators'}, PRIMARY),
     # The secondary flight computer: the LOS sensor's processing and guidance. The sensor
-    # sees the world (the leader's and the vehicle's truth); everything else it gets from
-    # the primary comes over the downlink.
+    # sees the world (the leader's and the vehicle's truth: the geometry of the image);
+    # everything else, the navigation attitude included, comes over the downlink.
     NodeSpec('los_sensor', 'aff_sensors.los_sensor_node', 50.0, ['los'],
-             {'leader/odom': 'same', 'odom': 'same'}, FOLLOWER_NS,
+             {'leader/odom': 'same', 'odom': 'same', 'nav/odom': 'latest'}, FOLLOWER_NS,
              {'leader/odom': '/leader/odom', 'odom': VEHICLE + '/odom'}, SECONDARY),
     NodeSpec('guidance', 'aff_guidance.guidance_node', 50.0,
              ['guidance/command', 'guidance/state'],

@@ -170,6 +170,7 @@ def resolve(config_file=None, scenario=None, plant=None, guidance=None, time_mod
         p['use_sim_time'] = time_mode == 'realtime'
         p['expected_subscribers'] = graph.expected_subscribers(node)
     params['guidance']['los_rate_hz'] = rates['los_sensor']
+    params['los_sensor']['nav_rate_hz'] = rates['downlink']
     params['uplink']['tx_rate_hz'] = rates['guidance']
     params['downlink']['tx_rate_hz'] = rates['navigation']
     params['autopilot']['command_rate_hz'] = rates['uplink']

@@ -35,7 +35,8 @@ def test_the_table_resolves_to_the_recorded_names():
     assert sorted(produced) == sorted(t for t in graph.TOPIC_TYPES if t != '/sim/status')
     assert all(t in produced for n in graph.NODES for t in n.inputs)
     los = graph.producer_of('/follower/secondary/los')
-    assert los.inputs == {'/leader/odom': 'same', '/follower/odom': 'same'}
+    assert los.inputs == {'/leader/odom': 'same', '/follower/odom': 'same',
+                          '/follower/secondary/nav/odom': 'latest'}
     assert los.ros_arguments() == ['-r', '__node:=los_sensor', '-r', '__ns:=/follower/secondary',
                                    '-r', 'leader/odom:=/leader/odom', '-r', 'odom:=/follower/odom']
     assert [n.fqn for n in graph.follower_nodes('/follower_2')] == [
@@ -44,7 +45,8 @@ def test_the_table_resolves_to_the_recorded_names():
         '/follower_2/downlink', '/follower_2/uplink']
     second = graph.follower_nodes('/follower_2')
     assert graph.producer_of('/follower_2/secondary/los', second).inputs \
-        == {'/leader/odom': 'same', '/follower_2/odom': 'same'}
+        == {'/leader/odom': 'same', '/follower_2/odom': 'same',
+            '/follower_2/secondary/nav/odom': 'latest'}
     assert graph.producer_of('/follower_2/actuators', second).fqn == \
         '/follower_2/primary/autopilot'
 

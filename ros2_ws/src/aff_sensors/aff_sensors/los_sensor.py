@@ -19,7 +19,7 @@ import math
 import numpy as np
 
 from aff_common.config import ConfigError, dataclass_from_config
-from aff_common.frames import wrap_angle
+from aff_common.frames import quat_to_dcm, wrap_angle
 from aff_common.los import range_and_los_angle
 
 
@@ -46,6 +46,17 @@ class LosSensorParams:
         Probability that a measurement is lost [0..1].
     max_range : float
         Beyond this true horizontal range [m] the measurement is invalid, > 0.
+    camera : bool
+        The camera model (:class:`CameraLosSensor`): bearing in the body frame, field of
+        view, range-dependent noise, latency. False: the world-frame sensor above.
+    fov_half_azimuth, fov_half_elevation : float
+        Camera: half-angles of the field of view about the boresight [rad], > 0.
+    mount_tilt : float
+        Camera: boresight pitched down from the body x axis [rad].
+    range_noise_per_m : float
+        Camera: range noise grows with range, sigma = range_noise_std + this * range [-].
+    latency_ticks : int
+        Camera: processing delay of a measurement [sensor ticks], >= 0.
 
     """
 
@@ -57,6 +68,12 @@ class LosSensorParams:
     elevation_bias: float = 0.0
     dropout_probability: float = 0.0
     max_range: float = 1.0e4
+    camera: bool = False
+    fov_half_azimuth: float = math.pi
+    fov_half_elevation: float = math.pi / 2
+    mount_tilt: float = 0.0
+    range_noise_per_m: float = 0.0
+    latency_ticks: int = 0
 
     @classmethod
     def from_config(cls, mapping, section='los_sensor'):
@@ -65,7 +82,9 @@ class LosSensorParams:
         return dataclass_from_config(cls, section, mapping, ranges={
             'range_noise_std': nonneg, 'azimuth_noise_std': nonneg,
             'elevation_noise_std': nonneg, 'dropout_probability': (0.0, 1.0, False),
-            'max_range': (0.0, None, True)})
+            'max_range': (0.0, None, True), 'fov_half_azimuth': (0.0, math.pi, True),
+            'fov_half_elevation': (0.0, math.pi / 2, True), 'range_noise_per_m': nonneg,
+            'latency_ticks': (0, None, False)})
 
     @classmethod
     def from_preset(cls, name, overrides=None, section='los_sensor'):
@@ -82,6 +101,14 @@ LOS_PRESETS = {
     # A small vision/laser-class passive sensor: 0.5 m range, 0.5 deg angle noise, 1 % loss.
     'noisy': {'range_noise_std': 0.5, 'azimuth_noise_std': 0.0087,
               'elevation_noise_std': 0.0087, 'dropout_probability': 0.01},
+    # A body-fixed camera looking forward and 30 deg down (the leader drives 20 m below the
+    # follower: 18-34 deg below the horizon at 200-100 ft), a 60 x 50 deg field of view,
+    # 0.3 deg bearing noise, range noise 0.3 m + 1 % of the range, one tick (20 ms) of
+    # processing. Assumed figures of a small machine-vision camera, not a data sheet.
+    'camera': {'camera': True, 'fov_half_azimuth': math.radians(30.0),
+               'fov_half_elevation': math.radians(25.0), 'mount_tilt': math.radians(30.0),
+               'azimuth_noise_std': 0.005, 'elevation_noise_std': 0.005,
+               'range_noise_std': 0.3, 'range_noise_per_m': 0.01, 'latency_ticks': 1},
 }
 """Named parameter sets (mappings for :meth:`LosSensorParams.from_config`)."""
 
@@ -171,3 +198,90 @@ def relative_position_ned(measurement):
         return np.full(3, math.nan)
     r, az = measurement.range, measurement.azimuth
     return np.array([r * math.cos(az), r * math.sin(az), -r * math.tan(measurement.elevation)])
+
+
+class CameraLosSensor:
+    """
+    A body-fixed camera as the LOS sensor (seeded), with its processing latency.
+
+    The true geometry is seen in the body frame: the relative position ``p_L - p_F`` is
+    rotated into FRD with the follower's true attitude, and the bearing (azimuth about the
+    body z axis, elevation above the body x-y plane) and the slant range are measured
+    there. A leader outside the field of view (half-angles about the boresight, which is
+    pitched ``mount_tilt`` down) gives no measurement, counted in ``out_of_view``. Noise:
+    Gaussian on both angles, and on the range with ``sigma = range_noise_std +
+    range_noise_per_m * range``; biases as in :class:`LosSensor`. The measured vector is
+    rotated back to the world with the *navigation* attitude, so an attitude error moves
+    the measured bearing. Each measurement comes out ``latency_ticks`` calls later.
+
+    Determinism: every call draws exactly three standard normals and one uniform number
+    (as :class:`LosSensor`), in or out of view.
+
+    Parameters
+    ----------
+    params : LosSensorParams
+        With ``camera`` set.
+    seed : int or numpy.random.SeedSequence
+        Seed of this sensor's own random stream.
+
+    """
+
+    def __init__(self, params, seed):
+        self.params = params
+        self._rng = np.random.default_rng(seed)
+        self._queue = [None] * params.latency_ticks   # measurements in processing
+        self.out_of_view = 0
+
+    def _measure_now(self, p_l, p_f, q_true, q_nav):
+        prm = self.params
+        noise = self._rng.standard_normal(3).tolist()    # always drawn: fixed stream layout
+        lost = self._rng.random() < prm.dropout_probability
+        rel_w = np.asarray(p_l, dtype=float) - np.asarray(p_f, dtype=float)
+        rel_b = quat_to_dcm(q_true).T @ rel_w
+        slant = float(np.linalg.norm(rel_b))
+        az = math.atan2(rel_b[1], rel_b[0])
+        el = math.atan2(-rel_b[2], math.hypot(rel_b[0], rel_b[1]))   # up positive
+        if abs(az) > prm.fov_half_azimuth or abs(el + prm.mount_tilt) > prm.fov_half_elevation:
+            self.out_of_view += 1
+            return None
+        if lost or not math.hypot(rel_w[0], rel_w[1]) <= prm.max_range:
+            return None
+        rng = max(slant + prm.range_bias
+                  + (prm.range_noise_std + prm.range_noise_per_m * slant) * noise[0], 0.0)
+        az += prm.azimuth_bias + prm.azimuth_noise_std * noise[1]
+        el += prm.elevation_bias + prm.elevation_noise_std * noise[2]
+        meas_b = rng * np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az),
+                                 -math.sin(el)])
+        rel = quat_to_dcm(q_nav) @ meas_b
+        horizontal = math.hypot(rel[0], rel[1])
+        return LosMeasurement(horizontal, _wrap(math.atan2(rel[1], rel[0])),
+                              math.atan2(-rel[2], horizontal), True)
+
+    def measure(self, p_leader_ned, p_follower_ned, q_true, q_nav):
+        """
+        Take this tick's image; return the measurement that finished processing now.
+
+        Parameters
+        ----------
+        p_leader_ned, p_follower_ned : array_like, shape (3,)
+            True positions [m; NED].
+        q_true, q_nav : array_like, shape (4,)
+            The follower's true and navigation attitude, quaternions ``[w, x, y, z]``,
+            body (FRD) to NED.
+
+        Returns
+        -------
+        LosMeasurement
+            Invalid (NaN) when the leader was out of view, lost, too far, or before the
+            first measurement has passed the latency.
+
+        """
+        m = self._measure_now(p_leader_ned, p_follower_ned, q_true, q_nav)
+        self._queue.append(m)
+        out = self._queue.pop(0)
+        return out if out is not None else LosMeasurement(math.nan, math.nan, math.nan, False)
+
+
+def make_los_sensor(params, seed):
+    """Return the sensor ``params`` describe: :class:`CameraLosSensor` or :class:`LosSensor`."""
+    return CameraLosSensor(params, seed) if params.camera else LosSensor(params, seed)

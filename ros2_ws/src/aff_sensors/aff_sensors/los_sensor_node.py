@@ -14,8 +14,13 @@ world); ``leader/odom`` is the vehicle it measures, which the graph remaps to
 ``/leader/odom`` (``-r leader/odom:=/leader/odom``), so another follower can be told
 to measure any vehicle without a change here.
 
+It also reads ``nav/odom``, the navigation state from the primary over the downlink: the
+``camera`` preset (:class:`aff_sensors.los_sensor.CameraLosSensor`) measures the bearing in
+the body frame (true attitude) and rotates it back to the world with the navigation
+attitude; the world-frame presets ignore it.
+
 Parameters: ``seed``, ``preset`` (a name of :data:`aff_sensors.los_sensor.LOS_PRESETS`,
-default ``ideal`` = the paper's ideal measurement) and the fields of
+default ``ideal`` = the paper's ideal measurement; ``camera``) and the fields of
 :class:`aff_sensors.los_sensor.LosSensorParams` (override the preset).
 """
 
@@ -23,16 +28,18 @@ from geometry_msgs.msg import PointStamped
 from nav_msgs.msg import Odometry
 
 from aff_common.config import check_choice
-from aff_common.ros.conversions import point_from_relative_position, state_from_odometry_cdr
+from aff_common.ros.conversions import (gap_aware, point_from_relative_position,
+                                        state_from_odometry_cdr)
 from aff_common.ros.simnode import SimNode, run_node
 from aff_common.schema import NodeSchema
 
-from .los_sensor import LOS_PRESETS, LosSensor, LosSensorParams, relative_position_ned
+from .los_sensor import LOS_PRESETS, LosSensorParams, make_los_sensor, relative_position_ned
 
 
 SCHEMA = NodeSchema('los_sensor', {
     'seed': (1, 'noise seed'),
     'preset': ('ideal', 'noise preset: ' + ', '.join(LOS_PRESETS)),
+    'nav_rate_hz': (50.0, 'rate of the navigation state over the downlink [Hz]'),
 }, {'': LosSensorParams})
 
 
@@ -49,21 +56,44 @@ class LosSensorNode(SimNode):
 
     def __init__(self, **kwargs):
         super().__init__('los_sensor', 50.0, **kwargs)
-        self.sensor = LosSensor(*build(self.declare_schema(SCHEMA)))
+        values = self.declare_schema(SCHEMA)
+        params, seed = build(values)
+        self.sensor = make_los_sensor(params, seed)
+        self.camera = params.camera
+        self.no_attitude = 0  # camera ticks without a navigation attitude yet
         self._pub = self.add_output('los', PointStamped)
         self._msg = PointStamped()  # reused: publish sends it at once
         self.add_input('leader/odom', Odometry, state_from_odometry_cdr, raw=True)
         self.add_input('odom', Odometry, state_from_odometry_cdr, raw=True)
+        # the navigation attitude the camera's bearing is rotated back with (over the link)
+        self.add_input('nav/odom', Odometry, gap_aware(state_from_odometry_cdr), 'latest',
+                       SCHEMA.scalar(values, 'nav_rate_hz'), raw=True)
         self.start_schedule()
 
     def on_tick(self, t_ns, inputs):
         """Publish the measurement of tick t (NaN if dropped or if a truth was rejected)."""
         leader, follower = inputs['leader/odom'], inputs['odom']
+        nav = self.held(inputs, 'nav/odom')
         relative = None
         if leader is not None and follower is not None:
-            m = self.sensor.measure(leader.position_ned, follower.position_ned)
-            relative = relative_position_ned(m) if m.valid else None
+            if not self.camera:
+                m = self.sensor.measure(leader.position_ned, follower.position_ned)
+            elif nav is None:  # no attitude to rotate the image bearing with: nothing
+                self.no_attitude += 1
+                m = None
+            else:
+                m = self.sensor.measure(leader.position_ned, follower.position_ned,
+                                        follower.quaternion, nav.quaternion)
+            relative = relative_position_ned(m) if m is not None and m.valid else None
         self._pub.publish(point_from_relative_position(t_ns, relative, self._msg))
+
+
+    def report_counters(self, **extra):
+        """Add the camera's out-of-view count."""
+        if self.camera:
+            extra = dict(extra, out_of_view=self.sensor.out_of_view,
+                         no_attitude=self.no_attitude)
+        super().report_counters(**extra)
 
 
 def main(args=None):

@@ -116,7 +116,7 @@ def test_presets_and_config_errors():
     assert LosSensorParams.from_preset('ideal') == LosSensorParams()
     noisy = LosSensorParams.from_preset('noisy', {'dropout_probability': 0.1})
     assert noisy.range_noise_std > 0 and noisy.dropout_probability == 0.1
-    assert set(LOS_PRESETS) == {'ideal', 'noisy'}
+    assert set(LOS_PRESETS) == {'ideal', 'noisy', 'camera'}
     with pytest.raises(ConfigError, match='ideal, noisy'):
         LosSensorParams.from_preset('perfect')
     for mapping, word in [({'dropout_probability': 1.5}, 'dropout_probability'),
