@@ -8,6 +8,8 @@ guidance tracking through the loss; the hover during the outage, the bounded exc
 the recovery after it.
 """
 
+import json
+
 import numpy as np
 import pytest
 
@@ -101,3 +103,23 @@ def test_guidance_holds_through_loss_falls_back_in_the_outage_and_recovers(bad_l
     after = t > OUTAGE[1] + 15.0
     assert np.max(np.abs(err[after])) < 10.0
     assert np.all(np.isfinite(s['sig_W_norm'])) and s['sig_W_norm'].max() < 20.0
+
+
+@pytest.mark.graph
+def test_the_summary_reports_the_link_the_sensor_and_the_navigation(bad_link):
+    with open(bad_link / 'summary.json', encoding='utf-8') as f:
+        report = json.load(f)
+    down = report['datalink']['downlink']
+    assert down['configured']['loss_probability'] == LOSS
+    assert down['configured']['outages_s'] == list(OUTAGE)
+    assert down['sent'] == DURATION * LINK_RATE_HZ + 1
+    # 30 % of 2600 outside the outage and all 150 in it
+    assert down['loss_measured'] == pytest.approx((0.3 * 2601 + 150) / 2751, abs=0.02)
+    assert down['latency_mean_s'] == down['latency_max_s'] == pytest.approx(0.02)
+    # the ideal LOS sensor and truth navigation: always a measurement, no error
+    assert report['los_availability']['fraction'] == 1.0
+    nav = report['navigation_error']
+    assert nav['samples'] == DURATION * 100 + 1
+    assert nav['position_m']['max'] == 0.0  # velocity and attitude: the last digits of the
+    assert nav['velocity_mps']['max'] < 1e-12  # body-frame round trip of the message
+    assert nav['attitude_deg']['max'] < 1e-4

@@ -16,7 +16,7 @@ from aff_common.frames import wrap_angle, quat_to_euler, quat_enu_flu_to_ned_frd
 from aff_common.ros.conversions import stamp_to_ns
 from aff_common.units import FT
 
-from . import bag
+from . import bag, chain_stats
 
 NN_WINDOW_S = (40.0, 140.0)
 """Window of the NN-vs-leader-LOS-velocity comparison (paper Fig. 11)."""
@@ -120,7 +120,8 @@ def _leader_segments(config):
 
 def summarize(bag_dir, run_result=None):
     """Return the summary dict of a run (see :func:`format_table` for what it holds)."""
-    s = load_series(bag_dir)
+    source = bag_dir if isinstance(bag_dir, bag.Bag) else bag.open_bag(bag_dir)
+    s = load_series(source)
     t, err = s['t'], s['R'] - s['sig_R_com']
     config = _recorded_config(bag_dir)
     segments = _leader_segments(config)
@@ -175,6 +176,9 @@ def summarize(bag_dir, run_result=None):
         'final_range_ft': float(s['R'][-1]) / FT,
         'final_range_m': float(s['R'][-1]),
         'max_weight_norm': float(np.nanmax(s['sig_W_norm'])) if 'sig_W_norm' in s else None,
+        'datalink': chain_stats.link_statistics(source, config),
+        'los_availability': chain_stats.los_availability(source),
+        'navigation_error': chain_stats.navigation_errors(source),
     }
     if run_result:
         wall = run_result.get('wall_time') or 0.0
@@ -232,6 +236,7 @@ def format_table(report, label):
         f'final range                        {report["final_range_ft"]:7.1f} ft '
         f'({report["final_range_m"]:.2f} m)',
     ]
+    lines += chain_stats.format_lines(report)
     if report.get('real_time_factor'):
         drain = (f', then {report["drain_s"]:.1f} s delivery wait'
                  if (report.get('drain_s') or 0.0) >= 0.05 else '')

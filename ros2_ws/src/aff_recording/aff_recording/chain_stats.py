@@ -1,0 +1,132 @@
+"""
+What a run's bag says of the follower's chain: the datalink, the LOS sensor, the navigation.
+
+Read back from the recorded topics (ROS-free but for the message conversions):
+
+* per datalink direction (``/follower/{downlink,uplink}/status``): samples sent, lost,
+  delivered and overtaken, the loss fraction and the delivery delay measured, next to what
+  the run configured (preset, rate, latency and jitter in ticks, loss probability);
+* the LOS sensor (``/follower/secondary/los``): the fraction of ticks with a measurement;
+* the navigation (``/follower/primary/nav/odom`` against the truth ``/follower/odom`` at the
+  same stamps): RMS and maximum of the position error [m; NED, 3-D norm], the velocity
+  error [m/s; NED, norm] and the attitude error [deg; the angle of the rotation between
+  the two attitudes].
+"""
+
+import dataclasses
+import math
+
+import numpy as np
+
+from aff_common.frames import quat_multiply
+from aff_common.ros.conversions import stamp_ns_from_cdr, state_from_odometry_cdr
+
+LINK_STATUS = {'downlink': '/follower/downlink/status', 'uplink': '/follower/uplink/status'}
+LOS = '/follower/secondary/los'
+NAV, TRUTH = '/follower/primary/nav/odom', '/follower/odom'
+
+
+def _rms_max(x):
+    return {'rms': float(np.sqrt(np.mean(x * x))), 'max': float(np.max(np.abs(x)))}
+
+
+def _configured(values):
+    """Return the link configuration of a node's recorded parameters."""
+    from aff_sim.datalink import LinkParams, preset_params
+    fields = {f.name for f in dataclasses.fields(LinkParams)}
+    preset = values.get('preset', 'ideal')
+    params = preset_params(preset, {k: v for k, v in values.items() if k in fields})
+    rate = float(values.get('rate_hz', 50.0))
+    return {'preset': preset, 'rate_hz': rate, 'latency_ticks': params.latency_ticks,
+            'jitter_ticks': params.jitter_ticks, 'loss_probability': params.loss_probability,
+            'outages_s': list(params.outages),
+            'expected_latency_s': (params.latency_ticks + params.jitter_ticks / 2) / rate}
+
+
+def link_statistics(source, config):
+    """Return ``{link: statistics}`` of the links the bag recorded (see the module doc)."""
+    from aff_recording.bag import get_message_class
+    from rclpy.serialization import deserialize_message
+    joint_state = get_message_class('sensor_msgs/msg/JointState')
+    out = {}
+    for link, topic in LINK_STATUS.items():
+        last, ages = None, []
+        for _, _, _, _, data in source.raw_messages([topic], log_time_order=False):
+            msg = deserialize_message(bytes(data), joint_state)
+            last = dict(zip(msg.name, msg.position))
+            if math.isfinite(last['age']):
+                ages.append(last['age'])
+        if last is None:
+            continue
+        sent = last['sent']
+        ages = np.array(ages)
+        out[link] = {
+            'sent': int(sent), 'dropped': int(last['dropped']),
+            'delivered': int(last['delivered']), 'stale': int(last['stale']),
+            'loss_measured': last['dropped'] / sent if sent else None,
+            'latency_mean_s': float(np.mean(ages)) if ages.size else None,
+            'latency_max_s': float(np.max(ages)) if ages.size else None,
+            'configured': _configured(config.get(link, {})),
+        }
+    return out
+
+
+def los_availability(source):
+    """Return the fraction of LOS sensor ticks with a measurement (None: no LOS topic)."""
+    from aff_recording.bag import get_message_class
+    from rclpy.serialization import deserialize_message
+    point = get_message_class('geometry_msgs/msg/PointStamped')
+    valid = total = 0
+    for _, _, _, _, data in source.raw_messages([LOS], log_time_order=False):
+        total += 1
+        valid += math.isfinite(deserialize_message(bytes(data), point).point.x)
+    return {'ticks': total, 'with_measurement': valid,
+            'fraction': valid / total} if total else None
+
+
+def navigation_errors(source):
+    """Return the navigation error statistics against truth (None without both topics)."""
+    truth = {}
+    for _, _, _, _, data in source.raw_messages([TRUTH], log_time_order=False):
+        truth[stamp_ns_from_cdr(bytes(data))] = state_from_odometry_cdr(bytes(data))
+    pos, vel, att = [], [], []
+    for _, _, _, _, data in source.raw_messages([NAV], log_time_order=False):
+        data = bytes(data)
+        true = truth.get(stamp_ns_from_cdr(data))
+        nav = state_from_odometry_cdr(data)
+        if true is None or nav is None:
+            continue
+        pos.append(np.linalg.norm(nav.position_ned - true.position_ned))
+        vel.append(np.linalg.norm(nav.velocity_ned - true.velocity_ned))
+        w, x, y, z = true.quaternion
+        q = quat_multiply(np.array([w, -x, -y, -z]), nav.quaternion)
+        att.append(math.degrees(2.0 * math.acos(min(1.0, abs(float(q[0]))))))
+    if not pos:
+        return None
+    return {'samples': len(pos), 'position_m': _rms_max(np.array(pos)),
+            'velocity_mps': _rms_max(np.array(vel)), 'attitude_deg': _rms_max(np.array(att))}
+
+
+def format_lines(stats):
+    """Return the summary table's lines of the statistics above (a summary report)."""
+    lines = []
+    for link, s in (stats.get('datalink') or {}).items():
+        c = s['configured']
+        loss = f'{100 * s["loss_measured"]:.1f} %' if s['loss_measured'] is not None else 'n/a'
+        lat = (f'{1000 * s["latency_mean_s"]:.0f} ms mean, {1000 * s["latency_max_s"]:.0f} max'
+               if s['latency_mean_s'] is not None else 'none delivered')
+        lines.append(f'{link + " (" + c["preset"] + ")":<35}lost {loss} (configured '
+                     f'{100 * c["loss_probability"]:.1f} %), delay {lat} (configured '
+                     f'{1000 * c["expected_latency_s"]:.0f} ms)')
+    los = stats.get('los_availability')
+    if los:
+        lines.append(f'LOS availability                   {100 * los["fraction"]:6.1f} % of '
+                     f'{los["ticks"]} ticks')
+    nav = stats.get('navigation_error')
+    if nav:
+        lines.append(f'navigation error RMS (max)         position {nav["position_m"]["rms"]:.3f} '
+                     f'({nav["position_m"]["max"]:.3f}) m, velocity '
+                     f'{nav["velocity_mps"]["rms"]:.3f} ({nav["velocity_mps"]["max"]:.3f}) m/s, '
+                     f'attitude {nav["attitude_deg"]["rms"]:.2f} '
+                     f'({nav["attitude_deg"]["max"]:.2f}) deg')
+    return lines
