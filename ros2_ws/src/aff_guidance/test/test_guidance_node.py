@@ -160,3 +160,25 @@ def test_stale_navigation_is_held_then_falls_back_and_recovers():
         assert s8['W_norm'] == s5['W_norm'] and s8['R_com'] == s5['R_com']
     finally:
         h.close()
+
+
+def test_a_leader_out_of_view_is_held_then_falls_back_and_recovers():
+    """LOS dropouts (the camera's leader out of view): the law's hold, then no command."""
+    h = Harness(los_age_limit_s=0.1)  # 5 ticks
+    try:
+        for k in range(20):
+            h.publish_nav(k * TICK, -60.96 + 0.01 * k, 0.0, 0.0)
+            h.publish_los(k * TICK, None if 3 <= k <= 12 else [60.96 - 0.01 * k, 0.0, 20.0])
+        h.spin_until(lambda: len(h.commands) == len(h.states) == 20)
+        holds = [dict(zip(m.name, m.position))['hold'] for m in h.states]
+        # the law's own hold for 5 ticks, then the fallback until the leader is back
+        assert holds == [0.0] * 3 + [1.0] * 5 + [2.0] * 5 + [0.0] * 7
+        commands = [command_from_trajectory(m) for m in h.commands]
+        assert [k for k, c in enumerate(commands) if c is None] == list(range(8, 13))
+        assert h.node.los_missing == 10 and h.node.fallback_ticks == 5
+        # restarted from the fresh sample: the command filter starts at the measured range
+        # (e = R - R_c = 0), where it had drifted from it before the dropout
+        s2, s13 = (dict(zip(h.states[k].name, h.states[k].position)) for k in (2, 13))
+        assert s2['e'] != 0.0 and s13['e'] == 0.0
+    finally:
+        h.close()
