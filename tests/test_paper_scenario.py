@@ -65,11 +65,11 @@ def test_acceleration_guidance_is_bounded_and_reported_beside_adaptive(demo):
 
 
 def test_every_process_exited_cleanly_and_none_is_left(demo):
-    """Post-shutdown: all seven processes exited 0 and none of them survives."""
+    """Post-shutdown: all nine processes exited 0 and none of them survives."""
     for mode in MODES:
         codes = demo[2][mode]['exit_codes']
         assert set(codes) == {'recorder', 'plant', 'leader', 'los_sensor', 'navigation',
-                              'guidance', 'autopilot'}
+                              'guidance', 'autopilot', 'downlink', 'uplink'}
         assert all(code == 0 for code in codes.values()), codes
         assert processes_of(os.path.join(demo[0], mode)) == []
 
