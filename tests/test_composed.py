@@ -40,12 +40,16 @@ def test_composed_and_per_node_graphs_record_identical_bags(launch_run, plant):
     results = {layout: run.finish() for layout, run in runs.items()}
     assert {r[0] for r in results.values()} == {0}, {k: r[2][-2000:] for k, r in
                                                      results.items()}
-    assert '7 nodes in 2 processes' in results['one'][1]
+    assert '9 nodes in 2 processes' in results['one'][1]
     per_node, one = (payloads(runs[layout].out_dir, {'/sim/status'})
                      for layout in ('per-node', 'one'))
     assert set(per_node) == set(graph.recorded_topics(plant)) - {'/sim/status'}
-    assert len(one['/clock']) == 2001 and len(one['/follower/los']) == 1001
+    assert len(one['/clock']) == 2001 and len(one['/follower/secondary/los']) == 1001
     assert compare(per_node, one) == []
+    # The ideal datalink hands on every message as it was sent, in its own tick.
+    assert one['/follower/secondary/nav/odom'] == one['/follower/primary/nav/odom'][::2]
+    assert one['/follower/primary/guidance/command'] == one[
+        '/follower/secondary/guidance/command']
     # Per node as in its own process: an exit code and a counters record each.
     summary = _summary(runs['one'].out_dir)
     assert summary['exit_codes'] == {name: 0 for name in graph.NODE_NAMES + ['recorder']}
@@ -55,7 +59,7 @@ def test_composed_and_per_node_graphs_record_identical_bags(launch_run, plant):
                    if line.startswith('AFF_COUNTERS ')]
     ticks = {r['node']: r['ticks'] for r in records}
     assert ticks == {'plant': 2001, 'leader': 1001, 'los_sensor': 1001, 'navigation': 2001,
-                     'guidance': 1001, 'autopilot': 2001}
+                     'guidance': 1001, 'autopilot': 2001, 'downlink': 1001, 'uplink': 1001}
 
 
 @pytest.mark.graph
@@ -69,8 +73,9 @@ def test_a_killed_container_stops_the_run_with_a_finalised_bag(launch_run):
     os.kill(pid, 9)
     code, _, err = run.finish(timeout=120)
     assert code == 1, err
-    assert ('run failed: the container of nodes plant, leader, los_sensor, navigation, '
-            'guidance, autopilot exited with code -9 before the end of the run') in err
+    assert ('run failed: the container of nodes plant, leader, navigation, autopilot, '
+            'los_sensor, guidance, downlink, uplink exited with code -9 before the end of the '
+            'run') in err
     assert 'Traceback' not in err
     assert bag_message_count(run.out_dir) > 50
     assert processes_of(run.out_dir) == []
@@ -131,7 +136,7 @@ def test_a_bad_parameter_in_the_container_exits_2_naming_the_node(tmp_path):
     assert done.returncode == 2, done.stderr
     lines = done.stderr.splitlines()
     assert any(ln.startswith('error: guidance.alpha: wrong type') for ln in lines), lines
-    assert 'AFF_FAILED /follower/guidance' in lines
+    assert 'AFF_FAILED /follower/secondary/guidance' in lines
     assert 'Traceback' not in done.stderr
     # The node built before it was stopped cleanly and reported, as in its own process.
     records = [json.loads(ln.split(' ', 1)[1]) for ln in lines
@@ -182,8 +187,8 @@ def test_the_orchestrator_names_the_failed_node_of_a_container(tmp_path):
     log = tmp_path / 'container.log'
     proc = orchestrator.Container.__new__(orchestrator.Container)
     proc.name, proc.nodes, proc.log_path = 'container', ['plant', 'guidance'], str(log)
-    log.write_text('error: guidance.alpha: wrong type\nAFF_FAILED /follower/guidance\n')
-    assert proc.exit_message(2) == ("node 'guidance' (/follower/guidance) failed in the "
+    log.write_text('error: guidance.alpha: wrong type\nAFF_FAILED /follower/secondary/guidance\n')
+    assert proc.exit_message(2) == ("node 'guidance' (/follower/secondary/guidance) failed in the "
                                     'container, which exited with code 2')
     log.write_text('AFF_COUNTERS {"node": "plant", "ticks": 5}\n')
     assert proc.exit_message(-9) == ('the container of nodes plant, guidance exited with '

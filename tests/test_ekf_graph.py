@@ -25,7 +25,7 @@ from compare_bags import compare, payloads  # noqa: E402 (the tool's own compari
 
 pytestmark = pytest.mark.graph
 
-TOPICS = ('/follower/odom', '/follower/nav/odom', '/follower/gps/pose')
+TOPICS = ('/follower/odom', '/follower/primary/nav/odom', '/follower/gps/pose')
 
 
 def test_helicopter_flies_on_the_ekf_with_gtmax_sensors(tmp_path):
@@ -36,9 +36,9 @@ def test_helicopter_flies_on_the_ekf_with_gtmax_sensors(tmp_path):
     counts = message_counts(str(out))
     assert {t: counts[t] for t in ('/follower/imu', '/follower/gps/pose', '/follower/gps/twist',
                                    '/follower/mag', '/follower/altimeter',
-                                   '/follower/nav/odom')} == {
+                                   '/follower/primary/nav/odom')} == {
         '/follower/imu': 1001, '/follower/gps/pose': 100, '/follower/gps/twist': 100,
-        '/follower/mag': 201, '/follower/altimeter': 101, '/follower/nav/odom': 1001}
+        '/follower/mag': 201, '/follower/altimeter': 101, '/follower/primary/nav/odom': 1001}
     truth, nav, fixes = {}, {}, {}
     for topic, _, msg in read_messages(str(out), TOPICS):
         t = stamp_to_ns(msg.header.stamp)

@@ -65,11 +65,11 @@ def test_acceleration_guidance_is_bounded_and_reported_beside_adaptive(demo):
 
 
 def test_every_process_exited_cleanly_and_none_is_left(demo):
-    """Post-shutdown: all seven processes exited 0 and none of them survives."""
+    """Post-shutdown: all nine processes exited 0 and none of them survives."""
     for mode in MODES:
         codes = demo[2][mode]['exit_codes']
         assert set(codes) == {'recorder', 'plant', 'leader', 'los_sensor', 'navigation',
-                              'guidance', 'autopilot'}
+                              'guidance', 'autopilot', 'downlink', 'uplink'}
         assert all(code == 0 for code in codes.values()), codes
         assert processes_of(os.path.join(demo[0], mode)) == []
 
@@ -81,7 +81,8 @@ def test_bags_are_read_by_independent_readers(demo):
     with Reader(bag_dir) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
         assert set(recorded_topics('point_mass')) == set(counts)
-        assert counts['/clock'] == 20001 and counts['/follower/guidance/command'] == 10001
+        assert counts['/clock'] == 20001
+        assert counts['/follower/secondary/guidance/command'] == 10001
         first = {}
         for conn, _, raw in reader.messages():
             first.setdefault(conn.topic, typestore.deserialize_cdr(raw, conn.msgtype))
@@ -95,7 +96,7 @@ def test_bags_are_read_by_independent_readers(demo):
             decoded.setdefault(channel.topic, msg)
         metadata = {m.name: m.metadata for m in reader.iter_metadata()}
     assert set(recorded_topics('point_mass')) == set(decoded)
-    assert decoded['/follower/guidance/command'].joint_names == ['follower']
+    assert decoded['/follower/secondary/guidance/command'].joint_names == ['follower']
     assert json.loads(metadata['config']['guidance'])['mode'] == 'adaptive'
     assert metadata['aff_sitl']['seed'] == '0'
 

@@ -13,10 +13,10 @@ import os
 import numpy as np
 
 from aff_common.frames import quat_enu_flu_to_ned_frd, quat_to_euler, wrap_angle
-from aff_common.ros.conversions import stamp_ns_from_cdr, stamp_to_ns, state_from_odometry_cdr
+from aff_common.ros.conversions import stamp_to_ns
 from aff_common.units import FT
 
-from . import bag
+from . import bag, chain_stats
 
 NN_WINDOW_S = (40.0, 140.0)
 """Window of the NN-vs-leader-LOS-velocity comparison (paper Fig. 11)."""
@@ -119,6 +119,10 @@ def attitude_oscillation(t, roll, pitch, leader_speed, settle=SETTLE_S,
     return report
 
 
+GUIDANCE_STATE = '/follower/secondary/guidance/state'
+"""The guidance's signals (on the secondary flight computer, aff_bringup.graph)."""
+
+
 def _euler(msg):
     """Return ``(roll, pitch, heading)`` [rad; NED/FRD, ZYX] of an ENU/FLU odometry."""
     o = msg.pose.pose.orientation
@@ -137,18 +141,20 @@ def load_series(bag_dir):
     paper Fig. 11) [m/s], and every guidance signal under ``sig_<name>``.
     """
     leader, follower, signals = {}, {}, {}
-    topics = ['/leader/odom', '/follower/odom', '/follower/guidance/state']
+    topics = ['/leader/odom', '/follower/odom', GUIDANCE_STATE]
     source = bag_dir if isinstance(bag_dir, bag.Bag) else bag.open_bag(bag_dir)
     for topic, _, msg in source.messages(topics):
         t = stamp_to_ns(msg.header.stamp)
-        if topic == '/follower/guidance/state':
+        if topic == GUIDANCE_STATE:
             signals[t] = dict(zip(msg.name, msg.position))
         else:
             p, v = msg.pose.pose.position, msg.twist.twist.linear
             roll, pitch, heading = _euler(msg)
             record = (p.y, p.x, math.hypot(v.x, v.y), heading, roll, pitch)  # ENU -> N, E
             (leader if topic == '/leader/odom' else follower)[t] = record
-    stamps = sorted(set(signals) & set(leader) & set(follower))
+    # Guidance ticks without signals (before its first input, over a datalink) are left out.
+    stamps = sorted(t for t in set(signals) & set(leader) & set(follower)
+                    if 'R_com' in signals[t])
     if not stamps:
         raise ValueError(f'{bag_dir}: no guidance ticks with both truths recorded')
     lead = np.array([leader[t] for t in stamps])
@@ -168,42 +174,6 @@ def load_series(bag_dir):
     for name in names:
         series['sig_' + name] = np.array([signals[t].get(name, np.nan) for t in stamps])
     return series
-
-
-def navigation_errors(bag_dir):
-    """
-    Return the follower's navigation error (``nav/odom`` minus the truth ``odom``), or None.
-
-    ``{'position_m', 'velocity_mps', 'attitude_deg'}``, each ``{'rms', 'max'}`` of the error's
-    magnitude (the attitude's: the angle of the rotation between the two) over every tick
-    both were recorded; the truth navigation with no noise gives zeros.
-    """
-    states = {'/follower/odom': {}, '/follower/nav/odom': {}}
-    source = bag_dir if isinstance(bag_dir, bag.Bag) else bag.open_bag(bag_dir)
-    for topic, _, _, _, data in source.raw_messages(list(states), log_time_order=False):
-        states[topic][stamp_ns_from_cdr(data)] = state_from_odometry_cdr(data)
-    truth, nav = states['/follower/odom'], states['/follower/nav/odom']
-    stamps = [t for t in sorted(set(truth) & set(nav)) if truth[t] and nav[t]]
-    if not stamps:
-        return None
-    def arrays(states):
-        return (np.array([states[t].position_ned for t in stamps]),
-                np.array([states[t].velocity_ned for t in stamps]),
-                np.array([states[t].quaternion for t in stamps]))
-    (p_t, v_t, q_t), (p_n, v_n, q_n) = arrays(truth), arrays(nav)
-    dp, dv = p_n - p_t, v_n - v_t
-    # The rotation between the two attitudes: the angle of q_t^-1 q_n, from its scalar and
-    # vector parts (atan2 keeps small angles exact).
-    w = np.sum(q_t * q_n, axis=1)
-    vec = (q_t[:, :1] * q_n[:, 1:] - q_n[:, :1] * q_t[:, 1:]
-           - np.cross(q_t[:, 1:], q_n[:, 1:]))
-    da = 2.0 * np.arctan2(np.linalg.norm(vec, axis=1), np.abs(w))
-
-    def magnitude(x):
-        return {'rms': float(np.sqrt(np.mean(x * x))), 'max': float(np.max(x))}
-    return {'position_m': magnitude(np.linalg.norm(dp, axis=1)),
-            'velocity_mps': magnitude(np.linalg.norm(dv, axis=1)),
-            'attitude_deg': magnitude(np.degrees(da))}
 
 
 def _stats(x):
@@ -237,7 +207,8 @@ def _leader_segments(config):
 
 def summarize(bag_dir, run_result=None):
     """Return the summary dict of a run (see :func:`format_table` for what it holds)."""
-    s = load_series(bag_dir)
+    source = bag_dir if isinstance(bag_dir, bag.Bag) else bag.open_bag(bag_dir)
+    s = load_series(source)
     t, err = s['t'], s['R'] - s['sig_R_com']
     config = _recorded_config(bag_dir)
     segments = _leader_segments(config)
@@ -292,7 +263,9 @@ def summarize(bag_dir, run_result=None):
         'final_range_ft': float(s['R'][-1]) / FT,
         'final_range_m': float(s['R'][-1]),
         'max_weight_norm': float(np.nanmax(s['sig_W_norm'])) if 'sig_W_norm' in s else None,
-        'navigation_error': navigation_errors(bag_dir),
+        'datalink': chain_stats.link_statistics(source, config),
+        'los_availability': chain_stats.los_availability(source),
+        'navigation_error': chain_stats.navigation_errors(source),
         'attitude_oscillation': attitude_oscillation(t, s['follower_roll'], s['follower_pitch'],
                                                      s['leader_speed']),
     }
@@ -352,12 +325,6 @@ def format_table(report, label):
         f'final range                        {report["final_range_ft"]:7.1f} ft '
         f'({report["final_range_m"]:.2f} m)',
     ]
-    nav = report.get('navigation_error')
-    if nav:
-        lines.append(f'navigation error RMS (max)         {nav["position_m"]["rms"]:7.2f} m '
-                     f'({nav["position_m"]["max"]:.2f}), {nav["velocity_mps"]["rms"]:.3f} m/s '
-                     f'({nav["velocity_mps"]["max"]:.3f}), {nav["attitude_deg"]["rms"]:.2f} '
-                     f'deg ({nav["attitude_deg"]["max"]:.2f})')
     for name, when in (('moving', f't > {SETTLE_S:.0f} s, leader moving'),
                        ('rest', f'last {OSCILLATION_REST_S:.0f} s, leader at rest')):
         o = (report.get('attitude_oscillation') or {}).get(name)
@@ -365,6 +332,7 @@ def format_table(report, label):
             lines.append(f'bank/pitch oscillation std     {o["roll_std_deg"]:5.2f} /'
                          f'{o["pitch_std_deg"]:5.2f} deg, peak {o["roll_peak_deg"]:4.1f} / '
                          f'{o["pitch_peak_deg"]:4.1f} deg ({when})')
+    lines += chain_stats.format_lines(report)
     if report.get('real_time_factor'):
         drain = (f', then {report["drain_s"]:.1f} s delivery wait'
                  if (report.get('drain_s') or 0.0) >= 0.05 else '')

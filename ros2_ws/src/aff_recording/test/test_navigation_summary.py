@@ -10,12 +10,12 @@ from aff_common.frames import quat_from_euler
 from aff_common.ros.conversions import odometry_from_state
 from aff_common.state import VehicleState
 from aff_recording import bag
-from aff_recording.summary import navigation_errors
+from aff_recording.chain_stats import NAV, navigation_errors
 
 TICK = 10_000_000
 
 
-def write_bag(path, n=50, nav_topic='/follower/nav/odom'):
+def write_bag(path, n=50, nav_topic=NAV):
     writer = bag.BagWriter(path)
     for topic in ('/follower/odom', nav_topic):
         writer.add_topic(topic, 'nav_msgs/msg/Odometry')
@@ -37,7 +37,7 @@ def write_bag(path, n=50, nav_topic='/follower/nav/odom'):
 
 def test_navigation_error_magnitudes(tmp_path):
     write_bag(tmp_path / 'b')
-    err = navigation_errors(str(tmp_path / 'b'))
+    err = navigation_errors(bag.open_bag(str(tmp_path / 'b')))
     assert err['position_m']['rms'] == pytest.approx(0.5, abs=1e-9)
     assert err['position_m']['max'] == pytest.approx(0.5, abs=1e-9)
     assert err['velocity_mps']['max'] == pytest.approx(0.1, abs=1e-9)
@@ -48,4 +48,4 @@ def test_navigation_error_magnitudes(tmp_path):
 
 def test_no_navigation_topic_no_figures(tmp_path):
     write_bag(tmp_path / 'b', nav_topic='/follower/other')
-    assert navigation_errors(str(tmp_path / 'b')) is None
+    assert navigation_errors(bag.open_bag(str(tmp_path / 'b'))) is None
