@@ -34,7 +34,7 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from aff_common.ros.conversions import (is_link_gap, joint_state_from_channels, link_gap_cdr,
+from aff_common.ros.conversions import (is_link_gap, joint_state_writer, link_gap_cdr,
                                         restamp_cdr, stamp_ns_from_cdr)
 from aff_common.ros.simnode import NS_PER_S, SimNode
 from aff_common.schema import NodeSchema
@@ -75,7 +75,7 @@ class DatalinkNode(SimNode):
         self._period_s = self.period_ns / NS_PER_S
         self._rx = self.add_output('rx', msg_type)
         self._status = self.add_output('status', JointState)
-        self._status_msg = JointState()
+        self._status_cdr = joint_state_writer()
         self.add_input('tx', msg_type, _sample, rule, SCHEMA.scalar(values, 'tx_rate_hz'),
                        raw=True)
         self.start_schedule()
@@ -93,10 +93,10 @@ class DatalinkNode(SimNode):
             age = self.link.last_age_ticks * self._period_s
             self._rx.publish(restamp_cdr(data, t_ns))
         link = self.link
-        self._status.publish(joint_state_from_channels(t_ns, {
+        self._status.publish(self._status_cdr(t_ns, {
             'sent': float(link.sent), 'dropped': float(link.dropped),
             'delivered': float(link.delivered), 'stale': float(link.stale),
-            'age': age, 'source_time': source}, msg=self._status_msg))
+            'age': age, 'source_time': source}))
 
     def report_counters(self, **extra):
         """Add the link's counters."""
