@@ -17,7 +17,9 @@ machine (cores, CPU model, load average at the start) and the date are printed f
 absolute figures depend on them, ratios measured in one run much less.
 
 Usage: ``make bench`` or ``.venv/bin/python bench/bench_rtf.py [--duration 60]
-[--plant point_mass|helicopter ...]``.
+[--plant point_mass|helicopter ...] [--inprocess-only [--repeats N]]``. ``--inprocess-only``
+flies the in-process loop alone (no graph), ``--repeats`` times, and prints the best and median
+real-time factor by wall and by CPU time (CPU time moves less when the machine is shared).
 """
 
 import argparse
@@ -25,6 +27,7 @@ import datetime
 import json
 import os
 import platform
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -122,6 +125,16 @@ def bench(plant, duration, tmp):
           f'sim s; the in-process loop {loop_cpu / duration:.3f}')
 
 
+def bench_loop(plant, duration, repeats):
+    """Fly the in-process loop ``repeats`` times; print its real-time factors."""
+    runs = [fly_loop(plant, duration) for _ in range(repeats)]
+    wall = sorted(duration / w for _, w, _ in runs)
+    cpu = sorted(duration / c for _, _, c in runs)
+    print(f'{plant:<11} in-process, {duration:g} s x {repeats}: real-time factor by wall '
+          f'best {wall[-1]:.1f}x median {statistics.median(wall):.1f}x; by CPU best '
+          f'{cpu[-1]:.1f}x median {statistics.median(cpu):.1f}x', flush=True)
+
+
 def main():
     """Print the machine, then each plant's figures."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
@@ -129,8 +142,16 @@ def main():
                         help='simulated time [s] (default 60)')
     parser.add_argument('--plant', nargs='+', choices=PLANT_FIDELITIES,
                         default=list(PLANT_FIDELITIES), help='plants (default: all)')
+    parser.add_argument('--inprocess-only', action='store_true',
+                        help='the in-process loop alone (no graph runs)')
+    parser.add_argument('--repeats', type=int, default=3,
+                        help='--inprocess-only: runs per plant (default 3)')
     args = parser.parse_args()
     print(f'[bench] {machine()}', flush=True)
+    if args.inprocess_only:
+        for plant in args.plant:
+            bench_loop(plant, args.duration, args.repeats)
+        return
     with tempfile.TemporaryDirectory() as tmp:
         for plant in args.plant:
             bench(plant, args.duration, tmp)

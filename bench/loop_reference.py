@@ -1,0 +1,127 @@
+"""
+Bit-identity check of the in-process loop (not a test): save every output series, compare.
+
+Flies a fixed set of in-process runs (``aff_bringup.loop``: both fidelities, 60 s and the
+paper's 200 s, adaptive guidance; seeded noisy sensors and navigation; proportional and
+acceleration guidance; turbulence; ``fly_autopilot`` on a step command) and stores every
+LoopResult series of each in one ``.npz`` per run. ``--check`` compares a new set with a
+saved one exactly (``np.array_equal``, NaNs equal), so a speed change that moves a last bit
+anywhere is seen. Wall times per run are printed as a rough timer.
+
+Usage: ``.venv/bin/python bench/loop_reference.py --save DIR`` before a change,
+``.venv/bin/python bench/loop_reference.py --check DIR`` after it
+(``--only NAME ...`` for a subset).
+"""
+
+import argparse
+import dataclasses
+import os
+import sys
+import time
+
+import numpy as np
+
+
+def _runs():
+    """Return {name: callable returning a LoopResult}."""
+    from aff_autopilot.jk_autopilot import TrajectoryCommand
+    from aff_bringup.loop import _jk_autopilot, fly_autopilot, fly_formation
+    from aff_guidance.params import GuidanceParams
+    from aff_sensors.los_sensor import LosSensorParams
+    from aff_sensors.navigation import NavigationParams
+    from aff_sim.helicopter import HelicopterModel, load_params, trim, WindParams
+
+    noisy = dict(los=LosSensorParams.from_preset('noisy'),
+                 navigation=NavigationParams(0.3, 0.1, 0.01), los_seed=7, nav_seed=11)
+
+    def autopilot_step():
+        model = HelicopterModel(load_params('rmax'))
+        x0 = trim(model).state
+        command = TrajectoryCommand((5.0, -3.0, -2.0), (0.0, 0.0, 0.0), heading=0.8)
+        return fly_autopilot(_jk_autopilot(None, 'rmax'), model, lambda t: command, 30.0, x0)
+
+    return {
+        'pm_60': lambda: fly_formation('point_mass', 60.0),
+        'pm_200': lambda: fly_formation('point_mass', 200.0),
+        'heli_60': lambda: fly_formation('helicopter', 60.0),
+        'heli_200': lambda: fly_formation('helicopter', 200.0),
+        'pm_noisy_200': lambda: fly_formation('point_mass', 200.0, **noisy),
+        'heli_noisy_60': lambda: fly_formation('helicopter', 60.0, **noisy),
+        'pm_prop_60': lambda: fly_formation(
+            'point_mass', 60.0, guidance=GuidanceParams(mode='proportional')),
+        'pm_accel_60': lambda: fly_formation(
+            'point_mass', 60.0, guidance=GuidanceParams(mode='acceleration')),
+        'heli_turb_40': lambda: fly_formation(
+            'helicopter', 40.0, wind=WindParams(steady_ned=(1.0, -2.0, 0.0), turbulence=True,
+                                                seed=3)),
+        'heli_autopilot_30': autopilot_step,
+    }
+
+
+def flatten(result):
+    """Return {key: ndarray} of every series of a LoopResult (dicts as 'field.key')."""
+    out = {}
+    for field in dataclasses.fields(result):
+        value = getattr(result, field.name)
+        if isinstance(value, dict):
+            for key, series in value.items():
+                out[f'{field.name}.{key}'] = np.asarray(series)
+        elif isinstance(value, tuple):
+            out[field.name] = np.array(value)
+        else:
+            out[field.name] = np.asarray(value)
+    return out
+
+
+def compare(saved, new):
+    """Return a list of differences (empty if every series is identical)."""
+    problems = []
+    for key in sorted(set(saved) | set(new)):
+        if key not in saved or key not in new:
+            problems.append(f'{key}: only in {"new" if key in new else "saved"}')
+            continue
+        a, b = saved[key], new[key]
+        if a.shape != b.shape or a.dtype != b.dtype:
+            problems.append(f'{key}: shape/dtype {a.shape} {a.dtype} vs {b.shape} {b.dtype}')
+        elif not np.array_equal(a, b, equal_nan=a.dtype.kind in 'fc'):
+            d = np.abs(a.astype(float) - b.astype(float))
+            first = int(np.argmax(np.any(d.reshape(len(d), -1) != 0, axis=1))) if d.ndim else 0
+            problems.append(f'{key}: differs, max |diff| {np.nanmax(d):.3g}, first row {first}')
+    return problems
+
+
+def main():
+    """Save or check the reference set."""
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    mode = parser.add_mutually_exclusive_group(required=True)
+    mode.add_argument('--save', metavar='DIR')
+    mode.add_argument('--check', metavar='DIR')
+    parser.add_argument('--only', nargs='+', metavar='NAME', help='a subset of the runs')
+    args = parser.parse_args()
+    runs = _runs()
+    names = args.only or list(runs)
+    directory = args.save or args.check
+    os.makedirs(directory, exist_ok=True)
+    failed = 0
+    for name in names:
+        wall = time.perf_counter()
+        series = flatten(runs[name]())
+        wall = time.perf_counter() - wall
+        path = os.path.join(directory, f'{name}.npz')
+        if args.save:
+            np.savez(path, **series)
+            print(f'{name:<20} saved {len(series)} series   {wall:6.2f} s wall')
+            continue
+        with np.load(path) as f:
+            saved = {k: f[k] for k in f.files}
+        problems = compare(saved, series)
+        failed += bool(problems)
+        print(f'{name:<20} {"IDENTICAL" if not problems else "DIFFERENT"} '
+              f'({len(series)} series)   {wall:6.2f} s wall')
+        for line in problems[:20]:
+            print('    ' + line)
+    return 1 if failed else 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
