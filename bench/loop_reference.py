@@ -5,7 +5,7 @@ Flies a fixed set of in-process runs (``aff_bringup.loop``: both fidelities, 60 
 paper's 200 s, adaptive guidance; seeded noisy sensors and navigation; proportional and
 acceleration guidance; turbulence; ``fly_autopilot`` on a step command) and stores every
 LoopResult series of each in one ``.npz`` per run. ``--check`` compares a new set with a
-saved one exactly (``np.array_equal``, NaNs equal), so a speed change that moves a last bit
+saved one bit for bit (the bytes of every array), so a speed change that moves a last bit
 anywhere is seen. Wall times per run are printed as a rough timer.
 
 Usage: ``.venv/bin/python bench/loop_reference.py --save DIR`` before a change,
@@ -83,7 +83,10 @@ def compare(saved, new):
         a, b = saved[key], new[key]
         if a.shape != b.shape or a.dtype != b.dtype:
             problems.append(f'{key}: shape/dtype {a.shape} {a.dtype} vs {b.shape} {b.dtype}')
-        elif not np.array_equal(a, b, equal_nan=a.dtype.kind in 'fc'):
+        elif a.tobytes() != b.tobytes():   # bit for bit: also the sign of zeros, NaN payloads
+            if np.array_equal(a, b, equal_nan=a.dtype.kind in 'fc'):
+                problems.append(f'{key}: equal values, different bits (signed zero or NaN)')
+                continue
             d = np.abs(a.astype(float) - b.astype(float))
             first = int(np.argmax(np.any(d.reshape(len(d), -1) != 0, axis=1))) if d.ndim else 0
             problems.append(f'{key}: differs, max |diff| {np.nanmax(d):.3g}, first row {first}')
