@@ -58,12 +58,13 @@ import typing
 import numpy as np
 
 from aff_common.config import ConfigError, dataclass_from_config
-from aff_common.frames import (quat_from_euler, quat_multiply, quat_to_dcm, quat_to_euler,
-                               wrap_angle)
+from aff_common.frames import (quat_from_euler_floats, quat_multiply_floats, quat_to_dcm,
+                               quat_to_dcm_floats, quat_to_euler, quat_to_yaw, wrap_angle)
 from aff_common.nn import lyapunov_p, ShlNetwork
 from aff_common.units import G0
 
-from .reference_model import (AttitudeReferenceModel, quat_error, TranslationalReferenceModel)
+from .reference_model import (AttitudeReferenceModel, quat_error_floats,
+                              TranslationalReferenceModel)
 
 CHANNELS = ('collective', 'lateral_cyclic', 'longitudinal_cyclic', 'pedal')
 """Actuator channels, in the order of the command vector (the helicopter model's inputs)."""
@@ -281,9 +282,28 @@ class JkPlantModel:
         for name, value in (('schedule_speed', speed), ('schedule_controls', controls),
                             ('schedule_roll', roll), ('schedule_pitch', pitch)):
             object.__setattr__(self, name, value)
-        # The schedule as Python floats for trim_at (bisect, scalar interpolation; same values).
-        for name, value in (('_speeds', speed), ('_rolls', roll), ('_pitches', pitch)):
+        # The schedule and limits as Python floats for the autopilot's step (bisect, scalar
+        # interpolation and clipping; the same values).
+        for name, value in (('_speeds', speed), ('_rolls', roll), ('_pitches', pitch),
+                            ('_controls', controls), ('_trim', self.trim_controls),
+                            ('_lower', self.lower), ('_upper', self.upper),
+                            ('_rates', self.rates)):
             object.__setattr__(self, name, value.tolist())
+
+    def trim_floats(self, speed):
+        """Return :meth:`trim_at` with the controls as a list of 4 floats."""
+        s = self._speeds
+        if len(s) == 1:
+            return self._trim, self.trim_roll, self.trim_pitch
+        speed = min(max(speed, 0.0), s[-1])
+        k = min(bisect.bisect_right(s, speed) - 1, len(s) - 2)
+        f = (speed - s[k]) / (s[k + 1] - s[k])
+        g = 1.0 - f
+        c0, c1 = self._controls[k], self._controls[k + 1]
+        roll, pitch = self._rolls, self._pitches
+        return ([g * c0[0] + f * c1[0], g * c0[1] + f * c1[1], g * c0[2] + f * c1[2],
+                 g * c0[3] + f * c1[3]],
+                g * roll[k] + f * roll[k + 1], g * pitch[k] + f * pitch[k + 1])
 
     def trim_at(self, speed):
         """
@@ -291,17 +311,8 @@ class JkPlantModel:
 
         Clamped to the schedule's range (hover for backward flight).
         """
-        s = self._speeds
-        if len(s) == 1:
-            return self.trim_controls, self.trim_roll, self.trim_pitch
-        speed = min(max(speed, 0.0), s[-1])
-        k = min(bisect.bisect_right(s, speed) - 1, len(s) - 2)
-        f = (speed - s[k]) / (s[k + 1] - s[k])
-        c = self.schedule_controls
-        roll, pitch = self._rolls, self._pitches
-        return ((1.0 - f) * c[k] + f * c[k + 1],
-                (1.0 - f) * roll[k] + f * roll[k + 1],
-                (1.0 - f) * pitch[k] + f * pitch[k + 1])
+        controls, roll, pitch = self.trim_floats(speed)
+        return np.array(controls), roll, pitch
 
     @classmethod
     def from_inversion(cls, inversion, actuators, trim_result):
@@ -379,14 +390,37 @@ class TrajectoryCommand:
 
 
 def _vector(name, value, n):
+    """Return ``value`` as a list of ``n`` finite floats; ValueError otherwise."""
     if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (n,):
-        v = value             # already what the conversion below returns (for speed)
+        v = value.tolist()    # the common cases, without the conversion below (for speed)
+    elif type(value) is list and len(value) == n and all(type(x) is float for x in value):
+        v = value
     else:
-        v = np.asarray(value, dtype=float).reshape(-1)
+        v = np.asarray(value, dtype=float).reshape(-1).tolist()
     # The sum is finite only if every element is (a Python sum of the floats: the cheapest).
-    if v.shape[0] != n or not math.isfinite(sum(v.tolist())):
-        raise ValueError(f'{name}: expected {n} finite numbers, got {v.tolist()!r}')
+    if len(v) != n or not math.isfinite(sum(v)):
+        raise ValueError(f'{name}: expected {n} finite numbers, got {v!r}')
     return v
+
+
+def _diagonal_rows(m):
+    """Return the rows of the 3x3 ``m`` as lists of floats if it is diagonal, else None."""
+    return m.tolist() if not np.any(m - np.diag(np.diagonal(m))) else None
+
+
+def _matvec(rows, m, x):
+    """
+    Return ``m @ x`` as a list of floats; ``rows`` is ``_diagonal_rows(m)``.
+
+    A diagonal matrix (the helicopter's hover inversion) takes the scalar form: every product
+    off the diagonal is an exact zero, so this sum from +0 has the bits of numpy's matmul
+    (checked, signed zeros too). A full matrix keeps numpy's product (BLAS may fuse
+    multiply-adds, which a Python sum would not reproduce).
+    """
+    if rows is None:
+        return (m @ np.array(x)).tolist()
+    x0, x1, x2 = x
+    return [0.0 + r[0] * x0 + r[1] * x1 + r[2] * x2 for r in rows]
 
 
 def _second_order_p(kp, kd, q):
@@ -416,6 +450,10 @@ class JkAutopilot:
         ``q_des``, ``roll_des``, ``pitch_des`` [rad], ``u_des`` (before limits), ``u``,
         ``u_hat`` (servo-model positions), ``u_trim`` (scheduled trim), ``nn_w_norm``,
         ``nn_v_norm``, ``guard_active``.
+        Built from ``signal_values`` on first access after a step.
+    signal_values : dict
+        The same signals as lists of floats and floats (what the in-process loop records:
+        cheaper than building the arrays every step).
     initialised : bool
         False until the first :meth:`step` or :meth:`reset`.
 
@@ -452,14 +490,16 @@ class JkAutopilot:
                                                     NN_HIDDEN),
                              NN_OUTPUTS, p.nn_gamma_w, p.nn_gamma_v, p.nn_w_max, p.nn_v_max)
         self._b_inv = np.linalg.inv(plant.b_hat)
-        self._e_z = np.array([0.0, 0.0, 1.0])
-        self._g_vec = np.array([0.0, 0.0, G0])
-        self._pb0, self._pb1 = self._pb[:, 0].copy(), self._pb[:, 1].copy()
+        # Constants of the step as Python floats (its scalar form; the same values).
+        self._rows = tuple(_diagonal_rows(m) for m in (plant.a_hat, self._b_inv, plant.b_hat))
+        self._gains = tuple(g.tolist() for g in (self.r_p, self.r_d, self.k_q, self.k_w))
+        self._pb0, self._pb1 = self._pb[:, 0].tolist(), self._pb[:, 1].tolist()
         self._decay = None
         self.initialised = False
-        self.signals = {}
-        self.u_hat = plant.trim_controls.copy()
-        self._nu_prev = np.zeros(7)
+        self.signal_values = {}
+        self._signals = {}
+        self.u_hat = list(plant._trim)           # servo-model positions (4 floats)
+        self._nu_prev = [0.0] * 7
 
     # ---------------------------------------------------------------- state
     def reset(self, nav_state, actuators=None):
@@ -479,9 +519,9 @@ class JkAutopilot:
         p, v, q, w = self._nav(nav_state)
         self.outer_rm.reset(p, v)
         self.inner_rm.reset(q, w)
-        self.u_hat = (self.plant.trim_controls.copy() if actuators is None
+        self.u_hat = (list(self.plant._trim) if actuators is None
                       else _vector('actuators', actuators, 4))
-        self._nu_prev = np.zeros(7)
+        self._nu_prev = [0.0] * 7
         self.initialised = True
 
     def nn_reset(self):
@@ -491,33 +531,37 @@ class JkAutopilot:
 
     @staticmethod
     def _nav(nav):
+        """Return p, v (ndarray), q (normalised), w of ``nav`` as floats, checked."""
         p = _vector('nav_state.position_ned', nav.position_ned, 3)
-        v = _vector('nav_state.velocity_ned', nav.velocity_ned, 3)
-        q = _vector('nav_state.quaternion', nav.quaternion, 4)
+        v = nav.velocity_ned
+        if not (type(v) is np.ndarray and v.dtype == np.float64 and v.shape == (3,)):
+            v = np.array(_vector('nav_state.velocity_ned', v, 3))
+        elif not math.isfinite(sum(v.tolist())):
+            _vector('nav_state.velocity_ned', v, 3)       # raises
+        q = nav.quaternion
+        if not (type(q) is np.ndarray and q.dtype == np.float64 and q.shape == (4,)):
+            q = np.array(_vector('nav_state.quaternion', q, 4))
+        elif not math.isfinite(sum(q.tolist())):
+            _vector('nav_state.quaternion', q, 4)        # raises
         w = _vector('nav_state.rates_frd', nav.rates_frd, 3)
-        n = math.sqrt(float(q @ q))
+        n = math.sqrt(float(q @ q))      # numpy's dot: the bits of the norm as before
         if not 0.5 < n < 1.5:
             raise ValueError(f'nav_state.quaternion: not a unit quaternion (norm {n:.3g})')
-        return p, v, q / n, w
+        qw, qx, qy, qz = q.tolist()
+        return p, v, [qw / n, qx / n, qy / n, qz / n], w
 
     def _servo_model(self, u, dt):
         """Advance the modelled servo positions over ``dt`` with command ``u``; return them."""
         plant = self.plant
         if self._decay is None or self._decay[0] != dt:
             self._decay = (dt, 1.0 - math.exp(-dt / plant.time_constant),
-                           -plant.rates * dt, plant.rates * dt)
+                           [-r * dt for r in plant._rates], [r * dt for r in plant._rates])
         _, decay, low, high = self._decay
-        move = np.clip((u - self.u_hat) * decay, low, high)
-        self.u_hat = np.clip(self.u_hat + move, plant.lower, plant.upper)
+        # np.clip's arithmetic on floats: min(max(x, low), high).
+        self.u_hat = [min(max(x + min(max((c - x) * decay, lo_m), hi_m), lo), hi)
+                      for c, x, lo_m, hi_m, lo, hi in zip(u, self.u_hat, low, high,
+                                                          plant._lower, plant._upper)]
         return self.u_hat
-
-    def _nn_input(self, v_body, w, q):
-        """Return the 18 NN inputs (bias, scaled v_B, w, q and the previous pseudo-controls)."""
-        p = self.params
-        nu = self._nu_prev
-        return np.concatenate((
-            [1.0], v_body / p.nn_velocity_scale, w / p.nn_rate_scale, q,
-            nu[0:3] / p.nn_accel_scale, nu[3:6] / p.nn_alpha_scale, nu[6:7]))
 
     # ---------------------------------------------------------------- step
     def step(self, t, dt, command, nav_state):
@@ -547,10 +591,14 @@ class JkAutopilot:
             If ``dt`` is not positive or a command or state value is not finite.
 
         """
+        # Scalar form: 3-vectors are lists of Python floats, each operation the one numpy did
+        # elementwise, in the same order (IEEE arithmetic either way, so the same bits, without
+        # numpy's per-call cost). Dot and matrix products stay numpy's where BLAS may fuse
+        # multiply-adds (a Python sum would round differently): the lines marked BLAS.
         if not (dt > 0.0 and math.isfinite(dt)):
             raise ValueError(f'step: dt must be a positive finite time [s], got {dt!r}')
         prm, plant = self.params, self.plant
-        p, v, q, w = self._nav(nav_state)
+        p, v_arr, q, w = self._nav(nav_state)
         p_c = _vector('command.position_ned', command.position_ned, 3)
         v_c = _vector('command.velocity_ned', command.velocity_ned, 3)
         a_c = _vector('command.accel_ned', command.accel_ned, 3)
@@ -562,101 +610,141 @@ class JkAutopilot:
         if not self.initialised:
             self.reset(nav_state)
         c_bn = quat_to_dcm(q)                 # body -> NED
-        g_vec = self._g_vec
+        (r_p, r_d, k_q, k_w), (a_rows, b_inv_rows, b_rows) = self._gains, self._rows
 
         # NN (input built with the previous step's pseudo-controls).
-        x_nn = self._nn_input(c_bn.T @ v, w, q)
-        y_nn = self.nn.output(x_nn) if prm.nn_enabled else np.zeros(NN_OUTPUTS)
+        v_body = (c_bn.T @ v_arr).tolist()                                         # BLAS
+        nu = self._nu_prev
+        vs, ws, acs, als = (prm.nn_velocity_scale, prm.nn_rate_scale, prm.nn_accel_scale,
+                            prm.nn_alpha_scale)
+        x_nn = np.array((1.0, v_body[0] / vs, v_body[1] / vs, v_body[2] / vs,
+                         w[0] / ws, w[1] / ws, w[2] / ws, *q,
+                         nu[0] / acs, nu[1] / acs, nu[2] / acs,
+                         nu[3] / als, nu[4] / als, nu[5] / als, nu[6]))
+        y_nn = self.nn.output(x_nn).tolist() if prm.nn_enabled else [0.0] * NN_OUTPUTS
         a_ad, alpha_ad = y_nn[0:3], y_nn[3:6]
 
         # Wind-up guard on the integrated position command.
-        err = p_c - p
-        norm = math.sqrt(float(err @ err))
+        err = np.array((p_c[0] - p[0], p_c[1] - p[1], p_c[2] - p[2]))
+        norm = math.sqrt(float(err @ err))                                         # BLAS
         guard = norm > prm.max_position_error
         if guard:
-            p_c = p + err * (prm.max_position_error / norm)
+            s = prm.max_position_error / norm
+            p_c = [p[0] + (p_c[0] - p[0]) * s, p[1] + (p_c[1] - p[1]) * s,
+                   p[2] + (p_c[2] - p[2]) * s]
 
         # Trim at the reference model's forward speed (hover trim without a schedule).
         rm = self.outer_rm
-        heading_axis = np.array([math.cos(psi_c), math.sin(psi_c), 0.0])
-        trim_u, trim_roll, trim_pitch = plant.trim_at(float(rm.velocity @ heading_axis))
-        q_trim = quat_from_euler(trim_roll, trim_pitch, 0.0)
+        heading_axis = np.array((math.cos(psi_c), math.sin(psi_c), 0.0))
+        trim_u, trim_roll, trim_pitch = plant.trim_floats(
+            float(rm.velocity @ heading_axis))                                      # BLAS
+        q_trim = quat_from_euler_floats(trim_roll, trim_pitch, 0.0)
         # Thrust axis in body axes (down-pointing unit vector): level at the trim attitude.
-        thrust_axis = quat_to_dcm(q_trim).T @ self._e_z
+        # C(q_trim)^T e_z is C's last row (numpy's product adds it to +0: so does this).
+        c_trim = quat_to_dcm_floats(q_trim)
+        thrust_axis = np.array((0.0 + c_trim[6], 0.0 + c_trim[7], 0.0 + c_trim[8]))
 
         # Outer loop: pseudo-control and force inversion (Eqs 16-20).
-        a_crm = rm.accel(p_c, v_c, a_c)
-        e_p, e_v = rm.position - p, rm.velocity - v
-        a_pd = self.r_p * e_p + self.r_d * e_v
-        a_des = a_crm + a_pd - a_ad
-        f_des = a_des - g_vec
+        a_crm = rm.accel_floats(p_c, v_c, a_c)
+        p_rm, v_rm = rm.p, rm.v
+        e_p = [p_rm[0] - p[0], p_rm[1] - p[1], p_rm[2] - p[2]]
+        v = v_arr.tolist()
+        e_v = [v_rm[0] - v[0], v_rm[1] - v[1], v_rm[2] - v[2]]
+        a_pd = [r_p[0] * e_p[0] + r_d[0] * e_v[0], r_p[1] * e_p[1] + r_d[1] * e_v[1],
+                r_p[2] * e_p[2] + r_d[2] * e_v[2]]
+        a_des = [a_crm[0] + a_pd[0] - a_ad[0], a_crm[1] + a_pd[1] - a_ad[1],
+                 a_crm[2] + a_pd[2] - a_ad[2]]
+        f_des = np.array((a_des[0], a_des[1], a_des[2] - G0))     # a_des - [0, 0, g]
         # Heading of the desired attitude: psi_c, but at most heading_error_max ahead of the
         # reference model, so that q~(q_des, q_rm) stays a small-angle error in which tilt and
         # yaw separate (a 180 deg heading change otherwise tilts the rotor the wrong way).
-        psi_rm = float(quat_to_euler(self.inner_rm.quaternion)[2])
+        arm = self.inner_rm
+        psi_rm = float(quat_to_yaw(arm.q))
         lead = float(wrap_angle(psi_c - psi_rm))
         lead = min(max(lead, -prm.heading_error_max), prm.heading_error_max)
-        q_c = quat_from_euler(0.0, 0.0, psi_rm + lead)
-        f_h = quat_to_dcm(q_c).T @ f_des
-        f_norm = max(math.sqrt(float(f_h @ f_h)), 1e-6)
-        roll_des = math.asin(min(max(f_h[1] / f_norm, -1.0), 1.0))
-        pitch_des = math.atan2(-f_h[0], -f_h[2])
+        q_c = quat_from_euler_floats(0.0, 0.0, psi_rm + lead)
+        f_h = (quat_to_dcm(q_c).T @ f_des)                                         # BLAS
+        f_norm = max(math.sqrt(float(f_h @ f_h)), 1e-6)                            # BLAS
+        f_h0, f_h1, f_h2 = f_h.tolist()
+        roll_des = math.asin(min(max(f_h1 / f_norm, -1.0), 1.0))
+        pitch_des = math.atan2(-f_h0, -f_h2)
         roll_des = min(max(roll_des, -prm.tilt_max), prm.tilt_max)
         pitch_des = min(max(pitch_des, -prm.tilt_max), prm.tilt_max)
-        q_des = quat_multiply(quat_multiply(q_c, quat_from_euler(roll_des, pitch_des, 0.0)),
-                              q_trim)
-        n_world = c_bn @ thrust_axis          # actual thrust axis, pointing down
-        col_des = trim_u[0] + (float(f_des @ n_world) + G0) / plant.z_dc
+        q_des = quat_multiply_floats(
+            quat_multiply_floats(q_c, quat_from_euler_floats(roll_des, pitch_des, 0.0)), q_trim)
+        n_world = c_bn @ thrust_axis          # actual thrust axis, pointing down      # BLAS
+        col_des = trim_u[0] + (float(f_des @ n_world) + G0) / plant.z_dc           # BLAS
 
         # Inner loop: pseudo-control and moment inversion (Eqs 21-22).
-        arm = self.inner_rm
-        w_c = quat_to_dcm(q_des).T @ np.array([0.0, 0.0, psi_rate_c])
-        alpha_crm = arm.accel(q_des, w_c)
-        e_q, e_w = quat_error(arm.quaternion, q), arm.rates - w
-        alpha_pd = self.k_q * e_q + self.k_w * e_w
-        alpha_des = alpha_crm + alpha_pd - alpha_ad
-        dm_des = trim_u[1:] + self._b_inv @ (alpha_des - plant.a_hat @ w)
+        # w_c = C(q_des)^T [0, 0, psi_c']: C's last row times the rate (numpy's product adds
+        # exact zeros to +0 first: so does this).
+        c_des = quat_to_dcm_floats(q_des)
+        w_c = (0.0 + c_des[6] * psi_rate_c, 0.0 + c_des[7] * psi_rate_c,
+               0.0 + c_des[8] * psi_rate_c)
+        alpha_crm = arm.accel_floats(q_des, w_c)
+        e_q = quat_error_floats(arm.q, q)
+        w_rm = arm.w
+        e_w = [w_rm[0] - w[0], w_rm[1] - w[1], w_rm[2] - w[2]]
+        alpha_pd = [k_q[0] * e_q[0] + k_w[0] * e_w[0], k_q[1] * e_q[1] + k_w[1] * e_w[1],
+                    k_q[2] * e_q[2] + k_w[2] * e_w[2]]
+        alpha_des = [alpha_crm[0] + alpha_pd[0] - alpha_ad[0],
+                     alpha_crm[1] + alpha_pd[1] - alpha_ad[1],
+                     alpha_crm[2] + alpha_pd[2] - alpha_ad[2]]
+        aw = _matvec(a_rows, plant.a_hat, w)
+        moment = _matvec(b_inv_rows, self._b_inv, [alpha_des[0] - aw[0], alpha_des[1] - aw[1],
+                                                    alpha_des[2] - aw[2]])
+        dm_des = [trim_u[1] + moment[0], trim_u[2] + moment[1], trim_u[3] + moment[2]]
 
         # Limits, servo model and hedges (docs/paper-notes.md §4.6).
-        u_des = np.concatenate(([col_des], dm_des))
-        u = np.clip(u_des, plant.lower, plant.upper)
+        u_des = [col_des, *dm_des]
+        u = [min(max(x, lo), hi) for x, lo, hi in zip(u_des, plant._lower, plant._upper)]
         u_hat = self._servo_model(u, dt)
         thrust_hat = G0 - plant.z_dc * (u_hat[0] - trim_u[0])
-        a_hat = g_vec - thrust_hat * n_world
+        n0, n1, n2 = n_world.tolist()
+        a_hat = [0.0 - thrust_hat * n0, 0.0 - thrust_hat * n1, G0 - thrust_hat * n2]
         if prm.hedge:
-            a_h = a_des - a_hat
-            alpha_h = plant.b_hat @ (dm_des - u_hat[1:])
+            a_h = [a_des[0] - a_hat[0], a_des[1] - a_hat[1], a_des[2] - a_hat[2]]
+            alpha_h = _matvec(b_rows, plant.b_hat, [dm_des[0] - u_hat[1], dm_des[1] - u_hat[2],
+                                                     dm_des[2] - u_hat[3]])
         else:
-            a_h = alpha_h = np.zeros(3)
+            a_h = alpha_h = [0.0, 0.0, 0.0]
 
         # NN update with this step's errors (reference model minus vehicle).
         if prm.nn_enabled:
-            e_pos = np.concatenate((e_p, e_q))
-            e_vel = np.concatenate((e_v, e_w))
-            r = np.zeros(NN_OUTPUTS)
-            r[:6] = self._pb0 * e_pos + self._pb1 * e_vel
-            damping = prm.nn_kappa * math.sqrt(float(e_pos @ e_pos + e_vel @ e_vel))
+            e_pos, e_vel = e_p + e_q, e_v + e_w
+            pb0, pb1 = self._pb0, self._pb1
+            r = np.array([pb0[i] * e_pos[i] + pb1[i] * e_vel[i] for i in range(6)] + [0.0])
+            e_pos, e_vel = np.array(e_pos), np.array(e_vel)
+            damping = prm.nn_kappa * math.sqrt(float(e_pos @ e_pos + e_vel @ e_vel))  # BLAS
             self.nn.update(x_nn, r, dt, damping, damping)
 
-        rm.advance(a_crm, a_h, dt)
-        arm.advance(alpha_crm, alpha_h, dt)
-        self._nu_prev = np.concatenate((a_des, alpha_des, [0.0]))
+        rm.advance_floats(a_crm, a_h, dt)
+        arm.advance_floats(alpha_crm, alpha_h, dt)
+        self._nu_prev = a_des + alpha_des + [0.0]
 
-        self.signals = {
+        self._signals = None
+        self.signal_values = {
             't': float(t), 'a_crm': a_crm, 'a_pd': a_pd, 'a_ad': a_ad, 'a_des': a_des,
             'a_hat': a_hat, 'a_h': a_h, 'alpha_crm': alpha_crm, 'alpha_pd': alpha_pd,
-            'alpha_ad': alpha_ad, 'alpha_des': alpha_des, 'alpha_h': alpha_h,
-            'p_rm': rm.position.copy(), 'v_rm': rm.velocity.copy(),
-            'q_rm': arm.quaternion.copy(), 'w_rm': arm.rates.copy(), 'q_des': q_des,
-            'roll_des': roll_des, 'pitch_des': pitch_des, 'u_des': u_des, 'u': u,
-            'u_hat': u_hat.copy(), 'nn_w_norm': self.nn.w_norm, 'nn_v_norm': self.nn.v_norm,
-            'guard_active': guard, 'u_trim': np.array(trim_u, dtype=float),
+            'alpha_ad': alpha_ad, 'alpha_des': alpha_des, 'alpha_h': alpha_h, 'p_rm': rm.p,
+            'v_rm': rm.v, 'q_rm': arm.q, 'w_rm': arm.w, 'q_des': q_des, 'roll_des': roll_des,
+            'pitch_des': pitch_des, 'u_des': u_des, 'u': u, 'u_hat': u_hat,
+            'nn_w_norm': self.nn.w_norm, 'nn_v_norm': self.nn.v_norm, 'guard_active': guard,
+            'u_trim': trim_u,
         }
-        return u
+        return np.array(u)
+
+    @property
+    def signals(self):
+        """Return the last step's signals, vectors as arrays (see the class docstring)."""
+        if self._signals is None:
+            self._signals = {key: np.array(value) if isinstance(value, (list, tuple)) else value
+                             for key, value in self.signal_values.items()}
+        return self._signals
 
     def command_dict(self, u=None):
         """Return ``{channel: value}`` of ``u`` (default: the last command)."""
-        u = self.signals.get('u') if u is None else u
+        u = self.signal_values.get('u') if u is None else u
         return dict(zip(CHANNELS, (float(x) for x in u)))
 
 

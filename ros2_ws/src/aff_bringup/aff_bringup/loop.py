@@ -318,7 +318,7 @@ def _autopilot_stage(spec, period, fidelity, autopilot, recorder, source=None):
                 command = hold[0]
             autopilot.step(t / NS_PER_S, dt, command, nav)
             channels = autopilot.command_dict()
-            recorder.autopilot(list(channels.values()), command, autopilot.signals)
+            recorder.autopilot(list(channels.values()), command, autopilot.signal_values)
         else:
             if command is None:
                 velocity, heading = (0.0, 0.0), nav.heading

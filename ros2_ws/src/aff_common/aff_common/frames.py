@@ -49,24 +49,49 @@ def _floats(v):
     return v.tolist() if isinstance(v, np.ndarray) and v.ndim == 1 else v
 
 
-def quat_multiply(q1, q2):
-    """Return the Hamilton product ``q1 * q2`` of two ``[w, x, y, z]`` quaternions."""
+def quat_multiply_floats(q1, q2):
+    """Return the Hamilton product ``q1 * q2`` of two ``[w, x, y, z]`` quaternions as floats."""
     w1, x1, y1, z1 = _floats(q1)
     w2, x2, y2, z2 = _floats(q2)
-    return np.array([
+    return (
         w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
         w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
         w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
         w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
-    ])
+    )
+
+
+def quat_multiply(q1, q2):
+    """Return the Hamilton product ``q1 * q2`` of two ``[w, x, y, z]`` quaternions."""
+    return np.array(quat_multiply_floats(q1, q2))
+
+
+def quat_normalize_floats(q):
+    """Return ``q`` (4,) scaled to unit norm, with a non-negative scalar part, as floats."""
+    a = np.asarray(q, dtype=float)
+    # numpy's dot, not a Python sum of squares: BLAS may fuse multiply-adds, and the norm
+    # keeps the bits it always had.
+    n = math.sqrt(a @ a)
+    if n == 0.0:
+        return (math.nan,) * 4      # numpy's 0 / 0, as before (a caller rejects non-finite)
+    w, x, y, z = a.tolist()
+    w, x, y, z = w / n, x / n, y / n, z / n
+    return (-w, -x, -y, -z) if w < 0.0 else (w, x, y, z)
 
 
 def quat_normalize(q):
-    """Return ``q`` scaled to unit norm, with a non-negative scalar part."""
-    q = np.asarray(q, dtype=float)
-    flat = q.ravel()
-    q = q / math.sqrt(flat @ flat)    # np.linalg.norm's own sum of squares, minus its checks
-    return -q if q[0] < 0.0 else q
+    """Return ``q`` (4,) scaled to unit norm, with a non-negative scalar part."""
+    return np.array(quat_normalize_floats(q))
+
+
+def quat_to_dcm_floats(q):
+    """Return the rotation matrix of :func:`quat_to_dcm` as 9 floats, row by row."""
+    w, x, y, z = _floats(q)
+    return (
+        1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
+        2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
+        2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y),
+    )
 
 
 def quat_to_dcm(q):
@@ -79,42 +104,53 @@ def quat_to_dcm(q):
         Unit quaternion ``[w, x, y, z]``, body -> world.
 
     """
-    w, x, y, z = _floats(q)
     # Built flat and reshaped: numpy makes a flat list into an array faster than nested ones.
-    return np.array([
-        1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
-        2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
-        2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y),
-    ]).reshape(3, 3)
+    return np.array(quat_to_dcm_floats(q)).reshape(3, 3)
+
+
+def _euler_to_quat(roll, pitch, yaw, cos, sin):
+    cr, sr = cos(roll / 2), sin(roll / 2)
+    cp, sp = cos(pitch / 2), sin(pitch / 2)
+    cy, sy = cos(yaw / 2), sin(yaw / 2)
+    return (
+        cr * cp * cy + sr * sp * sy,
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+    )
+
+
+def quat_from_euler_floats(roll, pitch, yaw):
+    """Return the ``[w, x, y, z]`` quaternion of scalar ZYX Euler angles [rad] as floats."""
+    # math's cos and sin: the same values as numpy's for float64, faster.
+    return _euler_to_quat(roll, pitch, yaw, math.cos, math.sin)
 
 
 def quat_from_euler(roll, pitch, yaw):
     """Return the ``[w, x, y, z]`` quaternion of ZYX Euler angles [rad]."""
     if isinstance(roll, float) and isinstance(pitch, float) and isinstance(yaw, float):
-        # Scalars: math's cos and sin (the same values as numpy's for float64, faster).
-        cos, sin = math.cos, math.sin
-    else:
-        cos, sin = np.cos, np.sin
-    cr, sr = cos(roll / 2), sin(roll / 2)
-    cp, sp = cos(pitch / 2), sin(pitch / 2)
-    cy, sy = cos(yaw / 2), sin(yaw / 2)
-    return np.array([
-        cr * cp * cy + sr * sp * sy,
-        sr * cp * cy - cr * sp * sy,
-        cr * sp * cy + sr * cp * sy,
-        cr * cp * sy - sr * sp * cy,
-    ])
+        return np.array(quat_from_euler_floats(roll, pitch, yaw))
+    return np.array(_euler_to_quat(roll, pitch, yaw, np.cos, np.sin))
+
+
+def _yaw(w, x, y, z):
+    # numpy's arctan2 (and arcsin below) are kept: math's differ in the last bit for some
+    # arguments.
+    return np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+
+def quat_to_yaw(q):
+    """Return the ZYX yaw (heading in NED) [rad] of a unit quaternion (the third Euler angle)."""
+    return _yaw(*_floats(q))
 
 
 def quat_to_euler(q):
     """Return ZYX Euler angles ``(roll, pitch, yaw)`` [rad] of a unit quaternion."""
     w, x, y, z = _floats(q)
     roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    # numpy's arctan2 and arcsin are kept: math's differ in the last bit for some arguments.
     s = 2 * (w * y - z * x)
     pitch = np.arcsin(min(max(s, -1.0), 1.0) if isinstance(s, float) else np.clip(s, -1.0, 1.0))
-    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    return roll, pitch, yaw
+    return roll, pitch, _yaw(w, x, y, z)
 
 
 # The constant rotation between the ENU/FLU and NED/FRD attitude conventions:
