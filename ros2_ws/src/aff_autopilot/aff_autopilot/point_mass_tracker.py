@@ -48,13 +48,18 @@ class TrackerParams:
 
 
 def _horizontal(name, value):
-    """Return the North, East part of a (2,) or (3,) vector, rejecting non-finite values."""
-    v = np.asarray(value, dtype=float).reshape(-1)
-    if v.shape[0] not in (2, 3):
-        raise ValueError(f'{name} must have 2 or 3 components, got {v.shape[0]}')
+    """Return the North, East part of a (2,) or (3,) vector as floats, rejecting non-finite."""
+    if isinstance(value, np.ndarray) and value.ndim == 1:
+        v = value.tolist()
+    elif isinstance(value, (list, tuple)) and all(isinstance(x, (float, int)) for x in value):
+        v = [float(x) for x in value]
+    else:
+        v = np.asarray(value, dtype=float).reshape(-1).tolist()
+    if len(v) not in (2, 3):
+        raise ValueError(f'{name} must have 2 or 3 components, got {len(v)}')
     if not math.isfinite(v[0] + v[1]):   # finite only if both are (cheaper than np.all)
-        raise ValueError(f'{name} is not finite: {v.tolist()}')
-    return v[:2]
+        raise ValueError(f'{name} is not finite: {v}')
+    return v[0], v[1]
 
 
 class PointMassTracker:
@@ -107,14 +112,18 @@ class PointMassTracker:
             If a command or the position is not finite.
 
         """
-        error = (_horizontal('position_cmd_ne', position_cmd_ne)
-                 - _horizontal('position_ne', position_ne))
-        v_com = _horizontal('velocity_cmd_ne', velocity_cmd_ne)
+        # Scalar form on Python floats: the numpy 2-vector operations, element by element.
+        pc_n, pc_e = _horizontal('position_cmd_ne', position_cmd_ne)
+        p_n, p_e = _horizontal('position_ne', position_ne)
+        e_n, e_e = pc_n - p_n, pc_e - p_e
+        v_n, v_e = _horizontal('velocity_cmd_ne', velocity_cmd_ne)
         if not math.isfinite(heading_cmd):
             raise ValueError(f'heading_cmd is not finite: {heading_cmd!r}')
-        norm = math.hypot(error[0], error[1])
+        norm = math.hypot(e_n, e_e)
         limit = self.params.max_position_error
         self.guard_active = norm > limit
         if self.guard_active:
-            error = error * (limit / norm)
-        return v_com + self.params.position_gain * error, float(heading_cmd)
+            s = limit / norm
+            e_n, e_e = e_n * s, e_e * s
+        k = self.params.position_gain
+        return np.array((v_n + k * e_n, v_e + k * e_e)), float(heading_cmd)

@@ -177,28 +177,35 @@ def _run(stages, initial, end_ns):
     """
     order = _schedule(stages)
     base = math.gcd(*(s.period for s in order))
-    store = {topic: [(0, value)] for topic, value in initial.items()}
-    plan = [(s.period, s.step, s.shift, s.inputs) for s in order]   # no attribute lookups
-    for t in range(0, end_ns, base):
-        for period, step, shift, stage_inputs in plan:
-            if t % period:
+    cycle = math.lcm(*(s.period for s in order))
+    # The schedule repeats every ``cycle``: per phase of it, the stages that tick and, per
+    # input, how far back its stamp lies (needed_stamp's answer is t minus a phase constant;
+    # a 'previous' input at t = 0 has none). Worked out once here, not at every tick.
+    phases = []
+    for phase in range(0, cycle, base):
+        ticking = []
+        for s in order:
+            if phase % s.period:
                 continue
+            back = [(topic, phase - needed_stamp(rule, phase + cycle, period) + cycle)
+                    for topic, rule, period in s.inputs]
+            ticking.append((s.step, s.shift, back))
+        phases.append(ticking)
+    store = {topic: {0: value} for topic, value in initial.items()}   # topic -> {stamp: value}
+    for t in range(0, end_ns, base):
+        for step, shift, back in phases[(t % cycle) // base]:
             inputs = {}
-            for topic, rule, producer_period in stage_inputs:
-                stamp = needed_stamp(rule, t, producer_period)
-                value = None
-                for s, v in store.get(topic, ()):
-                    if s == stamp:
-                        value = v
-                inputs[topic] = value
+            for topic, delta in back:
+                samples = store.get(topic)
+                inputs[topic] = samples.get(t - delta) if samples is not None else None
             stamp = t + shift
             for topic, value in step(t, inputs).items():
                 samples = store.get(topic)
                 if samples is None:
-                    samples = store[topic] = []
-                samples.append((stamp, value))
+                    samples = store[topic] = {}
+                samples[stamp] = value
                 if len(samples) > 2:
-                    del samples[0]
+                    del samples[next(iter(samples))]   # the oldest (dicts keep insertion order)
 
 
 def _rates(rates):
@@ -467,9 +474,10 @@ def fly_formation(fidelity='point_mass', duration=200.0, *, rates=None, guidance
                      m.range, m.azimuth, *out.position_cmd_ne, *out.velocity_cmd_ne,
                      *out.accel_cmd_ne, out.heading_cmd))
         signals.append(out.signals)
-        return {COMMAND: TrajectoryCommand([*out.position_cmd_ne, down[0]],
-                                           [*out.velocity_cmd_ne, 0.0],
-                                           [*out.accel_cmd_ne, 0.0], out.heading_cmd)}
+        # Lists of Python floats (the autopilots take them without a conversion).
+        return {COMMAND: TrajectoryCommand([*map(float, out.position_cmd_ne), down[0]],
+                                           [*map(float, out.velocity_cmd_ne), 0.0],
+                                           [*map(float, out.accel_cmd_ne), 0.0], out.heading_cmd)}
 
     stages = {
         'plant': _plant_stage(specs['plant'], periods['plant'], backend),
