@@ -621,7 +621,11 @@ class JkAutopilot:
                          w[0] / ws, w[1] / ws, w[2] / ws, *q,
                          nu[0] / acs, nu[1] / acs, nu[2] / acs,
                          nu[3] / als, nu[4] / als, nu[5] / als, nu[6]))
-        y_nn = self.nn.output(x_nn).tolist() if prm.nn_enabled else [0.0] * NN_OUTPUTS
+        if prm.nn_enabled:
+            y_nn, trace = self.nn.forward(x_nn)
+            y_nn = y_nn.tolist()
+        else:
+            y_nn = [0.0] * NN_OUTPUTS
         a_ad, alpha_ad = y_nn[0:3], y_nn[3:6]
 
         # Wind-up guard on the integrated position command.
@@ -716,7 +720,7 @@ class JkAutopilot:
             r = np.array([pb0[i] * e_pos[i] + pb1[i] * e_vel[i] for i in range(6)] + [0.0])
             e_pos, e_vel = np.array(e_pos), np.array(e_vel)
             damping = prm.nn_kappa * math.sqrt(float(e_pos @ e_pos + e_vel @ e_vel))  # BLAS
-            self.nn.update(x_nn, r, dt, damping, damping)
+            self.nn.update(x_nn, r, dt, damping, damping, trace)
 
         rm.advance_floats(a_crm, a_h, dt)
         arm.advance_floats(alpha_crm, alpha_h, dt)

@@ -122,10 +122,22 @@ class ShlNetwork:
 
     def output(self, mu):
         """Return ``y = W^T sigma_bar(V^T mu)`` (``n_out``,) for input ``mu`` (``n_in``,)."""
-        mu = np.asarray(mu, dtype=float)
-        return self.W.T @ self.sigma_bar(self.V.T @ mu)
+        return self.forward(mu)[0]
 
-    def update(self, mu, r, dt, damping_w=0.0, damping_v=0.0):
+    def forward(self, mu):
+        """
+        Return ``(y, trace)``: the output for ``mu`` and what :meth:`update` can reuse.
+
+        ``trace`` is ``(mu, V^T mu, sigma(V^T mu))`` for the current ``V``; passed to
+        ``update`` with the same ``mu`` before ``V`` changes, it saves computing them again
+        (the same values, so the same update).
+        """
+        mu = np.asarray(mu, dtype=float)
+        z = self.V.T @ mu
+        s = expit(self.a * z)
+        return self.W.T @ np.concatenate(([1.0], s)), (mu, z, s)
+
+    def update(self, mu, r, dt, damping_w=0.0, damping_v=0.0, trace=None):
         """
         Advance the weights by one explicit-Euler step of the update law.
 
@@ -139,12 +151,17 @@ class ShlNetwork:
             Step [s].
         damping_w, damping_v : float
             Sigma-modification gains ``k_W``, ``k_V`` or e-modification ``kappa |e|``.
+        trace : tuple, optional
+            :meth:`forward`'s trace for this ``mu`` and the current ``V``.
 
         """
-        mu = np.asarray(mu, dtype=float)
+        if trace is None:
+            mu = np.asarray(mu, dtype=float)
+            z = self.V.T @ mu
+            s = expit(self.a * z)
+        else:
+            mu, z, s = trace
         r = np.asarray(r, dtype=float).reshape(-1)    # a scalar becomes (1,)
-        z = self.V.T @ mu
-        s = expit(self.a * z)
         # sigma' is diag(a s (1 - s)) under a zero row, so its products are elementwise (the
         # same values as the matrix products, whose other terms are exact zeros; for speed).
         d = self.a * s * (1.0 - s)

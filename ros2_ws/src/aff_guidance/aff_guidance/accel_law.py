@@ -109,7 +109,8 @@ class AccelerationGuidance(GuidanceLaw):
         a_crm = (prm.accel_omega_c ** 2 * (prm.range_cmd - self.r_c)
                  - 2.0 * prm.accel_zeta_c * prm.accel_omega_c * self.r_c_dot)
         mu = self._mu(prm.accel_norm)
-        a_ad = float(self.nn.output(mu)[0])
+        y, trace = self.nn.forward(mu)
+        a_ad = float(y[0])
         a_r = big_r * lam_dot ** 2 - a_crm + self.k_p * e + self.k_d * e_dot + a_ad
         # Pure pursuit on the track: turn the velocity with the LOS and null its lateral part.
         a_lat = float(vel @ e_r) * lam_dot - prm.accel_k_psi * float(vel @ e_l)
@@ -121,7 +122,7 @@ class AccelerationGuidance(GuidanceLaw):
         pb = self.p_lyap[:, 1]
         e_vec = np.array([e, e_dot])
         sign = 1.0 if prm.literal_eq12_sign else -1.0
-        self.nn.update(mu, sign * float(e_vec @ pb), dt, prm.k_w, prm.k_v)
+        self.nn.update(mu, sign * float(e_vec @ pb), dt, prm.k_w, prm.k_v, trace)
 
         a_f_r = float(a_meas @ e_r)
         a_h = a_r - a_f_r

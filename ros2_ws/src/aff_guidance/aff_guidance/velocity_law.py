@@ -96,7 +96,8 @@ class VelocityGuidance(GuidanceLaw):
         h = (prm.range_cmd - self.r_c) / prm.tau
         e = big_r - self.r_c
         mu = self._mu(prm.norm_speed)
-        v_ad = float(self.nn.output(mu)[0]) if self.nn is not None else 0.0
+        y, trace = self.nn.forward(mu) if self.nn is not None else ((0.0,), None)
+        v_ad = float(y[0])
         feed_forward = h - self.v_h if prm.literal_hedged_derivative else h
         nu = -feed_forward + prm.alpha * e + v_ad
         remark1 = c < prm.c_min
@@ -109,7 +110,7 @@ class VelocityGuidance(GuidanceLaw):
 
         if self.nn is not None and not (remark1 and prm.freeze_nn_in_remark1):
             e_tilde = e if prm.literal_eq12_sign else -e
-            self.nn.update(mu, 2.0 * e_tilde * self.p_lyap, dt, prm.k_w, prm.k_v)
+            self.nn.update(mu, 2.0 * e_tilde * self.p_lyap, dt, prm.k_w, prm.k_v, trace)
 
         v_h = v_f * c - nu
         self.v_h = v_h
