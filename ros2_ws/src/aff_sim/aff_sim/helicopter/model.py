@@ -552,6 +552,19 @@ class HelicopterModel:
             out.append(value)
         return out
 
+    def _valid_command(self, u_cmd):
+        """Return ``u_cmd`` as floats if every channel is within its limits, else None."""
+        try:
+            u = [float(v) for v in u_cmd]
+        except (TypeError, ValueError):
+            return None
+        lo, hi = self._lower, self._upper
+        # Comparisons are False for NaN, so a NaN channel also goes to sanitize_command.
+        if (lo[0] <= u[0] <= hi[0] and lo[1] <= u[1] <= hi[1] and lo[2] <= u[2] <= hi[2]
+                and lo[3] <= u[3] <= hi[3]):
+            return u
+        return None
+
     def step(self, x, u_cmd, dt):
         """
         Advance the state by ``dt`` with fixed-step RK4, sub-stepping at <= 2 ms.
@@ -586,9 +599,12 @@ class HelicopterModel:
         if len(xs) != N_STATES or len(u_cmd) != N_INPUTS:
             raise ValueError(f'step: expected a state of {N_STATES} and a command of '
                              f'{N_INPUTS}, got {len(xs)} and {len(u_cmd)}')
-        if not all(math.isfinite(v) for v in xs):
+        total = sum(xs)   # finite if every element is (then no per-element check)
+        if total - total != 0.0 and not all(math.isfinite(v) for v in xs):
             raise DivergenceError('non-finite input state', xs)
-        u = self.sanitize_command(u_cmd, xs)
+        u = self._valid_command(u_cmd)
+        if u is None:
+            u = self.sanitize_command(u_cmd, xs)
         n = max(1, math.ceil(dt / STEP_MAX - 1e-9))
         h = dt / n
         deriv = self._deriv
