@@ -101,10 +101,14 @@ class Navigation:
 
         """
         prm = self.params
-        noise = self._rng.standard_normal(7)    # always drawn: fixed stream layout
-        position = np.asarray(position_ned, dtype=float) + prm.position_noise_std * noise[:3]
-        velocity = np.asarray(velocity_ned, dtype=float) + prm.velocity_noise_std * noise[3:6]
-        psi = float(heading) + prm.heading_noise_std * float(noise[6])
+        n = self._rng.standard_normal(7).tolist()    # always drawn: fixed stream layout
+        # Python floats, element by element: numpy's elementwise operations, without its
+        # per-call cost on 3-vectors (the same bits).
+        p0, p1, p2 = np.asarray(position_ned, dtype=float).tolist()
+        v0, v1, v2 = np.asarray(velocity_ned, dtype=float).tolist()
+        sp, sv = prm.position_noise_std, prm.velocity_noise_std
+        psi = float(heading) + prm.heading_noise_std * n[6]
         return NavEstimate(
-            position_ned=position, velocity_ned=velocity,
+            position_ned=np.array((p0 + sp * n[0], p1 + sp * n[1], p2 + sp * n[2])),
+            velocity_ned=np.array((v0 + sv * n[3], v1 + sv * n[4], v2 + sv * n[5])),
             heading=psi if -math.pi <= psi < math.pi else float(wrap_angle(psi)))

@@ -25,6 +25,8 @@ import numpy as np
 from aff_common.config import dataclass_from_config
 from aff_common.frames import wrap_angle
 
+_TWO_PI = 2 * math.pi
+
 FIDELITY = 'point_mass'
 """Name of this fidelity level in configurations (``plant.fidelity``)."""
 
@@ -127,6 +129,7 @@ class PointMassPlant:
         self.accel_ned = np.zeros(3)
         self.heading = float(wrap_angle(heading))
         self.yaw_rate = 0.0
+        self._dt = self._n = None     # the last step's dt and its substep count
 
     def substeps(self, dt):
         """
@@ -168,15 +171,17 @@ class PointMassPlant:
         v_cmd = np.asarray(velocity_cmd_ne, dtype=float)
         if v_cmd.shape != (2,):
             raise ValueError(f'velocity_cmd_ne must have shape (2,), got {v_cmd.shape}')
-        if not (math.isfinite(sum(v_cmd.tolist())) and math.isfinite(heading_cmd)):
+        vcn, vce = v_cmd.tolist()
+        if not (math.isfinite(vcn + vce) and math.isfinite(heading_cmd)):
             raise ValueError(
                 f'non-finite command: velocity {v_cmd.tolist()}, heading {heading_cmd!r}')
-        n = self.substeps(dt)
+        if dt != self._dt:
+            self._n, self._dt = self.substeps(dt), dt   # the same dt every exchange: once
+        n = self._n
         prm = self.params
         h = dt / n
         # Scalar math on Python floats, component by component: the same operations in the
         # same order as the 2-vector numpy form, several times faster.
-        vcn, vce = v_cmd.tolist()
         pn, pe = self.position_ned[:2].tolist()
         vn, ve = self.velocity_ned[:2].tolist()
         psi = self.heading
@@ -194,7 +199,7 @@ class PointMassPlant:
             else:
                 pn, pe = pn + vn * h, pe + ve * h
             # Heading: same law on the wrapped (shortest-way) heading error.
-            d = float(wrap_angle(heading_cmd - psi))
+            d = (heading_cmd - psi + math.pi) % _TWO_PI - math.pi   # wrap_angle's float form
             mag, _ = _saturated_lag(abs(d), tau_h, rate_max, h)
             psi = psi + d - math.copysign(mag, d)
         en, ee = vcn - vn, vce - ve
