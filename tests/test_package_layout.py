@@ -37,6 +37,9 @@ KEYS = {
     'mcap': 'python3-mcap-pip',
     'mcap_ros2': 'python3-mcap-ros2-support-pip',
     'rosbags': 'python3-rosbags-pip',
+    'dask': 'python3-dask-pip',
+    'distributed': 'python3-distributed-pip',
+    'pyarrow': 'python3-pyarrow-pip',
 }
 RUNTIME_TAGS = ('depend', 'exec_depend')
 TEST_TAGS = RUNTIME_TAGS + ('test_depend',)

@@ -25,6 +25,12 @@
   <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <!-- aff-sitl campaign (aff_bringup.campaign): Dask runs the tasks, pyarrow the table,
+       matplotlib the report's plots. -->
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-dask-pip</exec_depend>
+  <exec_depend>python3-distributed-pip</exec_depend>
+  <exec_depend>python3-pyarrow-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 
