@@ -47,6 +47,17 @@ def _flatten(mapping, prefix=''):
     return flat
 
 
+def read_yaml(path, what):
+    """Return the content of the YAML file ``path``; ConfigError (naming ``what``) if bad."""
+    if not os.path.isfile(path):
+        raise ConfigError(f'{what}: no such file: {path}')
+    try:
+        with open(path, encoding='utf-8') as f:
+            return yaml.safe_load(f)
+    except (OSError, yaml.YAMLError) as exc:
+        raise ConfigError(f'{what} {path}: not a readable YAML file ({exc})') from None
+
+
 def load_parameter_file(path):
     """
     Read a ROS 2 parameter file of overrides; return ``{node: {param: value}}``.
@@ -56,13 +67,7 @@ def load_parameter_file(path):
     a missing or unreadable file, an unknown node name, a node given twice, or a node
     entry without ``ros__parameters``.
     """
-    if not os.path.isfile(path):
-        raise ConfigError(f'--config: no such file: {path}')
-    try:
-        with open(path, encoding='utf-8') as f:
-            content = yaml.safe_load(f) or {}
-    except (OSError, yaml.YAMLError) as exc:
-        raise ConfigError(f'--config {path}: not a readable YAML file ({exc})') from None
+    content = read_yaml(path, '--config') or {}
     if not isinstance(content, dict):
         raise ConfigError(f'--config {path}: expected a mapping of node names')
     full_names = {n.fqn.lstrip('/'): n.name for n in graph.NODES}
@@ -106,12 +111,21 @@ class RunConfig:
 
 
 def resolve(config_file=None, scenario=None, plant=None, guidance=None, time_mode='lockstep',
-            duration=None, seed=0, realtime_factor=None):
-    """Build and validate a RunConfig; raises ConfigError with a one-line message."""
+            duration=None, seed=0, realtime_factor=None, overrides=None):
+    """
+    Build and validate a RunConfig; raises ConfigError with a one-line message.
+
+    ``overrides`` (``{node: {param: value}}``, flattened keys as in a parameter file) applies
+    over ``config_file`` and under the flags: the campaign's ``node.param`` factors.
+    """
     check_choice('--mode', 'value', time_mode, TIME_MODES)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ConfigError(f'--seed: expected a whole number >= 0, got {seed!r}')
-    overrides = load_parameter_file(config_file) if config_file else {}
+    from_file = load_parameter_file(config_file) if config_file else {}
+    for node, values in (overrides or {}).items():
+        check_choice('campaign', 'node name', node, graph.NODE_NAMES)
+        from_file[node] = {**from_file.get(node, {}), **values}
+    overrides = from_file
     params = {name: copy.deepcopy(overrides.get(name, {})) for name in graph.NODE_NAMES}
     if scenario is not None:
         params['leader']['scenario'] = scenario

@@ -64,11 +64,37 @@ def load_series(bag_dir):
     stamps = sorted(set(signals) & set(leader) & set(follower))
     if not stamps:
         raise ValueError(f'{bag_dir}: no guidance ticks with both truths recorded')
-    lead = np.array([leader[t] for t in stamps])
-    foll = np.array([follower[t] for t in stamps])
+    names = sorted({k for s in signals.values() for k in s})
+    return make_series(np.array(stamps) * 1e-9, np.array([leader[t] for t in stamps]),
+                       np.array([follower[t] for t in stamps]),
+                       {name: np.array([signals[t].get(name, np.nan) for t in stamps])
+                        for name in names})
+
+
+def make_series(t, lead, foll, signals):
+    """
+    Return the series :func:`summarize_series` reads, from the truths on the guidance ticks.
+
+    Parameters
+    ----------
+    t : numpy.ndarray, shape (n,)
+        Guidance ticks [s].
+    lead : numpy.ndarray, shape (n, 4)
+        Leader north, east [m], speed [m/s], heading [rad, from North, clockwise].
+    foll : numpy.ndarray, shape (n, 6)
+        Follower north, east [m], speed [m/s], heading, roll, pitch [rad; ZYX].
+    signals : dict of str to numpy.ndarray, shape (n,)
+        The guidance signals by name (SI; NaN where a tick did not report one).
+
+    Returns
+    -------
+    dict
+        The keys of :func:`load_series`.
+
+    """
     d = lead[:, :2] - foll[:, :2]
     series = {
-        't': np.array(stamps) * 1e-9,
+        't': t,
         'leader_ne': lead[:, :2], 'follower_ne': foll[:, :2],
         'leader_speed': lead[:, 2], 'leader_heading': lead[:, 3],
         'follower_heading': foll[:, 3], 'follower_roll': foll[:, 4],
@@ -77,9 +103,8 @@ def load_series(bag_dir):
     }
     series['leader_los_velocity'] = series['leader_speed'] * np.cos(
         series['leader_heading'] - series['lambda'])
-    names = sorted({k for s in signals.values() for k in s})
-    for name in names:
-        series['sig_' + name] = np.array([signals[t].get(name, np.nan) for t in stamps])
+    for name, values in signals.items():
+        series['sig_' + name] = values
     return series
 
 
@@ -114,9 +139,51 @@ def _leader_segments(config):
 
 def summarize(bag_dir, run_result=None):
     """Return the summary dict of a run (see :func:`format_table` for what it holds)."""
-    s = load_series(bag_dir)
+    report = summarize_series(load_series(bag_dir), _recorded_config(bag_dir))
+    if run_result:
+        wall = run_result.get('wall_time') or 0.0
+        plant = run_result.get('counters', {}).get('plant') or {}
+        # The loop's own figure: from the start to the last step, without the plant's final
+        # wait for delivery (which a short run would otherwise count against the loop).
+        loop_wall = plant.get('loop_wall_s') or wall
+        report['wall_time_s'] = wall
+        report['loop_wall_time_s'] = loop_wall
+        report['drain_s'] = plant.get('drain_s')
+        report['real_time_factor'] = report['duration_s'] / loop_wall if loop_wall > 0 else None
+        report['domain_id'] = run_result.get('domain_id')
+        report['exit_codes'] = run_result.get('exit_codes', {})
+        report['rejected_inputs'] = {
+            name: c.get('rejected', {}) for name, c in run_result.get('counters', {}).items()
+            if c and c.get('rejected')}
+    return report
+
+
+def summarize_series(s, config):
+    """
+    Return the metrics of a run from its series on the guidance ticks.
+
+    The one computation behind every summary: :func:`summarize` feeds it a bag's
+    :func:`load_series`, the in-process campaign engine the same keys built from
+    :class:`aff_bringup.loop.LoopResult`, so both engines report with one code path.
+
+    Parameters
+    ----------
+    s : dict of str to numpy.ndarray
+        The keys of :func:`load_series` (SI, NED); ``t``, ``R``, ``lambda``,
+        ``leader_los_velocity``, ``follower_heading``, ``follower_roll``, ``follower_pitch``
+        and the guidance signals ``sig_R_com`` (required), ``sig_R_c``, ``sig_V_ad``,
+        ``sig_W_norm`` are read.
+    config : dict
+        ``{node: parameters}`` of the run; ``leader`` (the scenario, for the phases) and
+        ``guidance.mode`` are read.
+
+    Returns
+    -------
+    dict
+        The summary without the wall-time fields (see :func:`format_table`).
+
+    """
     t, err = s['t'], s['R'] - s['sig_R_com']
-    config = _recorded_config(bag_dir)
     segments = _leader_segments(config)
     # The acceleration law's V_ad is an acceleration: no comparison with a velocity.
     velocity_law = config.get('guidance', {}).get('mode') != 'acceleration'
@@ -170,21 +237,6 @@ def summarize(bag_dir, run_result=None):
         'final_range_m': float(s['R'][-1]),
         'max_weight_norm': float(np.nanmax(s['sig_W_norm'])) if 'sig_W_norm' in s else None,
     }
-    if run_result:
-        wall = run_result.get('wall_time') or 0.0
-        plant = run_result.get('counters', {}).get('plant') or {}
-        # The loop's own figure: from the start to the last step, without the plant's final
-        # wait for delivery (which a short run would otherwise count against the loop).
-        loop_wall = plant.get('loop_wall_s') or wall
-        report['wall_time_s'] = wall
-        report['loop_wall_time_s'] = loop_wall
-        report['drain_s'] = plant.get('drain_s')
-        report['real_time_factor'] = report['duration_s'] / loop_wall if loop_wall > 0 else None
-        report['domain_id'] = run_result.get('domain_id')
-        report['exit_codes'] = run_result.get('exit_codes', {})
-        report['rejected_inputs'] = {
-            name: c.get('rejected', {}) for name, c in run_result.get('counters', {}).items()
-            if c and c.get('rejected')}
     return report
 
 
