@@ -6,7 +6,8 @@
 ``aff-sitl trim``   helicopter trim and hover modes;
 ``aff-sitl replay`` republish a bag on its original topics (as ``ros2 bag play``);
 ``aff-sitl resim``  re-run nodes against a bag and compare their outputs with it;
-``aff-sitl plot``   the paper's figures from one or several bags.
+``aff-sitl plot``   the paper's figures from one or several bags;
+``aff-sitl campaign`` many runs (factors x levels) on Dask, one table, a report.
 
 Exit codes: 0 success, 1 the run failed (a node died, the graph stalled), 2 bad input
 (nothing was started), 130 interrupted (the bag is finalised all the same).
@@ -172,6 +173,8 @@ def build_parser():
     resim.add_argument('--out', metavar='DIR',
                        help='write the new bag here (default with --set: '
                             'runs/<timestamp>-resim; without: no bag)')
+    from .campaign import cli as campaign_cli
+    campaign_cli.add_parser(sub)
     return parser
 
 
@@ -319,6 +322,9 @@ def main(argv=None):
         from .trim_cli import trim_main
         return trim_main(argv[1:])
     args = build_parser().parse_args(argv)
+    if args.command == 'campaign':
+        from .campaign import cli as campaign_cli
+        return campaign_cli.main(args)
     if args.command in ('plot', 'replay', 'resim'):
         return {'plot': plot_main, 'replay': replay_main,
                 'resim': resim_main}[args.command](args)

@@ -1,0 +1,227 @@
+"""
+The two engines of a campaign run: the in-process loop and the real node graph.
+
+Both return the same thing, the run's summary (:func:`aff_recording.summary.summarize_series`,
+one code path for both) and its range trace, so their rows compare directly:
+
+* ``inprocess`` resolves the run's configuration as ``aff-sitl run`` does, builds each core's
+  parameters with the node's own ``build`` function and flies
+  :func:`aff_bringup.loop.fly_formation` (the graph's schedule, no middleware);
+* ``graph`` starts ``aff-sitl run`` in a subprocess with the run's parameter file and its own
+  out directory; the run leases a ROS domain of its own (:class:`aff_common.ros.domain.
+  DomainLease`: a flock per id on the machine, so no two runs of any worker share one) and
+  the summary is read back from its bag.
+
+Every function here runs on a Dask worker: arguments and results are plain data.
+"""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+
+import numpy as np
+import yaml
+
+from aff_common.lockstep import NS_PER_S
+
+ENGINES = ('inprocess', 'graph')
+KEEP_BAGS = ('failed', 'all', 'none')
+
+
+def fly_inprocess(config):
+    """
+    Fly a resolved run configuration in process; return its LoopResult.
+
+    The loop flies one guidance period past the run's duration: a graph run's bag holds the
+    guidance tick at t = duration too (the plant's last output is stamped there), and
+    :func:`loop_series` keeps the ticks up to it, so both engines summarise the same ticks.
+
+    Parameters
+    ----------
+    config : aff_bringup.runconfig.RunConfig
+        The run (every node's parameters, rates, seeds).
+
+    Returns
+    -------
+    aff_bringup.loop.LoopResult
+
+    """
+    from aff_autopilot import autopilot_node
+    from aff_guidance import guidance_node
+    from aff_sensors import los_sensor_node, navigation_node
+    from aff_sim import leader_node, plant_node
+
+    from ..loop import fly_formation
+    p, rates = config.params, config.rates
+    plant = plant_node.build(p['plant'], rates['plant'])
+    leader = leader_node.build(p['leader'])
+    los, los_seed = los_sensor_node.build(p['los_sensor'])
+    navigation, nav_seed = navigation_node.build(p['navigation'])
+    _, tracker, jk = autopilot_node.build(p['autopilot'])
+    return fly_formation(
+        plant.fidelity, plant.duration + 1.0 / rates['guidance'], rates=rates,
+        guidance=guidance_node.build(p['guidance'], rates['guidance']), los=los,
+        navigation=navigation, los_seed=los_seed, nav_seed=nav_seed,
+        scenario=leader.scenario, leader_position_ned=leader.position_ned,
+        leader_heading=leader.heading, follower_position_ne=(plant.north, plant.east),
+        follower_heading=plant.heading, point_mass=plant.point_mass, tracker=tracker,
+        helicopter_params=plant.helicopter_params, wind=plant.wind, altitude=plant.altitude,
+        jk=jk)
+
+
+def loop_series(result, duration):
+    """
+    Return the summary series (:func:`aff_recording.summary.make_series`) of a LoopResult.
+
+    Only the guidance ticks at or before ``duration`` [s] are kept (those a bag holds).
+    """
+    from aff_recording.summary import make_series
+    keep = np.round(result.t_guidance * NS_PER_S) <= round(duration * NS_PER_S)
+    t = result.t_guidance[keep]
+    ticks = np.searchsorted(result.t, t)
+    euler = result.follower_euler[ticks]
+    velocity = result.follower_velocity[ticks]
+    lead = np.column_stack([result.leader_position[keep, :2], result.leader_speed[keep],
+                            result.leader_heading[keep]])
+    foll = np.column_stack([result.follower_position[ticks, :2],
+                            np.hypot(velocity[:, 0], velocity[:, 1]),
+                            euler[:, 2], euler[:, 0], euler[:, 1]])
+    return make_series(t, lead, foll, {k: v[keep] for k, v in result.guidance.items()})
+
+
+def _trace(series):
+    """Return the range trace kept for the report: t [s], R, R_com [m] on the guidance ticks."""
+    return {'t': series['t'].tolist(), 'R': series['R'].tolist(),
+            'R_com': series['sig_R_com'].tolist()}
+
+
+def run_inprocess(run):
+    """Return ``(summary, trace, extra)`` of a :class:`.spec.Run` flown in process."""
+    from aff_recording.summary import summarize_series
+    config = run.resolve()
+    series = loop_series(fly_inprocess(config), config.duration)
+    return summarize_series(series, config.params), _trace(series), {}
+
+
+def parameter_file(run, path):
+    """Write the run's ``{node: {param: value}}`` as a ROS 2 parameter file at ``path``."""
+    content = {node: {'ros__parameters': {k: list(v) if isinstance(v, tuple) else v
+                                          for k, v in values.items()}}
+               for node, values in run.overrides.items() if values}
+    with open(path, 'w', encoding='utf-8') as f:
+        yaml.safe_dump(content, f, sort_keys=True)
+
+
+def graph_command(run, run_dir):
+    """Return the ``aff-sitl run`` command line of a run (bag in ``<run_dir>/bag``)."""
+    params = os.path.join(run_dir, 'params.yaml')
+    cmd = [sys.executable, '-m', 'aff_bringup.cli', 'run', '--config', params,
+           '--seed', str(run.seed), '--duration', repr(run.duration),
+           '--out', os.path.join(run_dir, 'bag'), '--no-plot']
+    for flag, value in (('--plant', run.plant), ('--guidance', run.guidance),
+                        ('--scenario', run.scenario)):
+        if value is not None:
+            cmd += [flag, str(value)]
+    return cmd
+
+
+class GraphRunFailed(Exception):
+    """``aff-sitl run`` exited non-zero; the message is its last line of error output."""
+
+    def __init__(self, code, reason):
+        super().__init__(reason)
+        self.code = code
+
+
+def run_graph(run, run_dir):
+    """Return ``(summary, trace, extra)`` of a run flown as ``aff-sitl run`` in a subprocess."""
+    from aff_recording.summary import load_series
+    os.makedirs(run_dir, exist_ok=True)
+    bag_dir = os.path.join(run_dir, 'bag')
+    if os.path.exists(bag_dir):  # a run interrupted before its row was written: again
+        shutil.rmtree(bag_dir)
+    parameter_file(run, os.path.join(run_dir, 'params.yaml'))
+    with open(os.path.join(run_dir, 'run.log'), 'w', encoding='utf-8') as log:
+        proc = subprocess.run(graph_command(run, run_dir), stdout=log,
+                              stderr=subprocess.PIPE, text=True, check=False)
+        log.write(proc.stderr)
+    if proc.returncode != 0:
+        lines = [line for line in proc.stderr.splitlines() if line.strip()]
+        raise GraphRunFailed(proc.returncode, lines[-1] if lines else
+                             f'aff-sitl run exited {proc.returncode}')
+    with open(os.path.join(bag_dir, 'summary.json'), encoding='utf-8') as f:
+        report = json.load(f)
+    return report, _trace(load_series(bag_dir)), {'domain_id': report.get('domain_id')}
+
+
+def execute(run, engine, run_dir, keep_bags):
+    """
+    Fly one run with ``engine``; return its result row (never raises for a failed run).
+
+    Returns
+    -------
+    dict
+        ``row`` (the table row but the factors: status, exit code, reason, wall time,
+        metrics) and ``trace`` (None for a failed run).
+
+    """
+    from aff_common.config import ConfigError
+    start = time.perf_counter()
+    trace, report, extra = None, None, {}
+    status, code, reason = 'ok', 0, ''
+    try:
+        report, trace, extra = (run_graph(run, run_dir) if engine == 'graph'
+                                else run_inprocess(run))
+    except GraphRunFailed as exc:
+        status, code, reason = 'failed', exc.code, str(exc)
+    except ConfigError as exc:
+        status, code, reason = 'failed', 2, str(exc)
+    except Exception as exc:  # noqa: BLE001 - a failed run is a row, the campaign goes on
+        status, code, reason = 'failed', 1, f'{type(exc).__name__}: {exc}'
+    bag_dir = os.path.join(run_dir, 'bag')
+    if engine == 'graph' and os.path.isdir(bag_dir) and (
+            keep_bags == 'none' or (keep_bags == 'failed' and status == 'ok')):
+        shutil.rmtree(bag_dir, ignore_errors=True)
+    row = {'status': status, 'exit_code': code, 'reason': reason,
+           'wall_time_s': time.perf_counter() - start, 'domain_id': extra.get('domain_id')}
+    row.update(metrics(report))
+    return {'row': row, 'trace': trace}
+
+
+def _phase_columns(report):
+    columns = {}
+    for i, phase in enumerate(report['phases']):
+        stats = phase['range_error'] and phase['range_error']['ft']
+        for key in ('mean', 'rms', 'max_abs'):
+            columns[f'phase{i + 1}_{phase["phase"]}_{key}_ft'] = stats[key] if stats else None
+    return columns
+
+
+def metrics(report):
+    """
+    Return the table's metric columns of a summary (None: no summary, a failed run).
+
+    Feet, as the paper: per phase of the leader's manoeuvre ``phase<i>_<kind>_{mean,rms,
+    max_abs}_ft`` of R - R_com; ``settled_{mean,rms,max_abs}_ft`` for t > 30 s;
+    ``max_abs_range_error_ft`` over the whole run; and the summary's scalar metrics.
+    """
+    if report is None:
+        return {}
+    settled = report['settled_range_error']
+    columns = {f'settled_{k}_ft': settled['ft'][k] if settled else None
+               for k in ('mean', 'rms', 'max_abs')}
+    maxima = [p['range_error']['ft']['max_abs'] for p in report['phases'] if p['range_error']]
+    columns['max_abs_range_error_ft'] = max(maxima) if maxima else None
+    columns.update(_phase_columns(report))
+    for i, turn in enumerate(report['turn_peak_errors']):
+        columns[f'turn{i + 1}_peak_abs_range_error_ft'] = turn['peak_abs_range_error_ft']
+    for key in ('legs_mean_range_offset_ft', 'final_window_max_abs_range_error_ft',
+                'hedged_error_rms_ft', 'nn_vs_leader_los_velocity_rms_ftps',
+                'max_abs_roll_deg_after_15s', 'max_abs_pitch_deg_after_15s',
+                'max_heading_error_deg_outside_turn_entries', 'final_range_ft',
+                'max_weight_norm', 'duration_s'):
+        columns[key] = report.get(key)
+    return columns

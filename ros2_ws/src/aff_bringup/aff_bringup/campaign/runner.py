@@ -1,0 +1,160 @@
+"""
+Run a campaign's runs on Dask and keep its results table.
+
+The tasks go to a ``distributed`` cluster: an embedded ``LocalCluster`` (one single-threaded
+worker process per core) by default, or an existing scheduler (``tcp://HOST:PORT``). Dask
+schedules, retries the task of a worker that died on another one, and returns each run's row
+as it finishes; this module only writes the rows.
+
+The table (``campaigns/<name>/results.parquet`` and ``results.csv``) is rewritten, whole and
+atomically, after every finished run, so an interrupted campaign loses no finished run, and a
+campaign started again skips every run whose row exists (by ``run_id``, from its factor
+levels). Each run's range trace (t, R, R_com) goes to ``runs/<run_id>/trace.json`` for the
+report; the graph engine's bags stay in ``runs/<run_id>/bag`` as ``--keep-bags`` says.
+"""
+
+import json
+import os
+import shutil
+import time
+
+from . import engines
+
+RESULTS = 'results.parquet'
+CSV = 'results.csv'
+FIRST_COLUMNS = ('run_id', 'engine', 'status', 'exit_code', 'reason', 'wall_time_s',
+                 'domain_id')
+
+
+class SchedulerUnreachable(Exception):
+    """``--scheduler`` names no running Dask scheduler."""
+
+
+def _level(value):
+    # A list level (a vector parameter) is one JSON cell; everything else is a plain cell.
+    return json.dumps(value) if isinstance(value, (list, tuple)) else value
+
+
+def read_rows(camp_dir):
+    """Return the rows of ``campaigns/<name>/results.parquet`` (empty if there is none)."""
+    import pyarrow.parquet as pq
+    path = os.path.join(camp_dir, RESULTS)
+    return pq.read_table(path).to_pylist() if os.path.exists(path) else []
+
+
+def write_rows(camp_dir, rows, factors):
+    """Write the table (Parquet and CSV, atomically); columns: run, factors, metrics."""
+    import pyarrow as pa
+    import pyarrow.csv as pacsv
+    import pyarrow.parquet as pq
+    names = list(FIRST_COLUMNS) + [f for f in factors if f not in FIRST_COLUMNS]
+    if 'seed' not in names:
+        names.append('seed')
+    for row in rows:
+        names += [k for k in row if k not in names]
+    table = pa.Table.from_pylist([{k: row.get(k) for k in names} for row in rows])
+    for name, write in ((RESULTS, pq.write_table), (CSV, pacsv.write_csv)):
+        tmp = os.path.join(camp_dir, f'.{name}.tmp')
+        write(table, tmp)
+        os.replace(tmp, os.path.join(camp_dir, name))
+
+
+def _client(scheduler, workers):
+    from distributed import Client, LocalCluster
+    if scheduler is None:
+        cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
+                               processes=True, dashboard_address=None)
+        return Client(cluster), cluster
+    try:
+        return Client(scheduler, timeout='5s'), None
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise SchedulerUnreachable(f'--scheduler {scheduler}: no Dask scheduler there '
+                                   f'({type(exc).__name__}: {exc})') from None
+
+
+def _fmt_eta(seconds):
+    seconds = int(round(seconds))
+    return f'{seconds // 3600}:{seconds // 60 % 60:02d}:{seconds % 60:02d}'
+
+
+def run_campaign(campaign, out_root, engine='inprocess', scheduler=None, keep_bags='failed',
+                 workers=None, say=print):
+    """
+    Fly every run of ``campaign`` that has no row yet; return ``(rows, failed this time)``.
+
+    Parameters
+    ----------
+    campaign : aff_bringup.campaign.spec.Campaign
+        The validated campaign.
+    out_root : str
+        Directory of campaigns; this one goes to ``<out_root>/<name>/``.
+    engine : {'inprocess', 'graph'}
+        How each run is flown (:mod:`.engines`).
+    scheduler : str, optional
+        ``tcp://HOST:PORT`` of a running Dask scheduler; an embedded LocalCluster otherwise.
+    keep_bags : {'failed', 'all', 'none'}
+        Graph engine: which runs keep their bag.
+    workers : int, optional
+        Workers of the embedded cluster (default: one per core).
+    say : callable
+        Where the progress lines go.
+
+    Raises
+    ------
+    SchedulerUnreachable
+        Before any run starts.
+
+    """
+    from distributed import as_completed
+    camp_dir = os.path.abspath(os.path.join(out_root, campaign.name))
+    rows = read_rows(camp_dir)
+    done = {row['run_id'] for row in rows}
+    todo = [run for run in campaign.runs if run.run_id not in done]
+    total = len(campaign.runs)
+    if done:
+        say(f'[campaign] {campaign.name}: {len(done)} of {total} runs have a row already; '
+            f'{len(todo)} to run')
+    if not todo:
+        return rows, 0
+    client, cluster = _client(scheduler, workers)  # before anything is written
+    os.makedirs(os.path.join(camp_dir, 'runs'), exist_ok=True)
+    with open(os.path.join(camp_dir, 'factors.json'), 'w', encoding='utf-8') as f:
+        json.dump(list(campaign.factors), f)  # what the report groups by
+    shutil.copyfile(campaign.path, os.path.join(camp_dir, 'campaign.yaml'))
+    failed, start = 0, time.monotonic()
+    try:
+        say(f'[campaign] {campaign.name}: {len(todo)} runs ({engine}) on '
+            f'{len(client.scheduler_info()["workers"])} Dask workers '
+            f'({scheduler or "embedded LocalCluster"})')
+        by_key, futures = {}, []
+        for run in todo:
+            run_dir = os.path.join(camp_dir, 'runs', run.run_id)
+            future = client.submit(engines.execute, run, engine, run_dir, keep_bags,
+                                   key=f'aff-run-{run.run_id}-{engine}', pure=False)
+            by_key[future.key] = run
+            futures.append(future)
+        for finished, future in enumerate(as_completed(futures), 1):
+            run = by_key[future.key]
+            result = future.result()
+            row = {'run_id': run.run_id, 'engine': engine, 'seed': run.seed,
+                   **{k: _level(v) for k, v in run.factors.items()}, **result['row']}
+            if result['trace'] is not None:
+                trace_dir = os.path.join(camp_dir, 'runs', run.run_id)
+                os.makedirs(trace_dir, exist_ok=True)
+                with open(os.path.join(trace_dir, 'trace.json'), 'w', encoding='utf-8') as f:
+                    json.dump(result['trace'], f)
+            rows.append(row)
+            write_rows(camp_dir, rows, campaign.factors)
+            failed += row['status'] != 'ok'
+            left = len(todo) - finished
+            eta = (time.monotonic() - start) / finished * left
+            levels = ' '.join(f'{k}={v}' for k, v in run.factors.items())
+            what = (f'ok, {row["wall_time_s"]:.1f} s' if row['status'] == 'ok'
+                    else f'FAILED: {row["reason"]}')
+            say(f'[campaign] {len(rows)}/{total} done, {failed} failed, {left} left, ETA '
+                f'{_fmt_eta(eta)} | {run.run_id} {levels}: {what}')
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    return rows, failed
