@@ -1,6 +1,4 @@
-"""
-Campaign files (aff_bringup.campaign.spec): factors, levels, the runs they make, bad input.
-"""
+"""Campaign files (aff_bringup.campaign.spec): factors, levels, runs, bad input."""
 
 import os
 
@@ -84,7 +82,7 @@ def test_random_sample_is_seeded_and_a_subset_of_the_grid(tmp_path):
 
 
 @pytest.mark.parametrize('text, says', [
-    ('factors: {speed: [1]}', "factors.speed: unknown factor"),
+    ('factors: {speed: [1]}', 'factors.speed: unknown factor'),
     ('factors: {pilot.gain: [1]}', "unknown node 'pilot'"),
     ('factors: {guidance: []}', 'factors.guidance: no levels: the grid is empty'),
     ('factors: {seed: 0}', 'the grid is empty'),

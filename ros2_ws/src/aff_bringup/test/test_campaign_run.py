@@ -1,0 +1,109 @@
+"""
+Campaigns on Dask (aff_bringup.campaign): the in-process engine on the embedded cluster.
+
+A small campaign (3 seeds x 2 guidance modes, 20 s, noisy LOS sensor) runs on an embedded
+LocalCluster; its table must hold exactly the metrics of the same runs flown one by one,
+outside Dask, from the cores' own parameter classes; started again it runs nothing.
+"""
+
+import json
+import os
+
+import pytest
+
+from aff_bringup.campaign import engines, report, runner, spec
+from aff_bringup.loop import fly_formation
+from aff_guidance.guidance import GuidanceParams
+from aff_recording.summary import summarize_series
+from aff_sensors.los_sensor import LosSensorParams
+
+CAMPAIGN = """
+name: small
+duration: 20
+factors:
+  seed: 3
+  guidance: [adaptive, proportional]
+  los_preset: [noisy]
+"""
+
+
+def single_run(seed, mode):
+    """One run flown directly: the paper loop, noisy LOS, the seeds aff-sitl run derives."""
+    flown = fly_formation('point_mass', 20.0 + 1 / 50, guidance=GuidanceParams(mode=mode),
+                          los=LosSensorParams.from_preset('noisy'), los_seed=2 * seed + 1,
+                          nav_seed=2 * seed + 2)
+    series = engines.loop_series(flown, 20.0)
+    return engines.metrics(summarize_series(series, {'leader': {}, 'guidance': {'mode': mode}}))
+
+
+@pytest.fixture(scope='module')
+def campaign_dir(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp('campaign')
+    path = tmp / 'small.yaml'
+    path.write_text(CAMPAIGN)
+    c = spec.load(str(path))
+    spec.validate(c)
+    lines = []
+    rows, failed = runner.run_campaign(c, str(tmp / 'out'), 'inprocess', workers=2,
+                                       say=lines.append)
+    return c, str(tmp / 'out'), rows, failed, lines
+
+
+def test_table_equals_single_runs_with_the_same_seeds(campaign_dir):
+    c, out, rows, failed, lines = campaign_dir
+    assert failed == 0 and len(rows) == 6
+    table = runner.read_rows(os.path.join(out, 'small'))
+    assert sorted(r['run_id'] for r in table) == sorted(r.run_id for r in c.runs)
+    by_levels = {(r['seed'], r['guidance']): r for r in table}
+    assert set(by_levels) == {(s, m) for s in range(3) for m in ('adaptive', 'proportional')}
+    for (seed, mode), row in by_levels.items():
+        assert row['status'] == 'ok' and row['exit_code'] == 0 and row['reason'] == ''
+        assert row['los_preset'] == 'noisy' and row['engine'] == 'inprocess'
+        expected = single_run(seed, mode)
+        assert {k: row[k] for k in expected} == expected
+    # Noise makes the seeds differ, the law makes the modes differ.
+    errors = {k: r['phase2_accelerate_rms_ft'] for k, r in by_levels.items()}
+    assert len(set(errors.values())) == 6
+    assert by_levels[(0, 'adaptive')]['duration_s'] == 20.0
+    # One progress line per run, the last with nothing left.
+    progress = [line for line in lines if ' done, ' in line]
+    assert len(progress) == 6 and '6/6 done, 0 failed, 0 left' in progress[-1]
+
+
+def test_a_campaign_started_again_runs_nothing(campaign_dir):
+    c, out, rows, _, _ = campaign_dir
+    lines = []
+    again, failed = runner.run_campaign(c, out, 'inprocess', workers=2, say=lines.append)
+    assert failed == 0 and again == runner.read_rows(os.path.join(out, 'small'))
+    assert len(again) == 6 and lines == [
+        '[campaign] small: 6 of 6 runs have a row already; 0 to run']
+
+
+def test_report_has_percentiles_per_level_and_the_plots(campaign_dir):
+    _, out, rows, _, _ = campaign_dir
+    camp = os.path.join(out, 'small')
+    text = report.make_report(camp)
+    worst, _ = report.key_metrics(rows)
+    assert worst == 'max_abs_range_error_ft'  # 20 s runs: no t > 30 s window
+    table = report.level_table(rows, ['guidance'])
+    for mode in ('adaptive', 'proportional'):
+        values = sorted(r[worst] for r in rows if r['guidance'] == mode)
+        stats = table['guidance'][mode]
+        assert stats['n'] == 3 and stats['failed'] == 0
+        assert stats[worst]['p50'] == values[1] and stats[worst]['max'] == values[2]
+    assert '--- guidance ---' in text and 'los_preset' not in text  # one level: not a factor
+    for name in ('report.txt', 'cdf_max_range_error.png', 'box_guidance.png',
+                 'worst_run.png'):
+        assert os.path.getsize(os.path.join(camp, name)) > 1000 or name == 'report.txt'
+    with open(os.path.join(camp, 'factors.json'), encoding='utf-8') as f:
+        assert json.load(f) == ['seed', 'guidance', 'los_preset']
+
+
+def test_a_failed_run_is_a_row_with_its_reason(tmp_path):
+    bad = spec.Run('rbad', {'guidance.alpha': -1.0}, 0, None, None, None,
+                   {'guidance': {'alpha': -1.0}}, 4.0)
+    result = engines.execute(bad, 'inprocess', str(tmp_path / 'rbad'), 'failed')
+    row = result['row']
+    assert result['trace'] is None
+    assert (row['status'], row['exit_code']) == ('failed', 2)
+    assert row['reason'].startswith('guidance.alpha') and 'settled_rms_ft' not in row
