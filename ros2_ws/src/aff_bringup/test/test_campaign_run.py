@@ -3,11 +3,16 @@ Campaigns on Dask (aff_bringup.campaign): the in-process engine on the embedded 
 
 A small campaign (3 seeds x 2 guidance modes, 20 s, noisy LOS sensor) runs on an embedded
 LocalCluster; its table must hold exactly the metrics of the same runs flown one by one,
-outside Dask, from the cores' own parameter classes; started again it runs nothing.
+outside Dask, from the cores' own parameter classes; started again it runs nothing. A
+campaign interrupted by SIGINT resumes: no run twice, none lost.
 """
 
 import json
 import os
+import signal
+import subprocess
+import sys
+import time
 
 import pytest
 
@@ -107,3 +112,42 @@ def test_a_failed_run_is_a_row_with_its_reason(tmp_path):
     assert result['trace'] is None
     assert (row['status'], row['exit_code']) == ('failed', 2)
     assert row['reason'].startswith('guidance.alpha') and 'settled_rms_ft' not in row
+
+
+SEEDS = """
+name: resume
+duration: 20
+factors:
+  seed: 8
+"""
+
+
+@pytest.mark.graph
+def test_an_interrupted_campaign_resumes_without_running_a_run_twice(tmp_path):
+    path = tmp_path / 'resume.yaml'
+    path.write_text(SEEDS)
+    out = tmp_path / 'out'
+    table = out / 'resume' / 'results.parquet'
+    cmd = [sys.executable, '-m', 'aff_bringup.cli', 'campaign', str(path), '--out', str(out),
+           '--workers', '1']
+    first = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                             stdin=subprocess.DEVNULL)
+    while first.poll() is None and not (table.exists() and
+                                        len(runner.read_rows(str(out / 'resume'))) >= 2):
+        time.sleep(0.2)
+    first.send_signal(signal.SIGINT)
+    _, err = first.communicate(timeout=120)
+    assert first.returncode == 130, err[-2000:]
+    assert 'same command resumes' in err
+    done = [r['run_id'] for r in runner.read_rows(str(out / 'resume'))]
+    assert 2 <= len(done) < 8 and len(set(done)) == len(done)
+    second = subprocess.run(cmd, capture_output=True, text=True, stdin=subprocess.DEVNULL,
+                            timeout=600)
+    assert second.returncode == 0, second.stderr[-2000:]
+    assert f'{len(done)} of 8 runs have a row already; {8 - len(done)} to run' in second.stdout
+    ran = [line for line in second.stdout.splitlines() if ' done, ' in line]
+    assert len(ran) == 8 - len(done)
+    rows = runner.read_rows(str(out / 'resume'))
+    assert sorted(r['seed'] for r in rows) == list(range(8))
+    assert [r['run_id'] for r in rows[:len(done)]] == done  # the first rows kept as they were
+    assert os.path.exists(out / 'resume' / 'worst_run.png')
