@@ -151,3 +151,49 @@ def test_an_interrupted_campaign_resumes_without_running_a_run_twice(tmp_path):
     assert sorted(r['seed'] for r in rows) == list(range(8))
     assert [r['run_id'] for r in rows[:len(done)]] == done  # the first rows kept as they were
     assert os.path.exists(out / 'resume' / 'worst_run.png')
+
+
+def _free_port():
+    import socket
+    with socket.socket() as s:
+        s.bind(('127.0.0.1', 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.graph
+def test_external_cluster_finishes_every_run_when_a_worker_is_killed(tmp_path):
+    """``dask scheduler`` and two ``dask worker``: one is killed mid-campaign, none lost."""
+    dask = [os.path.join(os.path.dirname(sys.executable), 'dask')]
+    address = f'tcp://127.0.0.1:{_free_port()}'
+    quiet = dict(stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                 stdin=subprocess.DEVNULL)
+    procs = [subprocess.Popen(dask + ['scheduler', '--host', '127.0.0.1', '--port',
+                                      address.rsplit(':', 1)[1], '--no-dashboard'], **quiet)]
+    try:
+        for name in ('a', 'b'):
+            procs.append(subprocess.Popen(dask + ['worker', address, '--nthreads', '1',
+                                                  '--no-nanny', '--no-dashboard', '--name',
+                                                  name], **quiet))
+        from distributed import Client
+        with Client(address, timeout='60s') as client:
+            client.wait_for_workers(2, timeout=120)
+        path = tmp_path / 'resume.yaml'
+        path.write_text(SEEDS)
+        c = spec.load(str(path))
+        killed = []
+
+        def say(line):
+            if ' done, ' in line and not killed:  # the first run is back: kill worker a
+                procs[1].send_signal(signal.SIGKILL)
+                killed.append(procs[1].wait(timeout=30))
+        rows, failed = runner.run_campaign(c, str(tmp_path / 'out'), 'inprocess',
+                                           scheduler=address, say=say)
+        assert killed == [-signal.SIGKILL] and procs[2].poll() is None
+        assert failed == 0 and sorted(r['seed'] for r in rows) == list(range(8))
+        table = runner.read_rows(str(tmp_path / 'out' / 'resume'))
+        assert len({r['run_id'] for r in table}) == len(table) == 8
+    finally:
+        for proc in reversed(procs):
+            if proc.poll() is None:
+                proc.terminate()
+                proc.wait(timeout=30)
