@@ -84,6 +84,12 @@ def test_a_campaign_started_again_runs_nothing(campaign_dir):
         '[campaign] small: 6 of 6 runs have a row already; 0 to run']
 
 
+def test_rows_of_another_engine_are_not_resumed(campaign_dir):
+    c, out, _, _, _ = campaign_dir
+    with pytest.raises(runner.CampaignMismatch, match='rows of the inprocess engine'):
+        runner.run_campaign(c, out, 'graph', workers=1, say=print)
+
+
 def test_report_has_percentiles_per_level_and_the_plots(campaign_dir):
     _, out, rows, _, _ = campaign_dir
     camp = os.path.join(out, 'small')

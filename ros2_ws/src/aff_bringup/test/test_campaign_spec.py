@@ -47,6 +47,14 @@ def test_run_ids_are_stable_and_follow_the_levels_not_the_order(tmp_path):
     b = spec.load(write(tmp_path, 'factors: {guidance: [adaptive], seed: [5]}', 'b.yaml'))
     assert a.runs[1].run_id == b.runs[0].run_id
     assert a.runs[0].run_id != a.runs[1].run_id
+    # Another duration or base parameter file makes other runs: nothing is resumed from them.
+    c = spec.load(write(tmp_path, 'duration: 20\nfactors: {seed: [5], guidance: [adaptive]}',
+                        'c.yaml'))
+    write(tmp_path, 'guidance:\n  ros__parameters: {alpha: 0.3}\n', 'base.yaml')
+    d = spec.load(write(tmp_path, 'config: base.yaml\nfactors: {seed: [5], guidance: '
+                                  '[adaptive]}', 'd.yaml'))
+    assert len({b.runs[0].run_id, c.runs[0].run_id, d.runs[0].run_id}) == 3
+    assert d.runs[0].overrides == {'guidance': {'alpha': 0.3}}
 
 
 def test_shorthands_set_wind_turbulence_and_scenario_files(tmp_path):

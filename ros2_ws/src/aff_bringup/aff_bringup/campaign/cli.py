@@ -74,7 +74,7 @@ def main(args):
     try:
         rows, failed = runner.run_campaign(campaign, args.out, args.engine, args.scheduler,
                                            args.keep_bags, args.workers)
-    except runner.SchedulerUnreachable as exc:
+    except (runner.SchedulerUnreachable, runner.CampaignMismatch) as exc:
         return _error(exc)
     except KeyboardInterrupt:
         print(f'\naff-sitl: campaign interrupted; finished runs are in '

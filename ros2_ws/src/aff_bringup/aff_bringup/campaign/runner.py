@@ -30,6 +30,10 @@ class SchedulerUnreachable(Exception):
     """``--scheduler`` names no running Dask scheduler."""
 
 
+class CampaignMismatch(Exception):
+    """The campaign directory holds rows that the campaign cannot resume (another engine)."""
+
+
 def _level(value):
     # A list level (a vector parameter) is one JSON cell; everything else is a plain cell.
     return json.dumps(value) if isinstance(value, (list, tuple)) else value
@@ -101,13 +105,17 @@ def run_campaign(campaign, out_root, engine='inprocess', scheduler=None, keep_ba
 
     Raises
     ------
-    SchedulerUnreachable
+    SchedulerUnreachable, CampaignMismatch
         Before any run starts.
 
     """
     from distributed import as_completed
     camp_dir = os.path.abspath(os.path.join(out_root, campaign.name))
     rows = read_rows(camp_dir)
+    engines_there = {row['engine'] for row in rows} - {engine}
+    if engines_there:
+        raise CampaignMismatch(f'{camp_dir} holds rows of the {engines_there.pop()} engine; '
+                               f'resume it with that engine or choose another --out')
     done = {row['run_id'] for row in rows}
     todo = [run for run in campaign.runs if run.run_id not in done]
     total = len(campaign.runs)

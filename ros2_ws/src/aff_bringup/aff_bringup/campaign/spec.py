@@ -56,7 +56,8 @@ class Run:
     Attributes
     ----------
     run_id : str
-        Stable name of the run, from its factor levels (a resumed campaign finds its row).
+        Stable name of the run, from its factor levels, the duration and the base parameter
+        file's values (a resumed campaign finds its row; a changed run gets a new one).
     factors : dict
         ``{factor: level}`` of this run, in the file's factor order.
     seed : int
@@ -177,7 +178,9 @@ def _run(factors, targets, base, duration, base_dir):
                 isinstance(level, str) else level
         else:
             overrides.setdefault(target[0], {})[target[1]] = level
-    key = json.dumps(factors, sort_keys=True)
+    # The id covers everything that makes the run: a changed duration or base file is a new run.
+    key = json.dumps({'factors': factors, 'duration': duration, 'base': base}, sort_keys=True,
+                     default=list)
     run_id = 'r' + hashlib.sha1(key.encode()).hexdigest()[:10]
     return Run(run_id, dict(factors), flags['seed'], flags['plant'], flags['guidance'],
                flags['scenario'], overrides, duration)
