@@ -21,6 +21,8 @@ import time
 from . import engines
 
 RESULTS = 'results.parquet'
+INTERRUPTED = 130
+"""Exit code of an ``aff-sitl run`` stopped by Ctrl-C."""
 CSV = 'results.csv'
 FIRST_COLUMNS = ('run_id', 'engine', 'status', 'exit_code', 'reason', 'wall_time_s',
                  'domain_id')
@@ -66,8 +68,9 @@ def write_rows(camp_dir, rows, factors):
 def _client(scheduler, workers):
     from distributed import Client, LocalCluster
     if scheduler is None:
+        # Its HTTP server on a free port: several campaigns (and tests) run side by side.
         cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
-                               processes=True, dashboard_address=None)
+                               processes=True, dashboard_address=':0')
         return Client(cluster), cluster
     try:
         return Client(scheduler, timeout='5s'), None
@@ -144,6 +147,10 @@ def run_campaign(campaign, out_root, engine='inprocess', scheduler=None, keep_ba
         for finished, future in enumerate(as_completed(futures), 1):
             run = by_key[future.key]
             result = future.result()
+            if result['row']['exit_code'] == INTERRUPTED:
+                # A graph run that got the terminal's Ctrl-C: not a result; resume runs it.
+                say(f'[campaign] {run.run_id} was interrupted; it has no row')
+                continue
             row = {'run_id': run.run_id, 'engine': engine, 'seed': run.seed,
                    **{k: _level(v) for k, v in run.factors.items()}, **result['row']}
             if result['trace'] is not None:
