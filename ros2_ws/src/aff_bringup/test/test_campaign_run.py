@@ -203,3 +203,17 @@ def test_external_cluster_finishes_every_run_when_a_worker_is_killed(tmp_path):
             if proc.poll() is None:
                 proc.terminate()
                 proc.wait(timeout=30)
+
+
+def test_campaign_report_redraws_from_the_directory(campaign_dir, capsys):
+    from aff_bringup import cli
+    _, out, _, _, _ = campaign_dir
+    camp = os.path.join(out, 'small')
+    for name in ('report.txt', 'worst_run.png'):
+        os.remove(os.path.join(camp, name))
+    assert cli.main(['campaign', 'report', camp]) == 0
+    printed = capsys.readouterr().out
+    with open(os.path.join(camp, 'report.txt'), encoding='utf-8') as f:
+        assert f.read() == printed
+    assert os.path.exists(os.path.join(camp, 'worst_run.png'))
+    assert cli.main(['campaign', 'report', os.path.join(out, 'nothing')]) == 2
