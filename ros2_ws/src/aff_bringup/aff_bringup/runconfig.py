@@ -54,6 +54,17 @@ def _flatten(mapping, prefix=''):
     return flat
 
 
+def read_yaml(path, what):
+    """Return the content of the YAML file ``path``; ConfigError (naming ``what``) if bad."""
+    if not os.path.isfile(path):
+        raise ConfigError(f'{what}: no such file: {path}')
+    try:
+        with open(path, encoding='utf-8') as f:
+            return yaml.safe_load(f)
+    except (OSError, yaml.YAMLError) as exc:
+        raise ConfigError(f'{what} {path}: not a readable YAML file ({exc})') from None
+
+
 def load_parameter_file(path):
     """
     Read a ROS 2 parameter file of overrides; return ``{node: {param: value}}``.
@@ -63,13 +74,7 @@ def load_parameter_file(path):
     a missing or unreadable file, an unknown node name, a node given twice, or a node
     entry without ``ros__parameters``.
     """
-    if not os.path.isfile(path):
-        raise ConfigError(f'--config: no such file: {path}')
-    try:
-        with open(path, encoding='utf-8') as f:
-            content = yaml.safe_load(f) or {}
-    except (OSError, yaml.YAMLError) as exc:
-        raise ConfigError(f'--config {path}: not a readable YAML file ({exc})') from None
+    content = read_yaml(path, '--config') or {}
     if not isinstance(content, dict):
         raise ConfigError(f'--config {path}: expected a mapping of node names')
     specs = graph.NODES + graph.OPTIONAL_NODES
@@ -121,14 +126,16 @@ class RunConfig:
 
 def resolve(config_file=None, scenario=None, plant=None, guidance=None, time_mode='lockstep',
             duration=None, seed=0, realtime_factor=None, navigation='truth', sensors=None,
-            datalink=None):
+            datalink=None, overrides=None):
     """
     Build and validate a RunConfig; raises ConfigError with a one-line message.
 
     ``navigation`` (``truth`` | ``ekf``) chooses the navigation chain; ``sensors`` is the
     sensor preset of ``ekf`` (default ``ideal``), given to both the sensors and the filter,
     and so is every sensor figure a parameter file gives the sensors node. ``datalink`` is
-    the link preset of both directions (default ``ideal``).
+    the link preset of both directions (default ``ideal``). ``overrides`` (``{node: {param:
+    value}}``, flattened keys as in a parameter file) applies over ``config_file`` and under
+    the flags: the campaign's ``node.param`` factors.
     """
     check_choice('--mode', 'value', time_mode, TIME_MODES)
     check_choice('--navigation', 'value', navigation, graph.NAVIGATIONS)
@@ -136,7 +143,11 @@ def resolve(config_file=None, scenario=None, plant=None, guidance=None, time_mod
     names = [n.name for n in nodes]
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ConfigError(f'--seed: expected a whole number >= 0, got {seed!r}')
+    overrides_given = overrides or {}
     overrides = load_parameter_file(config_file) if config_file else {}
+    for node, values in overrides_given.items():
+        check_choice('campaign', 'node name', node, names)
+        overrides[node] = {**overrides.get(node, {}), **values}
     for name in overrides:
         if name not in names:
             raise ConfigError(f'--config: node {name!r} is not in the graph of --navigation '
