@@ -62,9 +62,12 @@ def run_demo(out, *args):
     done = aff_sitl('demo', *args, '--out', out, timeout=3000)
     assert done.returncode == 0, done.stderr[-3000:]
     summaries = {}
-    for mode in DEMO_MODES:
-        with open(os.path.join(out, mode, 'summary.json'), encoding='utf-8') as f:
-            summaries[mode] = json.load(f)
+    for run in sorted(os.listdir(out)):  # the three modes, and the Fig. 7 chain if flown
+        path = os.path.join(out, run, 'summary.json')
+        if os.path.isfile(path):
+            with open(path, encoding='utf-8') as f:
+                summaries[run] = json.load(f)
+    assert set(DEMO_MODES) <= set(summaries), sorted(summaries)
     return out, done, summaries
 
 

@@ -88,12 +88,34 @@ def test_acceleration_mode_has_no_limit_cycle(heli):
     assert osc['rest']['roll_std_deg'] <= 0.5 and osc['rest']['pitch_std_deg'] <= 0.5, osc
 
 
+def test_the_fig7_chain_keeps_the_paper_tracking(heli):
+    """
+    Issue 10: emulated sensors, the EKF and a healthy datalink, read back from the bag.
+
+    Adaptive guidance keeps max |R - R_com| <= 6 ft and RMS <= 2 ft after 30 s; the summary
+    reports the navigation error, what each link direction lost and delayed, and the LOS
+    sensor's availability (the ideal sensor: every tick).
+    """
+    s = heli[2]['fig7_chain']
+    assert s['settled_range_error']['ft']['max_abs'] <= 6.0
+    assert s['settled_range_error']['ft']['rms'] <= 2.0
+    nav = s['navigation_error']
+    assert nav['samples'] == 20001
+    assert 0.0 < nav['position_m']['rms'] < 0.5 and 0.0 < nav['attitude_deg']['rms'] < 1.0, nav
+    for direction in ('downlink', 'uplink'):
+        link = s['datalink'][direction]
+        assert link['configured']['preset'] == 'default'
+        assert link['loss_measured'] <= 0.01 and link['latency_max_s'] <= 0.05, link
+    assert s['los_availability']['fraction'] == 1.0
+
+
 def test_helicopter_runs_exit_cleanly_and_record_the_rotor(heli):
     """Every process exited 0, none is left, and the rotor/autopilot topics were recorded."""
     from aff_recording.bag import message_counts
-    for mode in MODES:
-        assert all(c == 0 for c in heli[2][mode]['exit_codes'].values())
-        assert processes_of(os.path.join(heli[0], mode)) == []
+    assert sorted(heli[2]) == sorted([*MODES, 'fig7_chain'])
+    for run, report in heli[2].items():
+        assert all(c == 0 for c in report['exit_codes'].values())
+        assert processes_of(os.path.join(heli[0], run)) == []
     counts = message_counts(os.path.join(heli[0], 'adaptive'))
     assert counts['/follower/rotor_state'] == counts['/follower/odom'] == 20001
     assert counts['/follower/primary/autopilot/state'] == 20001

@@ -109,9 +109,10 @@ def _add_run_flags(parser, demo=False):
                         help='do not draw the figures (default: <out>/figures, as aff-sitl '
                              'plot)')
     if demo:
-        parser.add_argument('--jobs', type=_positive_int, default=3, metavar='N',
-                            help='run the three modes N at a time, each in its own ROS domain '
-                                 '(default 3: all at once; 1: one after another, as with '
+        parser.add_argument('--jobs', type=_positive_int, default=4, metavar='N',
+                            help='fly the runs (the three modes; with the helicopter also the '
+                                 'Fig. 7 chain) N at a time, each in its own ROS domain '
+                                 '(default 4: all at once; 1: one after another, as with '
                                  '--domain-id). Lockstep results are the same either way.')
 
 
@@ -356,25 +357,26 @@ def main(argv=None):
 
 
 def demo_main(args, out):
-    """``aff-sitl demo``: the paper scenario in the three modes, then their comparison."""
+    """``aff-sitl demo``: the paper scenario in the three modes and the Fig. 7 chain, compared."""
     from aff_recording import summary
 
     from . import demo
-    dirs = {mode: os.path.join(out, mode) for mode in demo.MODES}
+    named = demo.runs(args.plant)
+    dirs = {name: os.path.join(out, name) for name in named}
     jobs = 1 if args.domain_id is not None else args.jobs  # one forced domain: one at a time
     if jobs == 1:
-        for mode in demo.MODES:
-            code, _ = run_one(args, 'paper_box', mode, dirs[mode], mode)
+        for name, (mode, _) in named.items():
+            code, _ = run_one(demo.run_args(name, args), 'paper_box', mode, dirs[name], name)
             if code:
                 return code
     else:
         # Bad input is said here, once, before anything starts.
-        if any(resolve_run(args, 'paper_box', mode, dirs[mode]) is None
-               for mode in demo.MODES):
+        if any(resolve_run(demo.run_args(name, args), 'paper_box', mode, dirs[name]) is None
+               for name, (mode, _) in named.items()):
             return EXIT_USAGE
         try:
             codes = demo.run_in_parallel(
-                {mode: demo.run_command(mode, dirs[mode], args) for mode in demo.MODES}, jobs)
+                {name: demo.run_command(name, dirs[name], args) for name in named}, jobs)
         except KeyboardInterrupt:
             codes = {'demo': EXIT_INTERRUPTED}
         failed = [mode for mode, code in codes.items() if code not in (0, EXIT_INTERRUPTED)]
@@ -391,10 +393,10 @@ def demo_main(args, out):
         with open(os.path.join(path, 'summary.json'), encoding='utf-8') as f:
             reports[mode] = json.load(f)
     print(summary.format_comparison(reports))
-    print(f'bags, summaries and logs: {out}/{{adaptive,proportional,acceleration}}')
+    print(f'bags, summaries and logs: {out}/{{{",".join(dirs)}}}')
     if not args.no_plot and _draw([os.path.join(out, g) for g in reports],
                                   os.path.join(out, 'figures')):
-        print(f'figures (PNG, SVG): {out}/figures (the three modes overlaid; Figs. 8-12) and '
+        print(f'figures (PNG, SVG): {out}/figures (the runs overlaid; Figs. 8-12) and '
               f'{out}/<mode>/figures')
     return 0
 

@@ -1,5 +1,8 @@
 """
-``aff-sitl demo``: the paper scenario in its three guidance modes, side by side.
+``aff-sitl demo``: the paper scenario in its three guidance modes, and the Fig. 7 chain.
+
+With the helicopter the adaptive mode flies once more through the paper's whole SITL chain
+(its Fig. 7: emulated sensors, the EKF, a healthy datalink between the two computers).
 
 The modes are independent runs, each its own ``aff-sitl run`` process in its own ROS domain,
 so they can fly at the same time (``--jobs``): a lockstep graph waits on DDS round trips
@@ -11,6 +14,7 @@ table as one block when it ends. Ctrl-C (or SIGTERM) reaches every child once, s
 finalises its bag; a child that fails stops the others.
 """
 
+import argparse
 import os
 import signal
 import subprocess
@@ -23,6 +27,21 @@ from aff_common.choices import GUIDANCE_MODES
 from .orchestrator import die_with_parent
 
 MODES = GUIDANCE_MODES
+CHAIN = 'fig7_chain'
+CHAIN_FLAGS = {'navigation': 'ekf', 'sensors': 'gtmax', 'datalink': 'default'}
+"""The paper's whole SITL chain (its Fig. 7): emulated sensors, the EKF, a healthy datalink."""
+
+
+def runs(plant):
+    """
+    Return the demo's runs, ``{name: (guidance mode, run flags over the demo's own)}``.
+
+    The Fig. 7 chain flies with the helicopter only: its sensors emulate a rotorcraft's.
+    """
+    named = {mode: (mode, {}) for mode in MODES}
+    if plant == 'helicopter':
+        named[CHAIN] = ('adaptive', CHAIN_FLAGS)
+    return named
 CHILD_GRACE_S = 120.0  # a child stops its nodes one by one, each with its own escalation
 
 
@@ -72,13 +91,22 @@ class ModeRun:
             self.popen.wait()
 
 
-def run_command(mode, out_dir, args):
-    """Return the ``aff-sitl run`` command line of one mode with the demo's flags."""
+def run_args(name, args):
+    """Return the demo's arguments with the flags of run ``name`` (of :func:`runs`)."""
+    return argparse.Namespace(**{**vars(args), **runs(args.plant)[name][1]})
+
+
+def run_command(name, out_dir, args):
+    """Return the ``aff-sitl run`` command line of one run with the demo's flags."""
+    args = run_args(name, args)
     command = [sys.executable, '-m', 'aff_bringup.cli', 'run', '--scenario', 'paper_box',
-               '--guidance', mode, '--out', out_dir, '--plant', args.plant,
+               '--guidance', runs(args.plant)[name][0], '--out', out_dir, '--plant', args.plant,
                '--mode', args.mode, '--seed', str(args.seed), '--processes', args.processes]
     for flag, value in (('--duration', args.duration), ('--config', args.config),
-                        ('--realtime-factor', args.realtime_factor)):
+                        ('--realtime-factor', args.realtime_factor),
+                        ('--navigation', getattr(args, 'navigation', None)),
+                        ('--sensors', getattr(args, 'sensors', None)),
+                        ('--datalink', args.datalink)):
         if value is not None:
             command += [flag, str(value)]
     return command + (['--no-plot'] if args.no_plot else [])
