@@ -12,14 +12,21 @@ import pytest
 
 from conftest import DEMO_MODES as MODES, processes_of, run_demo
 
-# The module fixture runs three 200 s scenarios.
+# The module fixture runs four 200 s scenarios.
 pytestmark = [pytest.mark.graph, pytest.mark.timeout(3600)]
 
 
 @pytest.fixture(scope='module')
 def heli(tmp_path_factory):
-    """Run the helicopter demo once; return (out dir, completed process, summaries)."""
-    return run_demo(tmp_path_factory.mktemp('heli'), '--plant', 'helicopter')
+    """
+    Run the helicopter demo once; return (out dir, completed process, summaries).
+
+    Composed (``--processes one``): the lockstep bags are those of the per-node graph
+    (tests/test_composed.py, both plants, the EKF graph too) and four composed graphs share
+    two cores in half the CPU; the point-mass paper scenario flies per node.
+    """
+    return run_demo(tmp_path_factory.mktemp('heli'), '--plant', 'helicopter',
+                    '--processes', 'one')
 
 
 def test_proportional_offset_with_the_helicopter(heli):
