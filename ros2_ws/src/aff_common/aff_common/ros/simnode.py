@@ -49,6 +49,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import String
@@ -93,6 +94,45 @@ class _Input:
 
 def _header_stamp(msg):
     return stamp_to_ns(msg.header.stamp)
+
+
+BACK_PRESSURE_LIMIT_S = 60.0
+"""How long a data publisher waits for a reader that does not take its messages [s]."""
+
+
+class BackPressuredPublisher:
+    """
+    A data publisher whose ``publish`` waits while a reader lags, instead of failing.
+
+    Data topics are reliable and KEEP_ALL (:data:`~aff_common.ros.qos.DATA_QOS`): when a
+    reader (the recorder, on a machine busy with other runs) has not acknowledged what the
+    writer holds, Fast DDS blocks the write for its ``max_blocking_time`` (100 ms) and then
+    refuses it ("cannot publish data"), and nothing of the sample was sent. This tries again
+    until the reader catches up, up to :data:`BACK_PRESSURE_LIMIT_S`, so a slow reader slows
+    the run (lockstep waits anyway) rather than stopping it. Everything else is the
+    publisher's.
+    """
+
+    def __init__(self, publisher):
+        self._publisher = publisher
+
+    def publish(self, msg):
+        """Publish ``msg`` (a message or its CDR bytes), waiting out a lagging reader."""
+        deadline = None
+        while True:
+            try:
+                return self._publisher.publish(msg)
+            except _rclpy.RCLError as exc:
+                if 'cannot publish data' not in str(exc):
+                    raise
+                now = time.monotonic()
+                deadline = deadline or now + BACK_PRESSURE_LIMIT_S
+                if now > deadline:
+                    raise RuntimeError(f'{self._publisher.topic_name}: a reader took none of '
+                                       f'its messages for {BACK_PRESSURE_LIMIT_S:.0f} s') from None
+
+    def __getattr__(self, name):
+        return getattr(self._publisher, name)
 
 
 class SimNode(Node):
@@ -194,7 +234,7 @@ class SimNode(Node):
 
     def add_output(self, topic, msg_type):
         """Create a data publisher; the start-up handshake waits for its subscribers."""
-        pub = self.create_publisher(msg_type, topic, DATA_QOS)
+        pub = BackPressuredPublisher(self.create_publisher(msg_type, topic, DATA_QOS))
         self._outputs[pub.topic_name] = pub  # the handshake counts are by resolved name
         return pub
 
