@@ -23,7 +23,7 @@ def heli(tmp_path_factory):
 
     Composed (``--processes one``): the lockstep bags are those of the per-node graph
     (tests/test_composed.py, both plants, the EKF graph too) and four composed graphs share
-    two cores in half the CPU; the point-mass paper scenario flies per node.
+    two cores in half the CPU.
     """
     return run_demo(tmp_path_factory.mktemp('heli'), '--plant', 'helicopter',
                     '--processes', 'one')

@@ -30,8 +30,14 @@ pytestmark = [pytest.mark.graph, pytest.mark.timeout(3600)]
 
 @pytest.fixture(scope='module')
 def demo(tmp_path_factory):
-    """Run ``aff-sitl demo`` once on the point mass; return (out, process, summaries)."""
-    return run_demo(tmp_path_factory.mktemp('demo'), '--plant', 'point_mass')
+    """
+    Run ``aff-sitl demo`` once on the point mass; return (out, process, summaries).
+
+    Composed (``--processes one``), as the helicopter's: the lockstep bags are those of the
+    per-node graph (tests/test_composed.py), at half the CPU.
+    """
+    return run_demo(tmp_path_factory.mktemp('demo'), '--plant', 'point_mass',
+                    '--processes', 'one')
 
 
 def test_proportional_guidance_keeps_the_paper_offset(demo):
@@ -65,7 +71,7 @@ def test_acceleration_guidance_is_bounded_and_reported_beside_adaptive(demo):
 
 
 def test_every_process_exited_cleanly_and_none_is_left(demo):
-    """Post-shutdown: all nine processes exited 0 and none of them survives."""
+    """Post-shutdown: every node and the recorder exited 0 and no process survives."""
     for mode in MODES:
         codes = demo[2][mode]['exit_codes']
         assert set(codes) == {'recorder', 'plant', 'leader', 'los_sensor', 'navigation',
