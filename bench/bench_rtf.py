@@ -101,7 +101,8 @@ def bench(plant, duration, tmp):
     print(f'\n{plant}, {duration:g} s of the paper scenario, lockstep, recorder on')
     print(f'{"configuration":<36}{"real-time factor":>17}{"loop wall [s]":>15}'
           f'{"drain [s]":>11}{"vs loop":>9}')
-    for layout, label in (('per-node', 'graph, per-node (7 processes)'),
+    nodes = len(graph.NODES)
+    for layout, label in (('per-node', f'graph, per-node ({nodes + 1} processes)'),
                           ('one', 'graph, composed (2 processes)')):
         s = graphs[layout][0]
         print(f'{label:<36}{s["real_time_factor"]:16.2f}x{s["loop_wall_time_s"]:15.1f}'
@@ -120,8 +121,8 @@ def bench(plant, duration, tmp):
         total, total_sent = total + cpu, total_sent + sent
         print(f'{spec.name:<12}{cpu:25.3f}{sent:18.0f}')
     container = max(c['cpu_after_start_s'] for c in composed.values()) / duration
-    print(f'{"all six":<12}{total:25.3f}{total_sent:18.0f}')
-    print(f'composed: the container (six nodes, one process) used {container:.3f} CPU s per '
+    print(f'{f"all {nodes}":<12}{total:25.3f}{total_sent:18.0f}')
+    print(f'composed: the container ({nodes} nodes, one process) used {container:.3f} CPU s per '
           f'sim s; the in-process loop {loop_cpu / duration:.3f}')
 
 
