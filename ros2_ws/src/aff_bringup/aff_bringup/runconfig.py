@@ -143,16 +143,15 @@ def resolve(config_file=None, scenario=None, plant=None, guidance=None, time_mod
     names = [n.name for n in nodes]
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ConfigError(f'--seed: expected a whole number >= 0, got {seed!r}')
-    overrides_given = overrides or {}
-    overrides = load_parameter_file(config_file) if config_file else {}
-    for node, values in overrides_given.items():
-        check_choice('campaign', 'node name', node, names)
-        overrides[node] = {**overrides.get(node, {}), **values}
-    for name in overrides:
+    given = load_parameter_file(config_file) if config_file else {}
+    for name in given:
         if name not in names:
             raise ConfigError(f'--config: node {name!r} is not in the graph of --navigation '
                               f'{navigation}: {", ".join(names)}')
-    params = {name: copy.deepcopy(overrides.get(name, {})) for name in names}
+    for node, values in (overrides or {}).items():  # a campaign's, over the file's
+        check_choice('campaign', 'node name', node, names)
+        given[node] = {**given.get(node, {}), **values}
+    params = {name: copy.deepcopy(given.get(name, {})) for name in names}
     if scenario is not None:
         params['leader']['scenario'] = scenario
     if plant is not None:
