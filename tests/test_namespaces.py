@@ -8,6 +8,7 @@ the configuration only, so a follower flown beside another must publish byte for
 what it publishes alone, and no endpoint of one namespace may be matched to the other's.
 """
 
+import math
 import os
 import time
 
@@ -201,6 +202,13 @@ def test_two_followers_in_one_domain_do_not_cross_talk(tmp_path):
             # (an ideal link's counters are the same on both: nothing random in them)
             if topic in expected and not topic.endswith('link/status'):
                 other = SECOND + topic[len(graph.FOLLOWER_NS):]
+                if topic.endswith('autopilot/rate_command'):
+                    # The point mass has no rate loop: NaN on both, only the frames differ.
+                    rate_class = bag.get_message_class('geometry_msgs/msg/Vector3Stamped')
+                    for name in (topic, other):
+                        vector = deserialize_message(received[name][-1], rate_class).vector
+                        assert all(map(math.isnan, (vector.x, vector.y, vector.z))), name
+                    continue
                 assert received[topic] != received[other], topic
     start = [deserialize_message(received[ns + '/odom'][0], bag.get_message_class(
         'nav_msgs/msg/Odometry')).pose.pose.position for ns in (graph.FOLLOWER_NS, SECOND)]

@@ -576,17 +576,21 @@ class JkAutopilot:
         Gain 0 (no filtering) when the filter is off and on its first step, which starts it
         at the first a_pd.
         """
-        wn = self.params.pd_filter_wn
-        if wn <= 0.0 or self._a_pd_f is None:
+        if self.params.pd_filter_wn <= 0.0 or self._a_pd_f is None:
             return 0.0, 0.0, 0.0, 0.0
-        return (1.0 - math.exp(-wn * dt), *self._a_pd_f)
+        return (self._servo_decay(dt)[4], *self._a_pd_f)
 
     def _servo_decay(self, dt):
-        """Return (dt, lag factor, rate steps down, up) of the servo model at tick ``dt``."""
+        """
+        Return the factors that depend on the tick ``dt`` only, computed once per ``dt``.
+
+        (dt, servo lag factor, servo rate steps down, up, a_pd low-pass gain 1 - exp(-wn dt)).
+        """
         plant = self.plant
         if self._decay is None or self._decay[0] != dt:
             self._decay = (dt, 1.0 - math.exp(-dt / plant.time_constant),
-                           [-r * dt for r in plant._rates], [r * dt for r in plant._rates])
+                           [-r * dt for r in plant._rates], [r * dt for r in plant._rates],
+                           1.0 - math.exp(-self.params.pd_filter_wn * dt))
         return self._decay
 
     # ---------------------------------------------------------------- step
@@ -654,7 +658,7 @@ class JkAutopilot:
         # Everything up to the NN update, and the reference models' advance.
         rm, arm = self.outer_rm, self.inner_rm
         psi_rm = float(quat_to_yaw(arm.q))   # numpy's arctan2 (libm's differs in last bits)
-        _, decay, low, high = self._servo_decay(dt)
+        _, decay, low, high, _ = self._servo_decay(dt)
         self._in[:] = (*p, *v_arr.tolist(), *q, *w, *p_c, *v_c, *a_c, psi_c, psi_rate_c,
                        *y_nn, psi_rm, *c_bn, *rm.p, *rm.v, *arm.q, *arm.w, *self.u_hat, dt,
                        decay, *low, *high, *self._pd_filter_input(dt))

@@ -55,19 +55,24 @@ DIRECTIONS = {
 """The channels each direction carries: (suffix of ``tx``/``rx``, message type, stamp rule,
 the parameter giving the sender's rate)."""
 
-SCHEMA = NodeSchema('datalink', {
+_LINK = {
     'preset': ('ideal', 'link configuration: ' + ', '.join(PRESETS)),
     'seed': (3, 'loss and jitter seed'),
     'tx_rate_hz': (50.0, 'rate of the sending node [Hz] (uplink: the guidance rate)'),
-    'rate_command_rate_hz': (100.0, "downlink: rate of the autopilot's rate command [Hz]"),
-}, {'': LinkParams})
+}
+SCHEMAS = {
+    'up': NodeSchema('uplink', _LINK, {'': LinkParams}),
+    'down': NodeSchema('downlink', {**_LINK, 'rate_command_rate_hz': (
+        100.0, "rate of the autopilot's rate command [Hz]")}, {'': LinkParams}),
+}
+"""Each direction's parameters: the downlink has a second channel, the rate command."""
 
 
-def build(values):
-    """Validate the link parameters; return (LinkParams, seed)."""
-    given = SCHEMA.section(values, '')
-    return (preset_params(SCHEMA.scalar(values, 'preset'), given),
-            SCHEMA.scalar(values, 'seed'))
+def build(values, schema):
+    """Validate the parameters of one direction's ``schema``; return (LinkParams, seed)."""
+    given = schema.section(values, '')
+    return (preset_params(schema.scalar(values, 'preset'), given),
+            schema.scalar(values, 'seed'))
 
 
 def _sample(data):
@@ -79,8 +84,9 @@ class DatalinkNode(SimNode):
 
     def __init__(self, name, direction, **kwargs):
         super().__init__(name, 50.0, **kwargs)
-        values = self.declare_schema(SCHEMA)
-        params, seed = build(values)
+        schema = SCHEMAS[direction]
+        values = self.declare_schema(schema)
+        params, seed = build(values, schema)
         self.link = Datalink(params, seed)
         self._channels = []  # (tx name, rx publisher, gap bytes) per channel
         self._period_s = self.period_ns / NS_PER_S
@@ -91,7 +97,7 @@ class DatalinkNode(SimNode):
             # sends its rate command once guidance has spoken, and guidance waits for the
             # navigation state this link carries.
             self.add_input('tx' + suffix, msg_type, _sample, rule,
-                           SCHEMA.scalar(values, rate_key), raw=True, gates_realtime=i == 0)
+                           schema.scalar(values, rate_key), raw=True, gates_realtime=i == 0)
         self._status = self.add_output('status', JointState)
         self._status_cdr = joint_state_writer()
         self.start_schedule()

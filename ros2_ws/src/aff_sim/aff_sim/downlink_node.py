@@ -10,7 +10,15 @@ angular-rate command (geometry_msgs/Vector3Stamped, ``tx_rate_command``) to the 
 
 from aff_common.ros.simnode import run_node
 
-from .datalink_node import DatalinkNode, SCHEMA, build  # noqa: F401 (the graph's schema)
+from .datalink_node import build as build_link, DatalinkNode, SCHEMAS
+
+SCHEMA = SCHEMAS['down']
+"""This direction's parameters (the graph validates a run against it)."""
+
+
+def build(values):
+    """Validate this direction's parameters; return (LinkParams, seed)."""
+    return build_link(values, SCHEMA)
 
 
 class DownlinkNode(DatalinkNode):

@@ -8,7 +8,15 @@ at or before the tick) to the primary (``rx``); the graph places ``tx`` on
 
 from aff_common.ros.simnode import run_node
 
-from .datalink_node import DatalinkNode, SCHEMA, build  # noqa: F401 (the graph's schema)
+from .datalink_node import build as build_link, DatalinkNode, SCHEMAS
+
+SCHEMA = SCHEMAS['up']
+"""This direction's parameters (the graph validates a run against it)."""
+
+
+def build(values):
+    """Validate this direction's parameters; return (LinkParams, seed)."""
+    return build_link(values, SCHEMA)
 
 
 class UplinkNode(DatalinkNode):

@@ -8,7 +8,6 @@ uplink:
     preset: ideal
     seed: 3
     tx_rate_hz: 50.0
-    rate_command_rate_hz: 100.0
     latency_ticks: 0
     jitter_ticks: 0
     loss_probability: 0.0
