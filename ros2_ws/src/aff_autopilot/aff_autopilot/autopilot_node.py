@@ -160,7 +160,8 @@ class AutopilotNode(SimNode):
             command = self._hold
         else:
             c = self._command
-            command = TrajectoryCommand(c.position_ned, c.velocity_ned, c.accel_ned, c.heading)
+            command = TrajectoryCommand(c.position_ned, c.velocity_ned, c.accel_ned, c.heading,
+                                        c.heading_rate)
         self.jk.step(t_ns / NS_PER_S, self.dt, command, nav)
         return self.jk.command_dict()
 

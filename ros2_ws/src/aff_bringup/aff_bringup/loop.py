@@ -606,7 +606,7 @@ def _follower(follower, specs, topics, fidelity, periods, leader_at, *, los, nav
         return {names.command_sent: TrajectoryCommand(
             [*map(float, out.position_cmd_ne), p_down],
             [*map(float, out.velocity_cmd_ne), w_down],
-            [*map(float, out.accel_cmd_ne), a_down], out.heading_cmd)}
+            [*map(float, out.accel_cmd_ne), a_down], out.heading_cmd, out.heading_rate)}
 
     stages = {
         'plant': _plant_stage(specs['plant'], periods['plant'], backend, topics),

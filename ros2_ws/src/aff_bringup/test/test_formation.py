@@ -6,6 +6,7 @@ the graph's schedule and cores; tests/test_formation_graph.py shows that a forma
 and this loop agree to the last digits); the string of three flies as a graph there.
 """
 
+import dataclasses
 import math
 
 import numpy as np
@@ -15,6 +16,7 @@ from aff_bringup import formation, graph, runconfig
 from aff_bringup.campaign.engines import fly_inprocess_formation, loop_series
 from aff_bringup.loop import fly_formation, fly_followers, LoopFollower
 from aff_common.config import ConfigError
+from aff_common.frames import wrap_angle
 from aff_common.units import FT
 from aff_guidance.guidance import GuidanceMeasurement, make_guidance
 from aff_guidance.params import GuidanceParams
@@ -161,17 +163,81 @@ def leader_pair():
 
 
 def test_leader_topology_holds_range_and_bearing(leader_pair):
-    """Issue 14: range within 6 ft after 60 s, bearing within 5 deg, on both sides."""
+    """
+    Issue 14: range within 6 ft after 60 s, bearing within 5 deg, on both sides.
+
+    The 5 deg is the bearing off the nose, everywhere after 60 s, the turns included
+    (docs/formations.md §4.1: the law's commanded angle, the sensor's view); the formation
+    angle is at the offset at every leg's end and swings in the turns.
+    """
     _, report = leader_pair
     for ns, offset in (('/follower_1', 30.0), ('/follower_2', -30.0)):
         r = report[ns]
         assert r['max_abs_range_error_ft_after']['60'] <= 6.0, ns
         b = r['bearing']
         assert b['commanded_deg'] == pytest.approx(offset)
-        assert b['max_abs_error_deg_legs_after']['60'] <= 5.0, ns
-        # Where they sit: at the offset behind the leader at the end of every leg.
-        assert len(b['aspect_deg_leg_ends']) == 4
-        assert np.max(np.abs(np.array(b['aspect_deg_leg_ends']) - offset)) <= 1.0, ns
+        assert b['off_nose']['max_abs_error_deg_after']['60'] <= 5.0, ns
+        # Where they sit: at the offset behind the leader at the end of every leg ...
+        ends = b['formation_angle']['leg_ends_deg']
+        assert len(ends) == 4
+        assert np.max(np.abs(np.array(ends) - offset)) <= 1.0, ns
+        # ... but not in the turns, which a follower seeing only the LOS cannot anticipate
+        # (measured: 26.8 and 27.7 deg from the offset), nor 5 s into the leg after one
+        # (7.2 and 5.9 deg: it returns at the rate of the local analysis, V_L cos(beta) / R).
+        assert b['formation_angle']['max_abs_error_deg_after']['60'] > 15.0, ns
+        assert b['formation_angle']['max_abs_error_deg_legs_after']['60'] <= 10.0, ns
+
+
+def test_without_the_heading_rate_feed_forward_the_turns_break_the_bearing():
+    """The heading loop's ramp lag: pure deviated pursuit leaves the nose 11 deg off."""
+    cfg = runconfig.resolve(plant='helicopter', duration=110.0,
+                            formation=formation.Formation.from_config(LEADER2),
+                            overrides={'guidance': {'heading_rate_feedforward': False}})
+    results = fly_inprocess_formation(cfg)
+    worst = []
+    for r, offset in zip(results, (30.0, -30.0)):
+        s = loop_series(r, cfg.duration)
+        late = s['t'] > 60.0
+        worst.append(np.max(np.abs(np.degrees(wrap_angle(
+            s['lambda'] - s['follower_heading'])) - offset)[late]))
+    assert worst[0] > 10.0 and worst[1] > 6.0, worst
+
+
+def test_the_heading_rate_feed_forward_is_the_filtered_los_rate():
+    """With beta: the low-passed difference quotient of lambda; without: 0 (Eq. 23)."""
+    dt, rate = 0.02, 0.1
+    offset = make_guidance(GuidanceParams(bearing_offset=0.5))
+    plain = make_guidance(GuidanceParams())
+    a = GuidanceParams().los_rate_tau / (GuidanceParams().los_rate_tau + dt)
+    for k in range(40):
+        meas = GuidanceMeasurement(40.0, 0.7 + rate * dt * k, np.array([0.0, 0.0]),
+                                   np.array([8.0, 2.0]), 0.4)
+        out, ref = offset.step(k * dt, dt, meas), plain.step(k * dt, dt, meas)
+        assert out.heading_rate == pytest.approx(rate * (1.0 - a ** k), rel=1e-9, abs=1e-15)
+        assert ref.heading_rate == 0.0
+    held = offset.step(40 * dt, dt, dataclasses.replace(meas, range=math.nan))
+    assert held.heading_rate == 0.0 and held.heading_cmd == out.heading_cmd
+
+
+def test_the_heading_rate_travels_on_the_wire():
+    """The command's first velocity's angular z (ENU, about Up); 0 keeps today's bytes."""
+    rclpy_msg = pytest.importorskip('trajectory_msgs.msg')
+    from rclpy.serialization import deserialize_message
+    from aff_common.ros import conversions as cv
+    write = cv.trajectory_writer()
+    command = cv.TrajectoryCommand([1.0, 2.0, -3.0], [4.0, 5.0, 0.0], [0.0, 0.0, 0.0], 0.3,
+                                   0.25)
+    data = write(7, command)
+    msg = deserialize_message(data, rclpy_msg.MultiDOFJointTrajectory)
+    assert msg.points[0].velocities[0].angular.z == -0.25
+    back = cv.command_from_trajectory_cdr(data)
+    assert back.heading_rate == 0.25 and back.heading == pytest.approx(0.3)
+    assert cv.command_from_trajectory(msg).heading_rate == 0.25
+    still = cv.TrajectoryCommand(command.position_ned, command.velocity_ned,
+                                 command.accel_ned, 0.3)
+    plain = cv.trajectory_from_command(7, still)
+    plain.points[0].velocities[0].angular.z = 0.0   # what the writer sent before the rate
+    assert write(7, still) == cv.serialized_as_sent(plain)
 
 
 def test_leader_topology_keeps_the_vehicles_apart(leader_pair):

@@ -135,7 +135,8 @@ class GuidanceNode(SimNode):
         down, w_down, a_down = out.vertical or (self._down, 0.0, 0.0)
         command = TrajectoryCommand([*out.position_cmd_ne, down],
                                     [*out.velocity_cmd_ne, w_down],
-                                    [*out.accel_cmd_ne, a_down], out.heading_cmd)
+                                    [*out.accel_cmd_ne, a_down], out.heading_cmd,
+                                    out.heading_rate)
         self._cmd_pub.publish(self._cmd_cdr(t_ns, command))
         self._signals = {**out.signals, 'los_missing': float(self.los_missing)}
         self._state_pub.publish(self._state_cdr(t_ns, self._signals))

@@ -90,6 +90,10 @@ class GuidanceOutput:
         The vertical channel's command ``(position, velocity, acceleration)`` [m, m/s,
         m/s^2; Down] (the three-dimensional law, docs/guidance-3d.md); None: the planar laws,
         whose users hold the initial altitude (docs/paper-notes.md §4.8).
+    heading_rate : float
+        Heading-rate feed-forward [rad/s, clockwise seen from above]: the low-passed LOS rate
+        with a bearing offset and ``heading_rate_feedforward`` (docs/formations.md §4), else 0
+        (paper Eq. 23).
 
     """
 
@@ -99,6 +103,7 @@ class GuidanceOutput:
     heading_cmd: float
     signals: dict
     vertical: tuple = None
+    heading_rate: float = 0.0
 
 
 class DelayLine:
@@ -154,6 +159,8 @@ class GuidanceLaw:
                             + (2 if params.nn_los_inputs else 0))
         self._initialised = False
         self.last = None
+        self.lam_rate = 0.0   # low-passed dlambda_A/dt [rad/s] (bearing offset only)
+        self._rate_feedforward = bool(params.bearing_offset and params.heading_rate_feedforward)
         self.los_filter = (LosTracker(params.los_filter_bandwidth, params.los_filter_zeta)
                            if params.los_filter_bandwidth > 0.0 else None)
 
@@ -187,6 +194,20 @@ class GuidanceLaw:
         """Return the heading command ``lambda_A - bearing_offset`` [rad] (Eq. 2 at 0)."""
         return self.lam - self.params.bearing_offset
 
+    def heading_rate_command(self):
+        """
+        Return the heading-rate feed-forward [rad/s]: the filtered LOS rate, or 0.
+
+        Only with a bearing offset and ``heading_rate_feedforward`` (docs/formations.md §4);
+        pure pursuit sends 0, as the paper's Eq. 23.
+        """
+        return self.lam_rate if self._rate_feedforward else 0.0
+
+    def _track_lam_rate(self, lam_prev, dt):
+        """Low-pass (``los_rate_tau``) the LOS angle's difference quotient into lam_rate."""
+        raw = (self.lam - lam_prev) / dt
+        self.lam_rate += (raw - self.lam_rate) * (dt / (self.params.los_rate_tau + dt))
+
     def step(self, t, dt, meas):
         """
         Run one guidance tick.
@@ -218,7 +239,11 @@ class GuidanceLaw:
         if not self._initialised:
             self._initialise(meas)
             self._initialised = True
+            self.lam_rate = 0.0
+        lam_prev = self.lam
         self.lam = float(unwrap_near(meas.los_angle, self.lam))
+        if self._rate_feedforward:
+            self._track_lam_rate(lam_prev, dt)
         self._r_hist.push(float(meas.range))
         self.last = self._tick(dt, meas)
         return self.last
@@ -242,8 +267,9 @@ class GuidanceLaw:
         Handle a dropped LOS sample: keep the last commands, no NN or filter update.
 
         The law's held velocity command is kept, the position command keeps integrating, the
-        heading command stays the last one (lambda_A - bearing offset), the acceleration
-        feed-forward is zero; the filter states, the weights and the delay lines are frozen.
+        heading command stays the last one (lambda_A - bearing offset), the acceleration and
+        heading-rate feed-forwards are zero; the filter states, the weights and the delay
+        lines are frozen.
         Before the first valid sample the command is: hold the own position, zero velocity,
         current heading.
 

@@ -112,6 +112,14 @@ class GuidanceParams:
         docs/formations.md); 0 is the paper's pure pursuit. Within +-acos(c_min) (c =
         cos(beta) in steady flight stays out of Remark 1); velocity
         laws with ``velocity_direction='heading'`` only.
+    heading_rate_feedforward : bool
+        With a bearing offset: send the LOS rate dlambda_A/dt (low-passed, ``los_rate_tau``)
+        as the heading-rate feed-forward of the command [rad/s], so that the heading keeps up
+        with the turning LOS (docs/formations.md §4). Without an offset the command's heading
+        rate is 0 (paper Eq. 23), whatever this says.
+    los_rate_tau : float
+        Time constant of the first-order low-pass on the LOS angle's difference quotient
+        that gives the heading-rate feed-forward [s].
     position_leash : float
         Max distance of the integrated position command from the own position [m]; 0 disables.
     literal_eq12_sign : bool
@@ -181,6 +189,8 @@ class GuidanceParams:
     accel_limit: float = 9.0 * FT
     velocity_direction: str = 'heading'
     bearing_offset: float = 0.0
+    heading_rate_feedforward: bool = True
+    los_rate_tau: float = 0.1
     position_leash: float = 50.0 * FT
     literal_eq12_sign: bool = False
     literal_hedged_derivative: bool = False
@@ -207,7 +217,8 @@ class GuidanceParams:
         positive = ('rate_hz', 'range_cmd', 'alpha', 'tau', 'lyap_q', 'delay', 'norm_range',
                     'norm_speed', 'accel_limit', 'accel_omega_c', 'accel_zeta_c',
                     'accel_omega_n', 'accel_zeta', 'accel_deriv_tau', 'accel_norm',
-                    'accel_lyap_q', 'v_max', 'climb_rate_max', 'los_filter_zeta')
+                    'accel_lyap_q', 'v_max', 'climb_rate_max', 'los_filter_zeta',
+                    'los_rate_tau')
         for key in positive:
             check_number(SECTION, key, getattr(self, key), 0.0, low_open=True)
         for key in ('gamma_w', 'gamma_v', 'k_w', 'k_v', 'nn_w_max', 'nn_v_max', 'nn_rate_lead',

@@ -209,7 +209,8 @@ class SlantGuidance:
         s = math.hypot(out.signals['R'], z) if math.isfinite(z) else math.nan
         signals = {**out.signals, **self.vertical.signals, 'S': s, 'S_com': self.s_com}
         return GuidanceOutput(out.position_cmd_ne, out.velocity_cmd_ne, out.accel_cmd_ne,
-                              out.heading_cmd, signals, tuple(float(v) for v in vertical))
+                              out.heading_cmd, signals, tuple(float(v) for v in vertical),
+                              out.heading_rate)
 
     def step(self, t, dt, meas):
         """

@@ -4,7 +4,8 @@ The paper's adaptive velocity-command guidance law (Moon et al. 2007, Sec. III),
 One :meth:`VelocityGuidance.step` per guidance tick (docs/paper-notes.md §2.8):
 
 * heading command ``psi_com = lambda_A`` (pure pursuit, Eq. 2), unwrapped; with a
-  ``bearing_offset`` beta, ``lambda_A - beta`` (deviated pursuit, docs/formations.md);
+  ``bearing_offset`` beta, ``lambda_A - beta`` (deviated pursuit, docs/formations.md), with
+  the low-passed LOS rate as the heading-rate feed-forward (``heading_rate_feedforward``);
 * command filter ``1/(tau s + 1)`` on R_com with unhedged derivative ``h = (R_com - R_c)/tau``;
 * error ``e = R - R_c`` (Eq. 6), ``c = cos(psi_F - lambda_A)``;
 * desired pseudo-control ``nu = -h + alpha e + V_ad + T_lead dV_ad/dt`` and speed command
@@ -144,4 +145,5 @@ class VelocityGuidance(GuidanceLaw):
         }
         accel = ((self.v_sat - v_prev) / dt * direction if prm.accel_feedforward
                  else np.zeros(2))
-        return GuidanceOutput(p_out, v_cmd, accel, self.heading_command(), signals)
+        return GuidanceOutput(p_out, v_cmd, accel, self.heading_command(), signals,
+                              heading_rate=self.heading_rate_command())

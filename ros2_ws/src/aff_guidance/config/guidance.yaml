@@ -38,6 +38,8 @@ guidance:
     accel_limit: 2.7432000000000003
     velocity_direction: heading
     bearing_offset: 0.0
+    heading_rate_feedforward: true
+    los_rate_tau: 0.1
     position_leash: 15.24
     literal_eq12_sign: false
     literal_hedged_derivative: false

@@ -95,20 +95,25 @@ def follower_extras(s, bearing_offset, segments):
     """
     Return the formation figures of one follower's series ``s`` (:func:`summary.load_series`).
 
-    ``bearing_offset`` is its commanded offset [rad]; ``segments`` the leader's
+    ``bearing_offset`` is its commanded offset beta [rad]; ``segments`` the leader's
     ``(start, end, kind)`` table [s]. ``max_abs_range_error_ft_after``: max |R - R_com|
-    after each of :data:`AFTER_S` [ft]. ``bearing``: the bearing of the target off the
-    follower's nose ``lambda - psi_F`` [deg] against the commanded offset: its worst error
-    after each time on the straight legs (from :data:`LEG_SETTLE_S` after a leg starts:
-    through a turn and out of it the heading lags the turning LOS, as in pure pursuit) and
-    everywhere; and the formation angle ``lambda - psi_target`` (0: straight behind its
-    target; the offset, once settled on a straight leg), mean over the last 5 s of each
-    straight leg.
+    after each of :data:`AFTER_S` [ft]. ``bearing`` holds two angles against beta
+    (docs/formations.md §4.1), each as its worst error after each time, everywhere and on
+    the straight legs (from :data:`LEG_SETTLE_S` after a leg starts):
+
+    * ``off_nose``: the bearing of the target off the follower's nose ``lambda - psi_F``
+      [deg], what the law commands (its heading command is lambda - beta);
+    * ``formation_angle``: ``lambda - psi_target`` [deg], where the follower sits in its
+      target's frame (0: straight behind it; beta: at -R (cos beta, sin beta) in the
+      target's forward-right axes), what a user sees; plus its mean over the last 5 s of
+      each straight leg (``leg_ends_deg``).
     """
     t, err = s['t'], s['R'] - s['sig_R_com']
-    bearing_error = np.degrees(wrap_angle(s['lambda'] - s['follower_heading']
-                                          - bearing_offset))
-    aspect = np.degrees(wrap_angle(s['lambda'] - s['leader_heading']))
+    angles = {
+        'off_nose': np.degrees(wrap_angle(s['lambda'] - s['follower_heading']
+                                          - bearing_offset)),
+        'formation_angle': np.degrees(wrap_angle(s['lambda'] - s['leader_heading']
+                                                 - bearing_offset))}
     legs = np.zeros_like(t, dtype=bool)
     leg_ends = []
     for start, end, kind in segments:
@@ -116,20 +121,23 @@ def follower_extras(s, bearing_offset, segments):
             legs |= (t >= start + LEG_SETTLE_S) & (t < end)
             last = (t >= end - 5.0) & (t < end)
             if last.any():
-                leg_ends.append(float(np.mean(aspect[last])))
-    out = {'max_abs_range_error_ft_after': {}, 'bearing': {
-        'commanded_deg': math.degrees(bearing_offset),
-        'max_abs_error_deg_legs_after': {}, 'max_abs_error_deg_after': {},
-        'aspect_deg_leg_ends': leg_ends}}
+                leg_ends.append(float(np.mean(angles['formation_angle'][last]))
+                                + math.degrees(bearing_offset))
+    bearing = {name: {'max_abs_error_deg_after': {}, 'max_abs_error_deg_legs_after': {}}
+               for name in angles}
+    bearing['commanded_deg'] = math.degrees(bearing_offset)
+    bearing['formation_angle']['leg_ends_deg'] = leg_ends
+    out = {'max_abs_range_error_ft_after': {}, 'bearing': bearing}
     for after in AFTER_S:
         mask = t > after
         key = f'{after:.0f}'
         out['max_abs_range_error_ft_after'][key] = (float(np.max(np.abs(err[mask]))) / FT
                                                     if mask.any() else None)
-        out['bearing']['max_abs_error_deg_legs_after'][key] = summary._max_abs_or_none(
-            bearing_error[mask & legs])
-        out['bearing']['max_abs_error_deg_after'][key] = summary._max_abs_or_none(
-            bearing_error[mask])
+        for name, error in angles.items():
+            bearing[name]['max_abs_error_deg_legs_after'][key] = summary._max_abs_or_none(
+                error[mask & legs])
+            bearing[name]['max_abs_error_deg_after'][key] = summary._max_abs_or_none(
+                error[mask])
     return out
 
 
@@ -198,12 +206,12 @@ def format_formation_table(report, label):
     row('t > 30 s: RMS |R - R_com| ft', lambda r: summary._settled(r, 'rms'))
     row('NN vs LOS velocity RMS ft/s', lambda r: r['nn_vs_leader_los_velocity_rms_ftps'])
     row('bearing commanded deg', lambda r: r['bearing']['commanded_deg'])
-    row('t > 60 s: max bearing err, legs deg', lambda r: r['bearing'][
-        'max_abs_error_deg_legs_after']['60'])
-    row('t > 60 s: max bearing err, all deg', lambda r: r['bearing'][
-        'max_abs_error_deg_after']['60'])
-    row('angle behind target, last leg deg', lambda r: (r['bearing']['aspect_deg_leg_ends']
-                                                        or [None])[-1])
+    for name, title in (('off_nose', 'off-nose'), ('formation_angle', 'formation angle')):
+        for where, suffix in (('', 'all'), ('legs_', 'legs')):
+            row(f'{title} err >60 s {suffix} deg', lambda r, n=name, w=where: r[
+                'bearing'][n][f'max_abs_error_deg_{w}after']['60'])
+    row('formation angle, last leg end deg', lambda r: (
+        r['bearing']['formation_angle']['leg_ends_deg'] or [None])[-1])
     row('final range ft', lambda r: r['final_range_ft'])
     sep = report['min_separation']
     if sep:

@@ -326,7 +326,8 @@ def command_from_trajectory_cdr(cursor):
         return None
     pose = cursor.doubles(7)  # translation xyz, rotation xyzw
     twists = [cursor.doubles(6) if cursor.count() else None for _ in range(2)]
-    return _command_from_values(pose, *(t[:3] if t else None for t in twists))
+    return _command_from_values(pose, *(t[:3] if t else None for t in twists),
+                                twists[0][5] if twists[0] else 0.0)
 
 
 @_header_message_reader(PointStamped, lambda msg: relative_position_from_point(msg))
@@ -483,28 +484,33 @@ class TrajectoryCommand:
     velocity_ned : ndarray (3,)  [m/s; NED]
     accel_ned : ndarray (3,)     [m/s^2; NED] feed-forward
     heading : float              [rad, from North, clockwise]
+    heading_rate : float         [rad/s, about Down] feed-forward (0: paper Eq. 23); on the
+                                 wire the first velocity's angular z (ENU: about Up, negated)
 
     """
 
-    __slots__ = ('position_ned', 'velocity_ned', 'accel_ned', 'heading')
+    __slots__ = ('position_ned', 'velocity_ned', 'accel_ned', 'heading', 'heading_rate')
 
-    def __init__(self, position_ned, velocity_ned, accel_ned, heading):
+    def __init__(self, position_ned, velocity_ned, accel_ned, heading, heading_rate=0.0):
         self.position_ned = np.asarray(position_ned, dtype=float)
         self.velocity_ned = np.asarray(velocity_ned, dtype=float)
         self.accel_ned = np.asarray(accel_ned, dtype=float)
         self.heading = float(heading)
+        self.heading_rate = float(heading_rate)
 
 
 def _trajectory_numbers(command):
     """
-    Return the 13 numbers of a command's trajectory point, in message order.
+    Return the 14 numbers of a command's trajectory point, in message order.
 
     Position [m; map ENU], orientation x, y, z, w (heading, level), velocity and
-    acceleration [m/s, m/s^2; ENU].
+    acceleration [m/s, m/s^2; ENU], the yaw rate about Up [rad/s] (``0.0 - heading_rate``:
+    a zero rate is +0.0 on the wire, as in a default Twist).
     """
     w, x, y, z = frames.quat_ned_frd_to_enu_flu(frames.quat_from_euler(0.0, 0.0, command.heading))
     return (*frames.ned_to_enu(command.position_ned), x, y, z, w,
-            *frames.ned_to_enu(command.velocity_ned), *frames.ned_to_enu(command.accel_ned))
+            *frames.ned_to_enu(command.velocity_ned), *frames.ned_to_enu(command.accel_ned),
+            0.0 - getattr(command, 'heading_rate', 0.0))
 
 
 def _fill_trajectory(msg, numbers):
@@ -512,7 +518,7 @@ def _fill_trajectory(msg, numbers):
     tr, r = point.transforms[0].translation, point.transforms[0].rotation
     vel, acc = point.velocities[0].linear, point.accelerations[0].linear
     (tr.x, tr.y, tr.z, r.x, r.y, r.z, r.w, vel.x, vel.y, vel.z,
-     acc.x, acc.y, acc.z) = numbers
+     acc.x, acc.y, acc.z, point.velocities[0].angular.z) = numbers
 
 
 def trajectory_from_command(t_ns, command):
@@ -528,7 +534,7 @@ def trajectory_from_command(t_ns, command):
 def trajectory_writer():
     """Return ``write(t_ns, command) -> bytes``: :func:`trajectory_from_command` serialized."""
     zero = TrajectoryCommand(np.zeros(3), np.zeros(3), np.zeros(3), 0.0)
-    write = CdrWriter(trajectory_from_command(0, zero), _fill_trajectory, 13)
+    write = CdrWriter(trajectory_from_command(0, zero), _fill_trajectory, 14)
     return lambda t_ns, command: write(t_ns, _trajectory_numbers(command))
 
 
@@ -542,19 +548,25 @@ def command_from_trajectory(msg):
     acc = point.accelerations[0].linear if point.accelerations else None
     return _command_from_values((tr.x, tr.y, tr.z, r.x, r.y, r.z, r.w),
                                 (vel.x, vel.y, vel.z) if vel else None,
-                                (acc.x, acc.y, acc.z) if acc else None)
+                                (acc.x, acc.y, acc.z) if acc else None,
+                                point.velocities[0].angular.z if point.velocities else 0.0)
 
 
-def _command_from_values(pose, velocity, accel):
-    """Return the command of translation xyz + rotation xyzw, velocity, acceleration (or None)."""
-    values = [*pose, *(velocity or ()), *(accel or ())]
+def _command_from_values(pose, velocity, accel, yaw_rate_up=0.0):
+    """
+    Return the command of translation xyz + rotation xyzw, velocity, acceleration (or None).
+
+    ``yaw_rate_up`` is the first velocity's angular z [rad/s; ENU, about Up].
+    """
+    values = [*pose, *(velocity or ()), *(accel or ()), yaw_rate_up]
     if not _finite(values):
         return None
     x, y, z, w = pose[3:]
     q = frames.quat_enu_flu_to_ned_frd(frames.quat_normalize([w, x, y, z]))
     v = frames.enu_to_ned(velocity) if velocity else np.zeros(3)
     a = frames.enu_to_ned(accel) if accel else np.zeros(3)
-    return TrajectoryCommand(frames.enu_to_ned(pose[:3]), v, a, frames.quat_to_euler(q)[2])
+    return TrajectoryCommand(frames.enu_to_ned(pose[:3]), v, a, frames.quat_to_euler(q)[2],
+                             0.0 - yaw_rate_up)
 
 
 # --- the autopilot's body angular-rate command ------------------------------------------
