@@ -31,15 +31,24 @@ DURATION = 110.0
 NAMESPACES = ['/follower_1', '/follower_2', '/follower_3']
 
 
-@pytest.fixture(scope='module')
-def string3(tmp_path_factory):
-    """Fly the string once; return (bag directory, summary, run output)."""
-    out = tmp_path_factory.mktemp('string3') / 'run'
-    done = aff_sitl('run', '--formation', STRING3, '--plant', 'helicopter', '--duration',
-                    DURATION, '--processes', 'one', '--out', out, timeout=1500)
+def fly_formation_file(directory, path, duration):
+    """
+    Fly a formation file as one composed lockstep graph of helicopters into ``directory``.
+
+    Returns (bag directory, summary, run output).
+    """
+    out = directory / 'run'
+    done = aff_sitl('run', '--formation', path, '--plant', 'helicopter', '--duration',
+                    duration, '--processes', 'one', '--out', out, timeout=1500)
     assert done.returncode == 0, done.stderr[-3000:]
     with open(out / 'summary.json', encoding='utf-8') as f:
         return str(out), json.load(f), done.stdout
+
+
+@pytest.fixture(scope='module')
+def string3(tmp_path_factory):
+    """Fly the string once; return (bag directory, summary, run output)."""
+    return fly_formation_file(tmp_path_factory.mktemp('string3'), STRING3, DURATION)
 
 
 def test_string_of_three_keeps_its_range_and_its_distance(string3):

@@ -100,6 +100,25 @@ def _replay_and_listen(recorded, topics, *args):
         raise
 
 
+def replay_until_received(recorded, expected, *args):
+    """
+    Replay ``recorded`` until every topic of ``expected`` has its count of messages.
+
+    ``expected`` is ``{topic: payloads}``, ``args`` those of ``aff-sitl replay``; returns
+    (received payloads by topic, stdout, stderr) once the player exited 0.
+    """
+    topics = list(expected)
+    listener, proc = _replay_and_listen(recorded, topics, *args)
+    try:
+        listener.spin_until(lambda: listener.counts() == {t: len(v)
+                                                          for t, v in expected.items()}, proc)
+        stdout, stderr = proc.communicate()
+    finally:
+        listener.close()
+    assert proc.returncode == 0, stderr
+    return {t: [bytes(d) for d in listener.received[t]] for t in topics}, stdout, stderr
+
+
 @pytest.mark.parametrize('subset', ['all', 'window'])
 @pytest.mark.graph
 def test_replay_delivers_the_recorded_payloads_in_order(recorded, subset):
@@ -111,19 +130,11 @@ def test_replay_delivers_the_recorded_payloads_in_order(recorded, subset):
         args = ['--rate', 5, '--topics', *topics, '--start', 1.0, '--end', 2.5]
         window = {'start': 1.0, 'end': 2.5}
     expected = _recorded_payloads(recorded, topics, **window)
-    listener, proc = _replay_and_listen(recorded, topics, *args)
-    try:
-        listener.spin_until(lambda: listener.counts() == {t: len(v)
-                                                          for t, v in expected.items()}, proc)
-        stdout, stderr = proc.communicate()
-    finally:
-        listener.close()
-    assert proc.returncode == 0, stderr
+    received, stdout, stderr = replay_until_received(recorded, expected, *args)
     total = sum(len(v) for v in expected.values())
     assert f'done: {total} messages published' in stdout
     for topic in topics:
-        got = [bytes(d) for d in listener.received[topic]]
-        assert got == expected[topic], topic
+        assert received[topic] == expected[topic], topic
     if subset == 'window':
         # 1.0 s .. 2.5 s at 50 Hz, both ends included
         assert len(expected['/follower/secondary/guidance/state']) == 76

@@ -11,6 +11,9 @@ Read back from the recorded topics (ROS-free but for the message conversions):
   same stamps): RMS and maximum of the position error [m; NED, 3-D norm], the velocity
   error [m/s; NED, norm] and the attitude error [deg; the angle of the rotation between
   the two attitudes].
+
+Each function takes the follower's namespace (``vehicle``, default ``/follower``): a
+formation's followers are ``/follower_1``, ``/follower_2``, ... (docs/formations.md).
 """
 
 import dataclasses
@@ -20,9 +23,18 @@ import numpy as np
 
 from aff_common.ros.conversions import stamp_ns_from_cdr, state_from_odometry_cdr
 
-LINK_STATUS = {'downlink': '/follower/downlink/status', 'uplink': '/follower/uplink/status'}
-LOS = '/follower/secondary/los'
-NAV, TRUTH = '/follower/primary/nav/odom', '/follower/odom'
+VEHICLE = '/follower'
+LINKS = ('downlink', 'uplink')
+
+
+def topics(vehicle=VEHICLE):
+    """Return the chain's topics of a follower: link status by link, LOS, navigation, truth."""
+    return ({link: f'{vehicle}/{link}/status' for link in LINKS}, f'{vehicle}/secondary/los',
+            f'{vehicle}/primary/nav/odom', f'{vehicle}/odom')
+
+
+LINK_STATUS, LOS, NAV, TRUTH = topics()
+"""The one-follower graph's chain topics (``/follower``)."""
 
 
 def _rms_max(x):
@@ -42,13 +54,17 @@ def _configured(values):
             'expected_latency_s': (params.latency_ticks + params.jitter_ticks / 2) / rate}
 
 
-def link_statistics(source, config):
-    """Return ``{link: statistics}`` of the links the bag recorded (see the module doc)."""
+def link_statistics(source, config, vehicle=VEHICLE):
+    """
+    Return ``{link: statistics}`` of a follower's links in the bag (see the module doc).
+
+    ``config`` maps that follower's node names (``downlink``, ``uplink``) to parameters.
+    """
     from aff_recording.bag import get_message_class
     from rclpy.serialization import deserialize_message
     joint_state = get_message_class('sensor_msgs/msg/JointState')
     out = {}
-    for link, topic in LINK_STATUS.items():
+    for link, topic in topics(vehicle)[0].items():
         last, ages = None, []
         for _, _, _, _, data in source.raw_messages([topic], log_time_order=False):
             msg = deserialize_message(bytes(data), joint_state)
@@ -70,20 +86,20 @@ def link_statistics(source, config):
     return out
 
 
-def los_availability(source):
+def los_availability(source, vehicle=VEHICLE):
     """Return the fraction of LOS sensor ticks with a measurement (None: no LOS topic)."""
     from aff_recording.bag import get_message_class
     from rclpy.serialization import deserialize_message
     point = get_message_class('geometry_msgs/msg/PointStamped')
     valid = total = 0
-    for _, _, _, _, data in source.raw_messages([LOS], log_time_order=False):
+    for _, _, _, _, data in source.raw_messages([topics(vehicle)[1]], log_time_order=False):
         total += 1
         valid += math.isfinite(deserialize_message(bytes(data), point).point.x)
     return {'ticks': total, 'with_measurement': valid,
             'fraction': valid / total} if total else None
 
 
-def navigation_errors(source):
+def navigation_errors(source, vehicle=VEHICLE):
     """
     Return the navigation error against truth at the same stamps (None without both topics).
 
@@ -91,11 +107,12 @@ def navigation_errors(source):
     ``{'rms', 'max'}`` of the error's magnitude (the attitude's: the angle of the rotation
     between the two attitudes); truth navigation without noise gives zeros.
     """
-    states = {TRUTH: {}, NAV: {}}
+    _, _, nav_topic, truth_topic = topics(vehicle)
+    states = {truth_topic: {}, nav_topic: {}}
     for topic, _, _, _, data in source.raw_messages(list(states), log_time_order=False):
         data = bytes(data)
         states[topic][stamp_ns_from_cdr(data)] = state_from_odometry_cdr(data)
-    truth, nav = states[TRUTH], states[NAV]
+    truth, nav = states[truth_topic], states[nav_topic]
     stamps = [t for t in sorted(set(truth) & set(nav)) if truth[t] and nav[t]]
     if not stamps:
         return None

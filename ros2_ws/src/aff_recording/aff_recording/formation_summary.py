@@ -7,9 +7,11 @@ configuration of every node under its full name (``/follower_2/secondary/guidanc
 Each follower is summarised as a one-follower run is (:func:`aff_recording.summary.
 summarize_series`: range error R - R_com per phase of the leader's manoeuvre, the settled
 figures, NN vs LOS velocity), with its *target* (the leader, or the vehicle ahead of it in
-a string) in the leader's place, plus the worst range error after 30 and 60 s and, with a
-bearing offset, the bearing error. Over the whole run: the minimum horizontal separation
-between any two vehicles (the leader included), when and between which two.
+a string) in the leader's place, plus the worst range error after 30 and 60 s, the bearing
+off the nose and the formation angle against the commanded offset, and its chain (datalink,
+LOS availability, navigation error: :mod:`aff_recording.chain_stats`). Over the whole run:
+the minimum horizontal separation between any two vehicles (the leader included), when and
+between which two.
 """
 
 import json
@@ -21,7 +23,7 @@ from aff_common.frames import wrap_angle
 from aff_common.ros.conversions import stamp_to_ns
 from aff_common.units import FT
 
-from . import summary
+from . import chain_stats, summary
 
 AFTER_S = (30.0, 60.0)
 """The worst range and bearing errors are reported after these times [s]."""
@@ -172,6 +174,12 @@ def summarize_formation(source, config, run_result=None):
         'followers': summarize_followers(series, configs, info),
         'min_separation': min_separation(t, positions),
     }
+    # Each follower's chain, as a one-follower summary has it: its links, its LOS sensor,
+    # its navigation against its own truth.
+    for ns, r in report['followers'].items():
+        r['datalink'] = chain_stats.link_statistics(source, configs[ns], ns)
+        r['los_availability'] = chain_stats.los_availability(source, ns)
+        r['navigation_error'] = chain_stats.navigation_errors(source, ns)
     if run_result:
         summary.add_run_figures(report, run_result, info['namespaces'][0] + '/plant')
     return report
@@ -213,6 +221,11 @@ def format_formation_table(report, label):
     row('formation angle, last leg end deg', lambda r: (
         r['bearing']['formation_angle']['leg_ends_deg'] or [None])[-1])
     row('final range ft', lambda r: r['final_range_ft'])
+    for n in names:
+        chain = chain_stats.format_lines(f[n])
+        if chain:
+            lines.append(f'{n}:')
+            lines += ['  ' + line for line in chain]
     sep = report['min_separation']
     if sep:
         lines.append(f'minimum separation {sep["min_ft"]:.1f} ft ({sep["min_m"]:.2f} m), '
