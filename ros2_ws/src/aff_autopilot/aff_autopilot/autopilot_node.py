@@ -147,7 +147,7 @@ class AutopilotNode(SimNode):
         else:
             velocity, heading = self.tracker.step(
                 c.position_ned[:2], c.velocity_ned[:2], c.heading,
-                nav.position_ned[:2], nav.velocity_ned[:2], nav.heading)
+                nav.position_ned[:2], nav.velocity_ned[:2], nav.heading, c.heading_rate)
         return {'velocity_north': velocity[0], 'velocity_east': velocity[1],
                 'heading': heading}
 

@@ -10,7 +10,10 @@ loop around the velocity feed-forward:
 
 The clip is the 50 ft wind-up guard of docs/paper-notes.md §4.8: a large position error (a
 saturated plant, a hover start) cannot ask for more than ``k_p * max_position_error`` of
-correction.
+correction. A heading-rate feed-forward in the command (guidance sends one with a bearing
+offset, docs/formations.md §4.2) is turned into a heading lead, ``psi_com + T r``: the
+plant's heading is a first-order lag of time constant T, which follows a ramp of rate r
+T r behind, and the lead removes that.
 Horizontal only, NED [m], [m/s], headings [rad, from North, clockwise].
 """
 
@@ -34,17 +37,23 @@ class TrackerParams:
     max_position_error : float
         Position error magnitude beyond which the correction stops growing [m], > 0
         (default 15.24 m = 50 ft, docs/paper-notes.md §4.8).
+    heading_lead : float
+        Lead T [s] on a commanded heading rate, >= 0: the heading sent is
+        ``heading_cmd + T heading_rate`` (default 0.5 s, the point-mass plant's
+        ``heading_time_constant``); no rate (the paper's Eq. 23) sends the command as it is.
 
     """
 
     position_gain: float = 0.5
     max_position_error: float = 15.24
+    heading_lead: float = 0.5
 
     @classmethod
     def from_config(cls, mapping, section='autopilot.point_mass'):
         """Build from a mapping, raising ConfigError on unknown keys, bad types or ranges."""
         return dataclass_from_config(cls, section, mapping, ranges={
-            'position_gain': (0.0, None, False), 'max_position_error': (0.0, None, True)})
+            'position_gain': (0.0, None, False), 'max_position_error': (0.0, None, True),
+            'heading_lead': (0.0, None, False)})
 
 
 def _horizontal(name, value):
@@ -83,7 +92,7 @@ class PointMassTracker:
         self.guard_active = False
 
     def step(self, position_cmd_ne, velocity_cmd_ne, heading_cmd, position_ne, velocity_ne,
-             heading):
+             heading, heading_rate=0.0):
         """
         Return the plant commands for one autopilot tick.
 
@@ -100,6 +109,8 @@ class PointMassTracker:
         velocity_ne, heading : array_like, float
             Estimated velocity [m/s; NED] and heading [rad]; unused by this proportional law,
             kept so that every autopilot has the same inputs.
+        heading_rate : float
+            Commanded heading rate [rad/s, clockwise] (0: none); adds the ``heading_lead``.
 
         Returns
         -------
@@ -126,4 +137,8 @@ class PointMassTracker:
             s = limit / norm
             e_n, e_e = e_n * s, e_e * s
         k = self.params.position_gain
+        if heading_rate:
+            if not math.isfinite(heading_rate):
+                raise ValueError(f'heading_rate is not finite: {heading_rate!r}')
+            heading_cmd = heading_cmd + self.params.heading_lead * heading_rate
         return np.array((v_n + k * e_n, v_e + k * e_e)), float(heading_cmd)

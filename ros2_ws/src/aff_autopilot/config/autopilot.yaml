@@ -11,6 +11,7 @@ autopilot:
     command_age_limit_s: 0.5
     position_gain: 0.5
     max_position_error: 15.24
+    heading_lead: 0.5
     jk: {outer_wn_horizontal: 1.0, outer_zeta_horizontal: 1.0, outer_wn_vertical: 1.5, outer_zeta_vertical: 1.0,
       inner_wn_roll_pitch: 5.0, inner_zeta_roll_pitch: 0.9, inner_pd_zeta_roll_pitch: 1.4, inner_wn_yaw: 2.5,
       inner_zeta_yaw: 0.9, pd_scale: 1.0, accel_max_horizontal: 2.94, accel_max_vertical: 2.0, rate_max_roll_pitch: 1.05,

@@ -371,7 +371,8 @@ def _autopilot_stage(spec, period, fidelity, autopilot, recorder, source=None, t
             else:
                 velocity, heading = autopilot.step(
                     command.position_ned[:2], command.velocity_ned[:2], command.heading,
-                    nav.position_ned[:2], nav.velocity_ned[:2], nav.heading)
+                    nav.position_ned[:2], nav.velocity_ned[:2], nav.heading,
+                    getattr(command, 'heading_rate', 0.0))
             channels = {'velocity_north': velocity[0], 'velocity_east': velocity[1],
                         'heading': heading}
             recorder.autopilot(list(channels.values()), command, None)

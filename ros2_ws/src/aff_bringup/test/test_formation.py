@@ -262,3 +262,25 @@ def test_min_separation_is_the_closest_pair_and_when():
     assert sep == {'min_m': 3.0, 'min_ft': 3.0 / FT, 't_s': 2.0,
                    'pair': ['/follower_1', '/follower_2']}
     assert formation_summary.min_separation(t, {'/leader': positions['/leader']}) is None
+
+
+def test_the_point_mass_tracker_turns_the_rate_into_a_heading_lead():
+    """psi_com + T r (T = the plant's heading lag, 0.5 s); no rate: the command untouched."""
+    from aff_autopilot.point_mass_tracker import PointMassTracker, TrackerParams
+    tracker = PointMassTracker(TrackerParams())
+    args = ([1.0, 2.0], [3.0, 4.0], -0.0, [1.0, 2.0], [0.0, 0.0], 0.0)
+    assert math.copysign(1.0, tracker.step(*args)[1]) == -1.0   # -0.0 passed through
+    assert tracker.step(*args, heading_rate=0.2)[1] == 0.5 * 0.2
+    with pytest.raises(ValueError, match='heading_rate'):
+        tracker.step(*args, heading_rate=math.nan)
+
+
+@pytest.mark.parametrize('lead, worst_ft', [(0.5, (15.0, 30.0)), (0.0, (100.0, math.inf))])
+def test_the_point_masss_outside_follower_needs_the_heading_lead(lead, worst_ft):
+    """Without the lead the +30 deg point mass's range oscillation grows from turn to turn."""
+    cfg = runconfig.resolve(plant='point_mass', formation=formation.Formation.from_config(
+        LEADER2), overrides={'autopilot': {'heading_lead': lead}})
+    outside = loop_series(fly_inprocess_formation(cfg)[0], cfg.duration)
+    late = outside['t'] > 60.0
+    worst = np.max(np.abs(outside['R'] - outside['sig_R_com'])[late]) / FT
+    assert worst_ft[0] < worst < worst_ft[1], worst   # measured: 22.2 ft / 197.7 ft
