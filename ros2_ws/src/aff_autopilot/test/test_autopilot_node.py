@@ -84,3 +84,19 @@ def test_stale_commands_are_held_then_the_vehicle_hovers_and_recovers(harness):
     for k in range(21, 30):
         assert v_north[k] == pytest.approx(tracking[k]), k
     assert node.fallback_ticks == 13 and node.rejected == {}
+
+
+def test_a_commanded_heading_rate_leads_the_point_mass_heading(harness):
+    """The command's heading rate (its angular z on the wire) reaches the tracker's lead."""
+    node, nav, cmd, got, spin_until = harness
+    turning = TrajectoryCommand([0.0, 0.0, -20.0], [5.0, 0.0, 0.0], [0.0] * 3, 0.3, 0.2)
+    for k in range(4):
+        nav.publish(odometry_from_state(k * TICK, 'follower/base_link', VehicleState(
+            [0.0, 0.0, -20.0], [0.0] * 3, quat_from_euler(0.0, 0.0, 0.0), [0.0] * 3)))
+        if k % 2 == 0:
+            cmd.publish(trajectory_from_command(k * TICK, turning))
+    spin_until(lambda: len(got) == 4)
+    heading = [dict(zip(m.name, m.position))['heading'] for m in got]
+    # tick 0 holds the current heading; from tick 1 the command, led by 0.5 s x 0.2 rad/s
+    assert heading[0] == 0.0
+    assert heading[1:] == [pytest.approx(0.3 + 0.5 * 0.2, abs=1e-12)] * 3
