@@ -147,7 +147,7 @@ class AutopilotNode(SimNode):
         else:
             velocity, heading = self.tracker.step(
                 c.position_ned[:2], c.velocity_ned[:2], c.heading,
-                nav.position_ned[:2], nav.velocity_ned[:2], nav.heading)
+                nav.position_ned[:2], nav.velocity_ned[:2], nav.heading, c.heading_rate)
         return {'velocity_north': velocity[0], 'velocity_east': velocity[1],
                 'heading': heading}
 
@@ -160,7 +160,8 @@ class AutopilotNode(SimNode):
             command = self._hold
         else:
             c = self._command
-            command = TrajectoryCommand(c.position_ned, c.velocity_ned, c.accel_ned, c.heading)
+            command = TrajectoryCommand(c.position_ned, c.velocity_ned, c.accel_ned, c.heading,
+                                        c.heading_rate)
         self.jk.step(t_ns / NS_PER_S, self.dt, command, nav)
         return self.jk.command_dict()
 

@@ -371,7 +371,8 @@ def _autopilot_stage(spec, period, fidelity, autopilot, recorder, source=None, t
             else:
                 velocity, heading = autopilot.step(
                     command.position_ned[:2], command.velocity_ned[:2], command.heading,
-                    nav.position_ned[:2], nav.velocity_ned[:2], nav.heading)
+                    nav.position_ned[:2], nav.velocity_ned[:2], nav.heading,
+                    getattr(command, 'heading_rate', 0.0))
             channels = {'velocity_north': velocity[0], 'velocity_east': velocity[1],
                         'heading': heading}
             recorder.autopilot(list(channels.values()), command, None)
@@ -606,7 +607,7 @@ def _follower(follower, specs, topics, fidelity, periods, leader_at, *, los, nav
         return {names.command_sent: TrajectoryCommand(
             [*map(float, out.position_cmd_ne), p_down],
             [*map(float, out.velocity_cmd_ne), w_down],
-            [*map(float, out.accel_cmd_ne), a_down], out.heading_cmd)}
+            [*map(float, out.accel_cmd_ne), a_down], out.heading_cmd, out.heading_rate)}
 
     stages = {
         'plant': _plant_stage(specs['plant'], periods['plant'], backend, topics),
