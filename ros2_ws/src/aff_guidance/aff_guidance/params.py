@@ -97,6 +97,13 @@ class GuidanceParams:
         feed-forward (True, the earlier behaviour) or zero (False, paper Eq. 23: P_com, V_com,
         psi_com only). With a noisy LOS sensor the rate-limited speed command's difference is
         bang-bang noise at the rate limit (docs/flight-quality.md).
+    command_filter_wn : float
+        Velocity laws: bandwidth of a second-order filter on the sent velocity command
+        [rad/s], whose derivative is sent as the acceleration feed-forward (a consistent
+        trajectory P_com, V_com, a_com); its lag is hedged like the autopilot's, so it costs
+        range error (docs/flight-quality.md §7). 0 (default): no filter, the paper's Eq. 23.
+    command_filter_zeta : float
+        Damping ratio of that filter [-] (1: critically damped, no overshoot).
     c_min : float
         Remark 1 threshold on ``cos(psi_F - lambda_A)`` [-]; below it the speed is held.
     v_min, v_max : float
@@ -175,6 +182,8 @@ class GuidanceParams:
     los_filter_bandwidth: float = 0.0
     los_filter_zeta: float = 0.7
     accel_feedforward: bool = False
+    command_filter_wn: float = 0.0
+    command_filter_zeta: float = 1.0
     c_min: float = 0.3
     v_min: float = -15.0 * FT
     v_max: float = 60.0 * FT
@@ -207,11 +216,13 @@ class GuidanceParams:
         positive = ('rate_hz', 'range_cmd', 'alpha', 'tau', 'lyap_q', 'delay', 'norm_range',
                     'norm_speed', 'accel_limit', 'accel_omega_c', 'accel_zeta_c',
                     'accel_omega_n', 'accel_zeta', 'accel_deriv_tau', 'accel_norm',
-                    'accel_lyap_q', 'v_max', 'climb_rate_max', 'los_filter_zeta')
+                    'accel_lyap_q', 'v_max', 'climb_rate_max', 'los_filter_zeta',
+                    'command_filter_zeta')
         for key in positive:
             check_number(SECTION, key, getattr(self, key), 0.0, low_open=True)
         for key in ('gamma_w', 'gamma_v', 'k_w', 'k_v', 'nn_w_max', 'nn_v_max', 'nn_rate_lead',
-                    'position_leash', 'accel_k_psi', 'nn_dead_zone', 'los_filter_bandwidth'):
+                    'position_leash', 'accel_k_psi', 'nn_dead_zone', 'los_filter_bandwidth',
+                    'command_filter_wn'):
             check_number(SECTION, key, getattr(self, key), 0.0)
         check_number(SECTION, 'c_min', self.c_min, 0.0, 1.0, low_open=True)
         check_number(SECTION, 'v_min', self.v_min)

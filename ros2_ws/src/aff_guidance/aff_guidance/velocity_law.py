@@ -30,6 +30,12 @@ One :meth:`VelocityGuidance.step` per guidance tick (docs/paper-notes.md §2.8):
   command ``P_com += v_cmd dt`` (the output at tick k is P_com integrated up to t_k, then
   advanced), kept within ``position_leash`` of the own position.
 
+* optional command filter (``command_filter_wn`` > 0; off by default): the velocity vector
+  sent is a critically damped second-order filter of ``V_com_sat`` along its direction, and
+  the acceleration feed-forward is the filter's own derivative, so P_com, V_com and a_com are
+  consistent; the hedge still uses the measured V_F, so the filter's lag is hedged like the
+  autopilot's (docs/flight-quality.md §7: it buys attitude smoothness with range error).
+
 Mode ``'proportional'`` is the same law with the NN off (V_ad = 0; paper Fig. 9).
 ``literal_eq12_sign`` and ``literal_hedged_derivative`` reproduce the two traps of the printed
 paper (docs/paper-notes.md §0.1, §0.2) for the tests only.
@@ -81,6 +87,8 @@ class VelocityGuidance(GuidanceLaw):
         self.p_com = np.array(meas.position_ne, dtype=float)
         self.v_sat = meas.speed
         self.v_h = 0.0
+        self.v_f = self.v_sat * self._direction(float(meas.heading))
+        self.a_f = np.zeros(2)
         self._init_histories(self.v_sat * c, meas.range)
 
     def _direction(self, heading):
@@ -88,6 +96,8 @@ class VelocityGuidance(GuidanceLaw):
         return np.array([math.cos(ang), math.sin(ang)])
 
     def _held_velocity(self, meas):
+        if self.params.command_filter_wn > 0.0:
+            return self.v_f
         return self.v_sat * self._direction(float(meas.heading))
 
     def _tick(self, dt, meas):
@@ -125,13 +135,24 @@ class VelocityGuidance(GuidanceLaw):
         v_sat = v_prev + min(max(v_com - v_prev, -step_max), step_max)
         self.v_sat = min(max(v_sat, prm.v_min), prm.v_max)
 
+        direction = self._direction(psi)
+        v_cmd = self.v_sat * direction
+        accel = ((self.v_sat - v_prev) / dt * direction if prm.accel_feedforward
+                 else np.zeros(2))
+        if prm.command_filter_wn > 0.0:
+            # The command filter (docs/flight-quality.md §7): the sent velocity is the
+            # critically damped second-order filter of V_com_sat's vector, its acceleration
+            # feed-forward the filter's own derivative (a consistent P_com, V_com, a_com).
+            wn = prm.command_filter_wn
+            a_dot = (wn * wn * (v_cmd - self.v_f)
+                     - 2.0 * prm.command_filter_zeta * wn * self.a_f)
+            v_cmd, accel = self.v_f, self.a_f
+            self.v_f = self.v_f + self.a_f * dt
+            self.a_f = self.a_f + a_dot * dt
         v_h = v_f * c - nu
         self.v_h = v_h
         self.r_c += (h - v_h) * dt
         self._u_hist.push(self.v_sat * c)
-
-        direction = self._direction(psi)
-        v_cmd = self.v_sat * direction
         p_out = self._advance_position(meas.position_ne, v_cmd, dt)
         signals = {
             'R': big_r, 'R_c': self.r_c, 'R_com': prm.range_cmd, 'e': e, 'h': h,
@@ -142,6 +163,4 @@ class VelocityGuidance(GuidanceLaw):
             'V_norm': self.nn.v_norm if self.nn is not None else 0.0,
             'remark1': float(remark1), 'hold': 0.0,
         }
-        accel = ((self.v_sat - v_prev) / dt * direction if prm.accel_feedforward
-                 else np.zeros(2))
         return GuidanceOutput(p_out, v_cmd, accel, self.heading_command(), signals)

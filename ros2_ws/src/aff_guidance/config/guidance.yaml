@@ -32,6 +32,8 @@ guidance:
     los_filter_bandwidth: 0.0
     los_filter_zeta: 0.7
     accel_feedforward: false
+    command_filter_wn: 0.0
+    command_filter_zeta: 1.0
     c_min: 0.3
     v_min: -4.572
     v_max: 18.288

@@ -325,6 +325,38 @@ def test_acceleration_feedforward_is_off_unless_asked():
     np.testing.assert_allclose(outs[True].accel_cmd_ne, [rate, 0.0], rtol=1e-12)
 
 
+def test_command_filter_sends_a_consistent_smooth_trajectory():
+    """
+    command_filter_wn: the sent velocity is the critically damped filter of V_com_sat.
+
+    Its feed-forward is the filter's derivative (a_com integrates to V_com, V_com to P_com,
+    tick by tick), the step response does not overshoot, and the hedge (Eq. 14) still uses
+    the unfiltered desired pseudo-control, so the error follows Eq. 9 as without the filter.
+    """
+    wn, n = 2.0, 400
+    law = make_guidance(GuidanceParams(mode='proportional', command_filter_wn=wn))
+    ref = make_guidance(GuidanceParams(mode='proportional'))
+    outs, refs = [], []
+    for k in range(n):      # the leader 10 m beyond R_com, the follower at rest on the LOS
+        outs.append(law.step(k * DT, DT, meas(40.48, 0.0)))
+        refs.append(ref.step(k * DT, DT, meas(40.48, 0.0)))
+    v = np.array([o.velocity_cmd_ne for o in outs])
+    a = np.array([o.accel_cmd_ne for o in outs])
+    p = np.array([o.position_cmd_ne for o in outs])
+    np.testing.assert_allclose(v[1:], v[:-1] + a[:-1] * DT, rtol=0, atol=1e-12)
+    free = p[1:, 0] < GuidanceParams().position_leash      # (the follower stays put)
+    np.testing.assert_allclose(p[1:][free], (p[:-1] + v[:-1] * DT)[free], rtol=0, atol=1e-12)
+    assert free.sum() > 250
+    assert v[0, 0] == 0.0 and a[0, 0] == 0.0            # starts at the measured speed
+    v_raw = np.array([o.signals['V_com_sat'] for o in refs])
+    assert np.all(v[:, 0] <= np.maximum.accumulate(v_raw) + 1e-12)   # no overshoot
+    assert v_raw[50] - v[50, 0] > 0.5                   # and a lag: 1 s after the start
+    # The law's own signals (and so R_c, e, the hedge) are those of the unfiltered law.
+    for key in ('e', 'h', 'V_h', 'V_com_sat'):
+        assert outs[-1].signals[key] == refs[-1].signals[key]
+    np.testing.assert_array_equal(v[:, 1], 0.0)
+
+
 def test_dead_zone_freezes_the_nn_inside_and_shrinks_the_error_outside():
     """|e| <= nn_dead_zone: no update (W, V and V_ad hold); outside: e - sign(e) e0 trains."""
     def run(dead_zone, r1):
