@@ -104,6 +104,10 @@ class GuidanceParams:
         range error (docs/flight-quality.md §7). 0 (default): no filter, the paper's Eq. 23.
     command_filter_zeta : float
         Damping ratio of that filter [-] (1: critically damped, no overshoot).
+    command_filter_lead : float
+        Lead of the filtered command [s]: ``V_com = v_f + T a_f``, ``a_com = a_f + T da_f/dt``
+        (still consistent with P_com); it takes back the filter's and the autopilot's lag on
+        ramps at the price of high-frequency gain (docs/flight-quality.md §7). 0 (default).
     c_min : float
         Remark 1 threshold on ``cos(psi_F - lambda_A)`` [-]; below it the speed is held.
     v_min, v_max : float
@@ -184,6 +188,7 @@ class GuidanceParams:
     accel_feedforward: bool = False
     command_filter_wn: float = 0.0
     command_filter_zeta: float = 1.0
+    command_filter_lead: float = 0.0
     c_min: float = 0.3
     v_min: float = -15.0 * FT
     v_max: float = 60.0 * FT
@@ -222,7 +227,7 @@ class GuidanceParams:
             check_number(SECTION, key, getattr(self, key), 0.0, low_open=True)
         for key in ('gamma_w', 'gamma_v', 'k_w', 'k_v', 'nn_w_max', 'nn_v_max', 'nn_rate_lead',
                     'position_leash', 'accel_k_psi', 'nn_dead_zone', 'los_filter_bandwidth',
-                    'command_filter_wn'):
+                    'command_filter_wn', 'command_filter_lead'):
             check_number(SECTION, key, getattr(self, key), 0.0)
         check_number(SECTION, 'c_min', self.c_min, 0.0, 1.0, low_open=True)
         check_number(SECTION, 'v_min', self.v_min)

@@ -146,7 +146,8 @@ class VelocityGuidance(GuidanceLaw):
             wn = prm.command_filter_wn
             a_dot = (wn * wn * (v_cmd - self.v_f)
                      - 2.0 * prm.command_filter_zeta * wn * self.a_f)
-            v_cmd, accel = self.v_f, self.a_f
+            lead = prm.command_filter_lead
+            v_cmd, accel = self.v_f + lead * self.a_f, self.a_f + lead * a_dot
             self.v_f = self.v_f + self.a_f * dt
             self.a_f = self.a_f + a_dot * dt
         v_h = v_f * c - nu

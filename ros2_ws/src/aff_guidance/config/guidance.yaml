@@ -34,6 +34,7 @@ guidance:
     accel_feedforward: false
     command_filter_wn: 0.0
     command_filter_zeta: 1.0
+    command_filter_lead: 0.0
     c_min: 0.3
     v_min: -4.572
     v_max: 18.288

@@ -325,16 +325,19 @@ def test_acceleration_feedforward_is_off_unless_asked():
     np.testing.assert_allclose(outs[True].accel_cmd_ne, [rate, 0.0], rtol=1e-12)
 
 
-def test_command_filter_sends_a_consistent_smooth_trajectory():
+@pytest.mark.parametrize('lead', [0.0, 0.5])
+def test_command_filter_sends_a_consistent_smooth_trajectory(lead):
     """
     command_filter_wn: the sent velocity is the critically damped filter of V_com_sat.
 
     Its feed-forward is the filter's derivative (a_com integrates to V_com, V_com to P_com,
-    tick by tick), the step response does not overshoot, and the hedge (Eq. 14) still uses
-    the unfiltered desired pseudo-control, so the error follows Eq. 9 as without the filter.
+    tick by tick, also with the lead ``command_filter_lead``), without the lead the step
+    response does not overshoot, and the hedge (Eq. 14) still uses the unfiltered desired
+    pseudo-control, so the error follows Eq. 9 as without the filter.
     """
     wn, n = 2.0, 400
-    law = make_guidance(GuidanceParams(mode='proportional', command_filter_wn=wn))
+    law = make_guidance(GuidanceParams(mode='proportional', command_filter_wn=wn,
+                                       command_filter_lead=lead))
     ref = make_guidance(GuidanceParams(mode='proportional'))
     outs, refs = [], []
     for k in range(n):      # the leader 10 m beyond R_com, the follower at rest on the LOS
@@ -347,10 +350,19 @@ def test_command_filter_sends_a_consistent_smooth_trajectory():
     free = p[1:, 0] < GuidanceParams().position_leash      # (the follower stays put)
     np.testing.assert_allclose(p[1:][free], (p[:-1] + v[:-1] * DT)[free], rtol=0, atol=1e-12)
     assert free.sum() > 250
-    assert v[0, 0] == 0.0 and a[0, 0] == 0.0            # starts at the measured speed
+    assert v[0, 0] == 0.0                               # starts at the measured speed
     v_raw = np.array([o.signals['V_com_sat'] for o in refs])
-    assert np.all(v[:, 0] <= np.maximum.accumulate(v_raw) + 1e-12)   # no overshoot
-    assert v_raw[50] - v[50, 0] > 0.5                   # and a lag: 1 s after the start
+    if lead == 0.0:
+        assert a[0, 0] == 0.0
+        assert np.all(v[:, 0] <= np.maximum.accumulate(v_raw) + 1e-12)   # no overshoot
+        assert v_raw[50] - v[50, 0] > 0.5                # and a lag: 1 s after the start
+    else:    # the lead adds the filter's rate times the lead time to the lead-free command
+        base = make_guidance(GuidanceParams(mode='proportional', command_filter_wn=wn))
+        b = [base.step(k * DT, DT, meas(40.48, 0.0)) for k in range(n)]
+        v0 = np.array([o.velocity_cmd_ne for o in b])
+        a0 = np.array([o.accel_cmd_ne for o in b])
+        np.testing.assert_allclose(v, v0 + lead * a0, rtol=0, atol=1e-12)
+        assert np.max(v[:, 0] - v0[:, 0]) > 0.5
     # The law's own signals (and so R_c, e, the hedge) are those of the unfiltered law.
     for key in ('e', 'h', 'V_h', 'V_com_sat'):
         assert outs[-1].signals[key] == refs[-1].signals[key]
