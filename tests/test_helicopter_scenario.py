@@ -67,7 +67,7 @@ def test_adaptive_flight_quality_with_the_helicopter(heli):
     """
     s = heli[2]['adaptive']
     osc = s['attitude_oscillation']
-    assert osc['moving']['roll_std_deg'] <= 1.0 and osc['moving']['pitch_std_deg'] <= 1.0, osc
+    assert osc['moving']['roll_std_deg'] <= 0.6 and osc['moving']['pitch_std_deg'] <= 0.9, osc
     assert osc['rest']['roll_std_deg'] <= 0.5 and osc['rest']['pitch_std_deg'] <= 0.5, osc
     assert s['settled_range_error']['ft']['max_abs'] <= 2.0
     assert s['settled_range_error']['ft']['rms'] <= 0.6

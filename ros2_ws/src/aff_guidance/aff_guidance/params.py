@@ -101,13 +101,13 @@ class GuidanceParams:
         Velocity laws: bandwidth of a second-order filter on the sent velocity command
         [rad/s], whose derivative is sent as the acceleration feed-forward (a consistent
         trajectory P_com, V_com, a_com); its lag is hedged like the autopilot's, so it costs
-        range error (docs/flight-quality.md §7). 0 (default): no filter, the paper's Eq. 23.
+        range error (docs/flight-quality.md §4.1). 0 (default): no filter, the paper's Eq. 23.
     command_filter_zeta : float
         Damping ratio of that filter [-] (1: critically damped, no overshoot).
     command_filter_lead : float
         Lead of the filtered command [s]: ``V_com = v_f + T a_f``, ``a_com = a_f + T da_f/dt``
         (still consistent with P_com); it takes back the filter's and the autopilot's lag on
-        ramps at the price of high-frequency gain (docs/flight-quality.md §7). 0 (default).
+        ramps at the price of high-frequency gain (docs/flight-quality.md §4.1). 0 (default).
     c_min : float
         Remark 1 threshold on ``cos(psi_F - lambda_A)`` [-]; below it the speed is held.
     v_min, v_max : float

@@ -34,7 +34,7 @@ One :meth:`VelocityGuidance.step` per guidance tick (docs/paper-notes.md §2.8):
   sent is a critically damped second-order filter of ``V_com_sat`` along its direction, and
   the acceleration feed-forward is the filter's own derivative, so P_com, V_com and a_com are
   consistent; the hedge still uses the measured V_F, so the filter's lag is hedged like the
-  autopilot's (docs/flight-quality.md §7: it buys attitude smoothness with range error).
+  autopilot's (docs/flight-quality.md §4.1: it buys attitude smoothness with range error).
 
 Mode ``'proportional'`` is the same law with the NN off (V_ad = 0; paper Fig. 9).
 ``literal_eq12_sign`` and ``literal_hedged_derivative`` reproduce the two traps of the printed
@@ -140,7 +140,7 @@ class VelocityGuidance(GuidanceLaw):
         accel = ((self.v_sat - v_prev) / dt * direction if prm.accel_feedforward
                  else np.zeros(2))
         if prm.command_filter_wn > 0.0:
-            # The command filter (docs/flight-quality.md §7): the sent velocity is the
+            # The command filter (docs/flight-quality.md §4.1): the sent velocity is the
             # critically damped second-order filter of V_com_sat's vector, its acceleration
             # feed-forward the filter's own derivative (a consistent P_com, V_com, a_com).
             wn = prm.command_filter_wn
