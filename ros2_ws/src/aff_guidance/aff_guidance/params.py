@@ -108,6 +108,19 @@ class GuidanceParams:
         Lead of the filtered command [s]: ``V_com = v_f + T a_f``, ``a_com = a_f + T da_f/dt``
         (still consistent with P_com); it takes back the filter's and the autopilot's lag on
         ramps at the price of high-frequency gain (docs/flight-quality.md §4.1). 0 (default).
+    speed_prefilter_wn : float
+        Velocity laws: natural frequency of the target speed response of the speed pre-filter
+        [rad/s]; 0 (default) sends V_com_sat unfiltered. The pre-filter is
+        ``F = (w_d^2/w_p^2) (s^2 + 2 z_p w_p s + w_p^2) / (s^2 + 2 z_d w_d s + w_d^2)``: the
+        target response over the modelled response of autopilot and vehicle
+        (docs/flight-quality.md §4.2).
+    speed_prefilter_zeta : float
+        Damping ratio z_d of the target response [-].
+    speed_model_wn, speed_model_zeta : float
+        Natural frequency w_p [rad/s] and damping ratio z_p [-] of the modelled speed response
+        (speed command to vehicle speed); 2.2 rad/s, 0.25: the Johnson-Kannan autopilot on the
+        R-Max-class helicopter at 9 m/s (a lighter z_p than the fitted 0.33 deepens the
+        notch). ``speed_model_wn = 0``: no model, F is the target response alone.
     c_min : float
         Remark 1 threshold on ``cos(psi_F - lambda_A)`` [-]; below it the speed is held.
     v_min, v_max : float
@@ -189,6 +202,10 @@ class GuidanceParams:
     command_filter_wn: float = 0.0
     command_filter_zeta: float = 1.0
     command_filter_lead: float = 0.0
+    speed_prefilter_wn: float = 0.0
+    speed_prefilter_zeta: float = 1.0
+    speed_model_wn: float = 2.2
+    speed_model_zeta: float = 0.25
     c_min: float = 0.3
     v_min: float = -15.0 * FT
     v_max: float = 60.0 * FT
@@ -222,12 +239,13 @@ class GuidanceParams:
                     'norm_speed', 'accel_limit', 'accel_omega_c', 'accel_zeta_c',
                     'accel_omega_n', 'accel_zeta', 'accel_deriv_tau', 'accel_norm',
                     'accel_lyap_q', 'v_max', 'climb_rate_max', 'los_filter_zeta',
-                    'command_filter_zeta')
+                    'command_filter_zeta', 'speed_prefilter_zeta')
         for key in positive:
             check_number(SECTION, key, getattr(self, key), 0.0, low_open=True)
         for key in ('gamma_w', 'gamma_v', 'k_w', 'k_v', 'nn_w_max', 'nn_v_max', 'nn_rate_lead',
                     'position_leash', 'accel_k_psi', 'nn_dead_zone', 'los_filter_bandwidth',
-                    'command_filter_wn', 'command_filter_lead'):
+                    'command_filter_wn', 'command_filter_lead', 'speed_prefilter_wn',
+                    'speed_model_wn', 'speed_model_zeta'):
             check_number(SECTION, key, getattr(self, key), 0.0)
         check_number(SECTION, 'c_min', self.c_min, 0.0, 1.0, low_open=True)
         check_number(SECTION, 'v_min', self.v_min)

@@ -30,6 +30,12 @@ One :meth:`VelocityGuidance.step` per guidance tick (docs/paper-notes.md §2.8):
   command ``P_com += v_cmd dt`` (the output at tick k is P_com integrated up to t_k, then
   advanced), kept within ``position_leash`` of the own position.
 
+* optional speed pre-filter (``speed_prefilter_wn`` > 0; off by default): the speed sent is
+  V_com_sat through F(s), the inverse of a second-order model of the autopilot's and
+  vehicle's speed response (``speed_model_wn``, ``speed_model_zeta``) times a well damped
+  target response (``speed_prefilter_wn``, ``speed_prefilter_zeta``), so that the vehicle
+  follows the pseudo-control without the autopilot's resonant overshoot
+  (docs/flight-quality.md §4.2); the hedge still uses the measured V_F;
 * optional command filter (``command_filter_wn`` > 0; off by default): the velocity vector
   sent is a critically damped second-order filter of ``V_com_sat`` along its direction, and
   the acceleration feed-forward is the filter's own derivative, so P_com, V_com and a_com are
@@ -88,6 +94,10 @@ class VelocityGuidance(GuidanceLaw):
         self.v_sat = meas.speed
         self.v_h = 0.0
         self.v_f = self.v_sat * self._direction(float(meas.heading))
+        self.v_sent = self.v_sat
+        # The speed pre-filter's states in steady state at v_sat (its DC gain is 1).
+        wd = self.params.speed_prefilter_wn
+        self._pre = [self.v_sat / (wd * wd) if wd > 0.0 else 0.0, 0.0]
         self.a_f = np.zeros(2)
         self._init_histories(self.v_sat * c, meas.range)
 
@@ -95,10 +105,37 @@ class VelocityGuidance(GuidanceLaw):
         ang = heading if self.params.velocity_direction == 'heading' else self.lam
         return np.array([math.cos(ang), math.sin(ang)])
 
+    def _prefilter(self, dt):
+        """
+        Return the speed to send [m/s]: V_com_sat through the speed pre-filter (if on).
+
+        F(s) = (w_d^2 / w_p^2) (s^2 + 2 z_p w_p s + w_p^2) / (s^2 + 2 z_d w_d s + w_d^2): the
+        inverse of the modelled speed response of autopilot and vehicle (w_p, z_p) times the
+        target response (w_d, z_d); without a model (w_p = 0) the target response alone. DC
+        gain 1; semi-implicit Euler at the guidance step (docs/flight-quality.md §4.2).
+        """
+        prm = self.params
+        wd = prm.speed_prefilter_wn
+        if wd <= 0.0:
+            self.v_sent = self.v_sat
+            return self.v_sent
+        wp = prm.speed_model_wn
+        a1, a0 = 2.0 * prm.speed_prefilter_zeta * wd, wd * wd
+        x1, x2 = self._pre
+        if wp > 0.0:
+            b1, b0 = 2.0 * prm.speed_model_zeta * wp, wp * wp
+            k = a0 / b0
+            self.v_sent = k * ((b0 - a0) * x1 + (b1 - a1) * x2 + self.v_sat)
+        else:
+            self.v_sent = a0 * x1
+        x2 = x2 + dt * (-a0 * x1 - a1 * x2 + self.v_sat)
+        self._pre = [x1 + dt * x2, x2]
+        return self.v_sent
+
     def _held_velocity(self, meas):
         if self.params.command_filter_wn > 0.0:
             return self.v_f
-        return self.v_sat * self._direction(float(meas.heading))
+        return self.v_sent * self._direction(float(meas.heading))
 
     def _tick(self, dt, meas):
         prm = self.params
@@ -136,7 +173,7 @@ class VelocityGuidance(GuidanceLaw):
         self.v_sat = min(max(v_sat, prm.v_min), prm.v_max)
 
         direction = self._direction(psi)
-        v_cmd = self.v_sat * direction
+        v_cmd = self._prefilter(dt) * direction
         accel = ((self.v_sat - v_prev) / dt * direction if prm.accel_feedforward
                  else np.zeros(2))
         if prm.command_filter_wn > 0.0:

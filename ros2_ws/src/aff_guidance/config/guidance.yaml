@@ -35,6 +35,10 @@ guidance:
     command_filter_wn: 0.0
     command_filter_zeta: 1.0
     command_filter_lead: 0.0
+    speed_prefilter_wn: 0.0
+    speed_prefilter_zeta: 1.0
+    speed_model_wn: 2.2
+    speed_model_zeta: 0.25
     c_min: 0.3
     v_min: -4.572
     v_max: 18.288

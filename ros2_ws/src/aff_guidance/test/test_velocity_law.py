@@ -369,6 +369,53 @@ def test_command_filter_sends_a_consistent_smooth_trajectory(lead):
     np.testing.assert_array_equal(v[:, 1], 0.0)
 
 
+@pytest.mark.parametrize('model_wn', [2.2, 0.0])
+def test_speed_prefilter_is_the_inverse_model_times_the_target(model_wn):
+    """
+    speed_prefilter_wn: the speed sent is V_com_sat through F = target / model.
+
+    docs/flight-quality.md §4.2: F(s) = (w_d^2/w_p^2)(s^2 + 2 z_p w_p s + w_p^2) /
+    (s^2 + 2 z_d w_d s + w_d^2), DC gain 1 (a constant speed passes unchanged from the first
+    tick), a notch at the model's resonance; without a model the target response alone.
+    """
+    prm = GuidanceParams(mode='proportional', speed_prefilter_wn=5.0, speed_model_wn=model_wn)
+    law = make_guidance(prm)
+    r0 = prm.range_cmd + prm.tau * 3.0      # -h = 3 m/s = V_F: V_com_sat is the speed
+    out = law.step(0.0, DT, meas(r0, 0.0, speed=3.0))
+    assert out.signals['V_com_sat'] == pytest.approx(3.0, abs=1e-12)
+    np.testing.assert_allclose(out.velocity_cmd_ne, [3.0, 0.0], rtol=0, atol=1e-12)
+
+    def sine_gain(w):
+        law._pre = [9.0 / 25.0, 0.0]        # steady at 9 m/s
+        t = np.arange(int(60.0 / DT)) * DT
+        out = []
+        for x in t:
+            law.v_sat = 9.0 + 0.2 * math.sin(w * x)
+            out.append(law._prefilter(DT))
+        m = t > 30.0
+        basis = np.column_stack([np.sin(w * t[m]), np.cos(w * t[m]), np.ones(m.sum())])
+        c = np.linalg.lstsq(basis, np.array(out)[m], rcond=None)[0]
+        return math.hypot(c[0], c[1]) / 0.2, c[2]
+    s = 2.2j
+    num = (s * s + 2 * 0.25 * 2.2 * s + 2.2 ** 2) * 25.0 / 2.2 ** 2 if model_wn else 25.0
+    expected = abs(num / (s * s + 10.0 * s + 25.0))
+    gain, mean = sine_gain(2.2)
+    assert gain == pytest.approx(expected, rel=0.03)
+    assert mean == pytest.approx(9.0, abs=1e-6)
+    assert sine_gain(0.05)[0] == pytest.approx(1.0, abs=0.01)
+    if model_wn:
+        assert gain < 0.5                    # the notch at the autopilot's resonance
+    # The hedge uses the unfiltered desired pseudo-control: the law's signals are unchanged.
+    ref = make_guidance(GuidanceParams(mode='proportional'))
+    law = make_guidance(prm)
+    for k in range(300):
+        a = law.step(k * DT, DT, meas(40.0, 0.0, speed=2.0))
+        b = ref.step(k * DT, DT, meas(40.0, 0.0, speed=2.0))
+    for key in ('e', 'h', 'V_h', 'V_com_sat'):
+        assert a.signals[key] == b.signals[key]
+    assert not np.array_equal(a.velocity_cmd_ne, b.velocity_cmd_ne)
+
+
 def test_dead_zone_freezes_the_nn_inside_and_shrinks_the_error_outside():
     """|e| <= nn_dead_zone: no update (W, V and V_ad hold); outside: e - sign(e) e0 trains."""
     def run(dead_zone, r1):
