@@ -31,6 +31,18 @@ One :meth:`VelocityGuidance.step` per guidance tick (docs/paper-notes.md §2.8):
   command ``P_com += v_cmd dt`` (the output at tick k is P_com integrated up to t_k, then
   advanced), kept within ``position_leash`` of the own position.
 
+* optional speed pre-filter (``speed_prefilter_wn`` > 0; off by default): the speed sent is
+  V_com_sat through F(s), the inverse of a second-order model of the autopilot's and
+  vehicle's speed response (``speed_model_wn``, ``speed_model_zeta``) times a well damped
+  target response (``speed_prefilter_wn``, ``speed_prefilter_zeta``), so that the vehicle
+  follows the pseudo-control without the autopilot's resonant overshoot
+  (docs/flight-quality.md §4.2); the hedge still uses the measured V_F;
+* optional command filter (``command_filter_wn`` > 0; off by default): the velocity vector
+  sent is a critically damped second-order filter of ``V_com_sat`` along its direction, and
+  the acceleration feed-forward is the filter's own derivative, so P_com, V_com and a_com are
+  consistent; the hedge still uses the measured V_F, so the filter's lag is hedged like the
+  autopilot's (docs/flight-quality.md §4.1: it buys attitude smoothness with range error).
+
 Mode ``'proportional'`` is the same law with the NN off (V_ad = 0; paper Fig. 9).
 ``literal_eq12_sign`` and ``literal_hedged_derivative`` reproduce the two traps of the printed
 paper (docs/paper-notes.md §0.1, §0.2) for the tests only.
@@ -82,14 +94,49 @@ class VelocityGuidance(GuidanceLaw):
         self.p_com = np.array(meas.position_ne, dtype=float)
         self.v_sat = meas.speed
         self.v_h = 0.0
+        self.v_f = self.v_sat * self._direction(float(meas.heading))
+        self.v_sent = self.v_sat
+        # The speed pre-filter's states in steady state at v_sat (its DC gain is 1).
+        wd = self.params.speed_prefilter_wn
+        self._pre = [self.v_sat / (wd * wd) if wd > 0.0 else 0.0, 0.0]
+        self.a_f = np.zeros(2)
         self._init_histories(self.v_sat * c, meas.range)
 
     def _direction(self, heading):
         ang = heading if self.params.velocity_direction == 'heading' else self.lam
         return np.array([math.cos(ang), math.sin(ang)])
 
+    def _prefilter(self, dt):
+        """
+        Return the speed to send [m/s]: V_com_sat through the speed pre-filter (if on).
+
+        F(s) = (w_d^2 / w_p^2) (s^2 + 2 z_p w_p s + w_p^2) / (s^2 + 2 z_d w_d s + w_d^2): the
+        inverse of the modelled speed response of autopilot and vehicle (w_p, z_p) times the
+        target response (w_d, z_d); without a model (w_p = 0) the target response alone. DC
+        gain 1; semi-implicit Euler at the guidance step (docs/flight-quality.md §4.2).
+        """
+        prm = self.params
+        wd = prm.speed_prefilter_wn
+        if wd <= 0.0:
+            self.v_sent = self.v_sat
+            return self.v_sent
+        wp = prm.speed_model_wn
+        a1, a0 = 2.0 * prm.speed_prefilter_zeta * wd, wd * wd
+        x1, x2 = self._pre
+        if wp > 0.0:
+            b1, b0 = 2.0 * prm.speed_model_zeta * wp, wp * wp
+            k = a0 / b0
+            self.v_sent = k * ((b0 - a0) * x1 + (b1 - a1) * x2 + self.v_sat)
+        else:
+            self.v_sent = a0 * x1
+        x2 = x2 + dt * (-a0 * x1 - a1 * x2 + self.v_sat)
+        self._pre = [x1 + dt * x2, x2]
+        return self.v_sent
+
     def _held_velocity(self, meas):
-        return self.v_sat * self._direction(float(meas.heading))
+        if self.params.command_filter_wn > 0.0:
+            return self.v_f
+        return self.v_sent * self._direction(float(meas.heading))
 
     def _tick(self, dt, meas):
         prm = self.params
@@ -126,13 +173,25 @@ class VelocityGuidance(GuidanceLaw):
         v_sat = v_prev + min(max(v_com - v_prev, -step_max), step_max)
         self.v_sat = min(max(v_sat, prm.v_min), prm.v_max)
 
+        direction = self._direction(psi)
+        v_cmd = self._prefilter(dt) * direction
+        accel = ((self.v_sat - v_prev) / dt * direction if prm.accel_feedforward
+                 else np.zeros(2))
+        if prm.command_filter_wn > 0.0:
+            # The command filter (docs/flight-quality.md §4.1): the sent velocity is the
+            # critically damped second-order filter of V_com_sat's vector, its acceleration
+            # feed-forward the filter's own derivative (a consistent P_com, V_com, a_com).
+            wn = prm.command_filter_wn
+            a_dot = (wn * wn * (v_cmd - self.v_f)
+                     - 2.0 * prm.command_filter_zeta * wn * self.a_f)
+            lead = prm.command_filter_lead
+            v_cmd, accel = self.v_f + lead * self.a_f, self.a_f + lead * a_dot
+            self.v_f = self.v_f + self.a_f * dt
+            self.a_f = self.a_f + a_dot * dt
         v_h = v_f * c - nu
         self.v_h = v_h
         self.r_c += (h - v_h) * dt
         self._u_hist.push(self.v_sat * c)
-
-        direction = self._direction(psi)
-        v_cmd = self.v_sat * direction
         p_out = self._advance_position(meas.position_ne, v_cmd, dt)
         signals = {
             'R': big_r, 'R_c': self.r_c, 'R_com': prm.range_cmd, 'e': e, 'h': h,
@@ -143,7 +202,5 @@ class VelocityGuidance(GuidanceLaw):
             'V_norm': self.nn.v_norm if self.nn is not None else 0.0,
             'remark1': float(remark1), 'hold': 0.0,
         }
-        accel = ((self.v_sat - v_prev) / dt * direction if prm.accel_feedforward
-                 else np.zeros(2))
         return GuidanceOutput(p_out, v_cmd, accel, self.heading_command(), signals,
                               heading_rate=self.heading_rate_command())
