@@ -19,9 +19,19 @@ scipy-openblas, checked on random data and by ``bench/loop_reference.py``):
 
 :func:`dot3` and the matrix helpers below write these out, so compiled code reproduces what
 numpy computed.
+
+:func:`hypot` is ``math.hypot`` of two numbers. Compiled code's ``math.hypot`` is libm's,
+which rounds differently from CPython's own algorithm (the last bit of about 0.2 % of random
+arguments); compiled code calling :func:`hypot` runs CPython's algorithm instead (the one of
+CPython 3.10 and 3.11, see :func:`_cpython_hypot`), bit for bit where :data:`HYPOT_EXACT`.
+:func:`jitable` makes a plain Python function callable from compiled code while it stays plain
+Python for Python callers.
 """
 
 import fractions
+import math
+import platform
+import sys
 
 try:
     import numba
@@ -37,6 +47,13 @@ def jit(func):
         func.py_func = func
         return func
     return numba.njit(cache=True, fastmath=False, error_model='python')(func)
+
+
+def jitable(func):
+    """Return ``func`` itself, made callable from compiled code (compiled there, inline)."""
+    if numba is not None:
+        numba.extending.register_jitable(func)
+    return func
 
 
 def _fma_py(a, b, c):
@@ -81,3 +98,98 @@ def matvec3_t(a, x, out):
     """Write numpy's ``A.T @ x`` (A C-ordered (3, 3), x (3,)) into ``out`` (BLAS dgemv)."""
     for i in range(3):
         out[i] = fma(a[2, i], x[2], fma(a[1, i], x[1], a[0, i] * x[0]))
+
+
+HYPOT_EXACT = (numba is not None and sys.version_info[:2] in ((3, 10), (3, 11))
+               and platform.machine().lower() in ('x86_64', 'amd64'))
+"""
+True where compiled :func:`hypot` returns the bits of ``math.hypot``.
+
+CPython 3.10 and 3.11 compute ``math.hypot`` as :func:`_cpython_hypot` does; 3.12 changed the
+algorithm (the squares' low parts are summed differently), so there the compiled form may
+differ in the last bit and callers keep their Python path. On x86-64 the C compiler that built
+CPython had no fused multiply-add to contract into (elsewhere it may have had).
+"""
+
+_VELTKAMP = 134217729.0   # 2**27 + 1: splits a double into two halves of 26 and 27 bits
+
+
+@jit
+def _halves(x):
+    """Return ``(hi, lo)`` with ``hi + lo == x`` exactly and ``hi`` of 26 significant bits."""
+    t = x * _VELTKAMP
+    hi = t - (t - x)
+    return hi, x - hi
+
+
+@jit
+def _neumaier(total, carry, term):
+    """Return ``total + term`` and the carry plus its rounding error (|total| >= |term|)."""
+    new = total + term
+    return new, carry + ((total - new) + term)
+
+
+@jit
+def _cpython_hypot(x, y):
+    """
+    Return ``sqrt(x^2 + y^2)`` as CPython 3.10 and 3.11's ``math.hypot(x, y)`` computes it.
+
+    The algorithm (described in CPython's ``Modules/mathmodule.c``, ``vector_norm``; this is
+    a rewrite of the method, not of its code): an infinity wins over a NaN, a NaN gives NaN,
+    two zeros give 0. Otherwise both magnitudes are scaled by the power of two that brings the
+    larger into [0.5, 1), each is split into halves whose products are exact, and the squares'
+    parts are summed with compensated (Neumaier) additions onto a running total started at 1
+    (so the total always dominates), the high-by-high and cross terms each with its own
+    carry, the low-by-low terms into a third sum. The square root of that sum is corrected
+    once: the exact square of the root, split the same way, is subtracted with the same
+    compensated additions, and half the remainder over the root is added to it (one Newton
+    step). If the larger magnitude is subnormal (frexp exponent below -1023), the values are
+    divided by it instead and their plain squares summed, without the correction.
+    """
+    x, y = abs(x), abs(y)
+    if math.isinf(x) or math.isinf(y):
+        return math.inf
+    if math.isnan(x) or math.isnan(y):
+        return math.nan
+    big = y if y > x else x
+    if big == 0.0:
+        return big
+    exponent = math.frexp(big)[1]
+    total, c1, c2, c3 = 1.0, 0.0, 0.0, 0.0
+    if exponent < -1023:
+        q = x / big
+        total, c1 = _neumaier(total, c1, q * q)
+        q = y / big
+        total, c1 = _neumaier(total, c1, q * q)
+        return big * math.sqrt(total - 1.0 + c1)
+    scale = math.ldexp(1.0, -exponent)
+    hi, lo = _halves(x * scale)
+    total, c1 = _neumaier(total, c1, hi * hi)
+    total, c2 = _neumaier(total, c2, 2.0 * hi * lo)
+    c3 += lo * lo
+    hi, lo = _halves(y * scale)
+    total, c1 = _neumaier(total, c1, hi * hi)
+    total, c2 = _neumaier(total, c2, 2.0 * hi * lo)
+    c3 += lo * lo
+    root = math.sqrt(total - 1.0 + (c1 + c2 + c3))
+    hi, lo = _halves(root)
+    total, c1 = _neumaier(total, c1, -hi * hi)
+    total, c2 = _neumaier(total, c2, -2.0 * hi * lo)
+    total, c3 = _neumaier(total, c3, -lo * lo)
+    rest = total - 1.0 + (c1 + c2 + c3)
+    return (root + rest / (2.0 * root)) / scale
+
+
+def hypot(x, y):
+    """
+    Return ``math.hypot(x, y)``; in compiled code CPython's algorithm (:func:`_cpython_hypot`).
+
+    Bit for bit the same in both where :data:`HYPOT_EXACT` (tested).
+    """
+    return math.hypot(x, y)
+
+
+if numba is not None:
+    @numba.extending.overload(hypot, jit_options={'cache': True})
+    def _hypot_overload(x, y):
+        return lambda x, y: _cpython_hypot(x, y)

@@ -22,6 +22,7 @@ import math
 
 import numpy as np
 
+from aff_common.compiled import HYPOT_EXACT, hypot, jit, jitable
 from aff_common.config import dataclass_from_config
 from aff_common.frames import wrap_angle
 
@@ -71,6 +72,7 @@ class PointMassParams:
             'substep': positive, 'altitude': (0.0, None, False)})
 
 
+@jitable
 def _saturated_lag(error, tau, limit, h):
     """
     Propagate ``dE/dt = -min(E / tau, limit)`` exactly over ``h`` [s] from ``E = error >= 0``.
@@ -88,6 +90,62 @@ def _saturated_lag(error, tau, limit, h):
         error, h = knee, h - t_sat
     decay = math.exp(-h / tau)
     return error * decay, integral + error * tau * (1.0 - decay)
+
+
+@jit
+def _integrate(pn, pe, vn, ve, psi, vcn, vce, heading_cmd, n, h, tau_v, a_max, tau_h,
+               rate_max):
+    """
+    Integrate ``n`` substeps of ``h`` [s] with the commands held; return the new state.
+
+    Scalars (NED North, East [m], [m/s], headings [rad]): the same operations in the same
+    order as the 2-vector numpy form. Returns ``(pn, pe, vn, ve, an, ae, heading, yaw_rate)``:
+    position, velocity, the acceleration at the end [m/s^2], the heading wrapped to
+    [-pi, pi) and the heading rate at the end [rad/s]. Compiled where :func:`hypot` is
+    ``math.hypot`` bit for bit (``aff_common.compiled.HYPOT_EXACT``), its Python source
+    elsewhere.
+    """
+    for _ in range(n):
+        # Velocity: the error v_cmd - v keeps its direction, so only its magnitude moves.
+        en, ee = vcn - vn, vce - ve
+        mag = hypot(en, ee)
+        if mag > 0.0:
+            un, ue = en / mag, ee / mag
+            mag, integral = _saturated_lag(mag, tau_v, a_max, h)
+            pn, pe = pn + vcn * h - un * integral, pe + vce * h - ue * integral
+            vn, ve = vcn - un * mag, vce - ue * mag
+        else:
+            pn, pe = pn + vn * h, pe + ve * h
+        # Heading: same law on the wrapped (shortest-way) heading error.
+        d = (heading_cmd - psi + math.pi) % _TWO_PI - math.pi   # wrap_angle's float form
+        mag, _ = _saturated_lag(abs(d), tau_h, rate_max, h)
+        psi = psi + d - math.copysign(mag, d)
+    en, ee = vcn - vn, vce - ve
+    mag = hypot(en, ee)
+    scale = min(1.0 / tau_v, a_max / mag) if mag > 0.0 else 0.0
+    d = (heading_cmd - psi + math.pi) % _TWO_PI - math.pi
+    return (pn, pe, vn, ve, en * scale, ee * scale, (psi + math.pi) % _TWO_PI - math.pi,
+            math.copysign(min(abs(d) / tau_h, rate_max), d))
+
+
+_STEP = _integrate if HYPOT_EXACT else _integrate.py_func
+_warm = []
+
+
+def warm_up():
+    """
+    Compile (or load from numba's cache) the substep loop; return the seconds it took.
+
+    Once per process (later calls return 0); :class:`PointMassPlant` calls it when it is
+    built, so a node does not compile in its first step.
+    """
+    import time
+    if _warm or _STEP is not _integrate:
+        return 0.0
+    _warm.append(True)
+    start = time.perf_counter()
+    _integrate(0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 1, 0.002, 2.0, 3.0, 0.5, 0.5)
+    return time.perf_counter() - start
 
 
 class PointMassPlant:
@@ -130,6 +188,7 @@ class PointMassPlant:
         self.heading = float(wrap_angle(heading))
         self.yaw_rate = 0.0
         self._dt = self._n = None     # the last step's dt and its substep count
+        warm_up()
 
     def substeps(self, dt):
         """
@@ -179,39 +238,15 @@ class PointMassPlant:
             self._n, self._dt = self.substeps(dt), dt   # the same dt every exchange: once
         n = self._n
         prm = self.params
-        h = dt / n
-        # Scalar math on Python floats, component by component: the same operations in the
-        # same order as the 2-vector numpy form, several times faster.
         pn, pe = self.position_ned[:2].tolist()
         vn, ve = self.velocity_ned[:2].tolist()
-        psi = self.heading
-        tau_v, a_max = prm.velocity_time_constant, prm.max_accel
-        tau_h, rate_max = prm.heading_time_constant, prm.max_yaw_rate
-        for _ in range(n):
-            # Velocity: the error v_cmd - v keeps its direction, so only its magnitude moves.
-            en, ee = vcn - vn, vce - ve
-            mag = math.hypot(en, ee)
-            if mag > 0.0:
-                un, ue = en / mag, ee / mag
-                mag, integral = _saturated_lag(mag, tau_v, a_max, h)
-                pn, pe = pn + vcn * h - un * integral, pe + vce * h - ue * integral
-                vn, ve = vcn - un * mag, vce - ue * mag
-            else:
-                pn, pe = pn + vn * h, pe + ve * h
-            # Heading: same law on the wrapped (shortest-way) heading error.
-            d = (heading_cmd - psi + math.pi) % _TWO_PI - math.pi   # wrap_angle's float form
-            mag, _ = _saturated_lag(abs(d), tau_h, rate_max, h)
-            psi = psi + d - math.copysign(mag, d)
-        en, ee = vcn - vn, vce - ve
-        mag = math.hypot(en, ee)
-        scale = min(1.0 / tau_v, a_max / mag) if mag > 0.0 else 0.0
-        d = float(wrap_angle(heading_cmd - psi))
+        pn, pe, vn, ve, an, ae, self.heading, self.yaw_rate = _STEP(
+            pn, pe, vn, ve, self.heading, vcn, vce, heading_cmd, n, dt / n,
+            float(prm.velocity_time_constant), float(prm.max_accel),
+            float(prm.heading_time_constant), float(prm.max_yaw_rate))
         self.position_ned[:2] = pn, pe
         self.velocity_ned[:2] = vn, ve
-        self.accel_ned[:2] = en * scale, ee * scale
-        self.heading = float(wrap_angle(psi))
-        self.yaw_rate = math.copysign(
-            min(abs(d) / prm.heading_time_constant, prm.max_yaw_rate), d)
+        self.accel_ned[:2] = an, ae
 
     def speed_along_heading(self):
         """Return the speed along the heading, ``v . [cos psi, sin psi]`` [m/s]."""

@@ -5,7 +5,9 @@ import math
 import numpy as np
 import pytest
 
+from aff_common import compiled
 from aff_common.config import ConfigError
+from aff_sim import point_mass
 from aff_sim.point_mass import FIDELITY, PointMassParams, PointMassPlant
 
 
@@ -131,3 +133,24 @@ def test_params_config_errors(mapping, words):
         PointMassParams.from_config(mapping)
     for word in words:
         assert word in str(err.value)
+
+
+def test_compiled_substeps_match_their_python_source_bit_for_bit():
+    if not compiled.HYPOT_EXACT:
+        pytest.skip('the plant runs its Python source here')
+    assert point_mass._STEP is point_mass._integrate
+    rng = np.random.default_rng(5)
+    saturated = 0
+    for _ in range(3000):
+        state = (rng.normal(size=4) * [300.0, 300.0, 10.0, 10.0]).tolist()
+        psi, psi_cmd = rng.uniform(-4.0, 4.0, 2).tolist()
+        v_cmd = (rng.normal(size=2) * rng.choice([0.01, 1.0, 20.0])).tolist()
+        if rng.uniform() < 0.05:
+            v_cmd = state[2:]              # no velocity error: the unaccelerated branch
+        args = (*state, psi, *v_cmd, psi_cmd, int(rng.integers(1, 8)), 0.002, 2.0, 3.0, 0.5,
+                0.5236)
+        compiled_out = point_mass._integrate(*args)
+        python_out = point_mass._integrate.py_func(*args)
+        assert np.array(compiled_out).tobytes() == np.array(python_out).tobytes()
+        saturated += math.hypot(v_cmd[0] - state[2], v_cmd[1] - state[3]) > 6.0
+    assert saturated > 500   # the acceleration limit's branch was flown too
