@@ -21,7 +21,8 @@ absolute figures depend on them, ratios measured in one run much less.
 Usage: ``make bench`` or ``.venv/bin/python bench/bench_rtf.py [--duration 60]
 [--plant point_mass|helicopter ...] [--inprocess-only [--repeats N]]``. ``--inprocess-only``
 flies the in-process loop alone (no graph), ``--repeats`` times, and prints the best and median
-real-time factor by wall and by CPU time (CPU time moves less when the machine is shared).
+real-time factor by wall and by CPU time (CPU time moves less when the machine is shared), and
+the CPU milliseconds per simulated second.
 """
 
 import argparse
@@ -140,9 +141,11 @@ def bench_loop(plant, duration, repeats):
     runs = [fly_loop(plant, duration) for _ in range(repeats)]
     wall = sorted(duration / w for _, w, _ in runs)
     cpu = sorted(duration / c for _, _, c in runs)
+    per_s = sorted(1e3 * c / duration for _, _, c in runs)
     print(f'{plant:<11} in-process, {duration:g} s x {repeats}: real-time factor by wall '
           f'best {wall[-1]:.1f}x median {statistics.median(wall):.1f}x; by CPU best '
-          f'{cpu[-1]:.1f}x median {statistics.median(cpu):.1f}x', flush=True)
+          f'{cpu[-1]:.1f}x median {statistics.median(cpu):.1f}x; CPU per simulated s best '
+          f'{per_s[0]:.2f} ms median {statistics.median(per_s):.2f} ms', flush=True)
 
 
 def main():

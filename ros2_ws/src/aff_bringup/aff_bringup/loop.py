@@ -210,27 +210,29 @@ def _run(stages, initial, end_ns):
     # The schedule repeats every ``cycle``: per phase of it, the stages that tick and, per
     # input, how far back its stamp lies (needed_stamp's answer is t minus a phase constant;
     # a 'previous' input at t = 0 has none). Worked out once here, not at every tick.
+    # Every topic's samples (stamp -> value) exist from the start, so that each input can hold
+    # its topic's dict itself (no look-up by name per tick).
+    store = {topic: {} for s in order for topic in s.spec.outputs}   # topic -> {stamp: value}
+    store.update((topic, {0: value}) for topic, value in initial.items())
     phases = []
     for phase in range(0, cycle, base):
         ticking = []
         for s in order:
             if phase % s.period:
                 continue
-            back = [(topic, phase - needed_stamp(rule, phase + cycle, period) + cycle)
-                    for topic, rule, period in s.inputs]
+            back = [(topic, phase - needed_stamp(rule, phase + cycle, period) + cycle,
+                     store[topic]) for topic, rule, period in s.inputs]
             ticking.append((s.step, s.shift, back))
         phases.append(ticking)
-    store = {topic: {0: value} for topic, value in initial.items()}   # topic -> {stamp: value}
-    for t in range(0, end_ns, base):
-        for step, shift, back in phases[(t % cycle) // base]:
-            inputs = {}
-            for topic, delta in back:
-                samples = store.get(topic)
-                inputs[topic] = samples.get(t - delta) if samples is not None else None
+    cycle_ticks = cycle // base
+    for k, t in enumerate(range(0, end_ns, base)):
+        for step, shift, back in phases[k % cycle_ticks]:
             stamp = t + shift
-            for topic, value in step(t, inputs).items():
-                samples = store.get(topic)
-                if samples is None:
+            for topic, value in step(t, {topic: samples.get(t - delta)
+                                         for topic, delta, samples in back}).items():
+                try:
+                    samples = store[topic]
+                except KeyError:   # an output the table does not list (no stage reads it)
                     samples = store[topic] = {}
                 samples[stamp] = value
                 if len(samples) > 2:
@@ -583,30 +585,31 @@ def _follower(follower, specs, topics, fidelity, periods, leader_at, *, los, nav
 
     def guidance_step(t, inputs):
         nav_state, m = inputs[names.nav_linked], inputs[names.los]
-        out = law.step(t / NS_PER_S, dt_g, GuidanceMeasurement(
-            m.range, m.azimuth, nav_state.position_ned[:2], nav_state.velocity_ned[:2],
-            nav_state.heading, m.elevation, float(nav_state.position_ned[2]),
-            float(nav_state.velocity_ned[2])))
+        t_s = t / NS_PER_S
+        p, v = nav_state.position_ned, nav_state.velocity_ned
+        out = law.step(t_s, dt_g, GuidanceMeasurement(
+            m.range, m.azimuth, p[:2], v[:2], nav_state.heading, m.elevation, float(p[2]),
+            float(v[2])))
         if not down:  # hold the initial altitude (docs/paper-notes.md §4.8), as the node does
-            down.append(float(nav_state.position_ned[2]))
+            down.append(float(p[2]))
         # The three-dimensional law (docs/guidance-3d.md) commands the vertical channel.
         p_down, w_down, a_down = out.vertical or (down[0], 0.0, 0.0)
         # Truth for the record, at the guidance tick: the target's (the leader's, or the
-        # follower ahead's) and this follower's.
+        # follower ahead's) and this follower's. Python floats: the same values as numpy's.
         s = leader_at(t) if names.target == LEADER else _as_target(seen[0])
-        truth = recorder.truth.position_ned
-        dn, de = s.position_ned[0] - truth[0], s.position_ned[1] - truth[1]
-        rows.append((t / NS_PER_S, *s.position_ned, *s.velocity_ned, s.speed, s.heading,
+        target = s.position_ned.tolist()
+        own = recorder.truth.position_ned
+        dn, de = target[0] - float(own[0]), target[1] - float(own[1])
+        position, velocity, accel = (_floats(out.position_cmd_ne), _floats(out.velocity_cmd_ne),
+                                     _floats(out.accel_cmd_ne))
+        rows.append((t_s, *target, *s.velocity_ned.tolist(), s.speed, s.heading,
                      math.hypot(dn, de),
                      leader_los_velocity(s.speed, s.heading, math.atan2(de, dn)),
-                     m.range, m.azimuth, *out.position_cmd_ne, *out.velocity_cmd_ne,
-                     *out.accel_cmd_ne, out.heading_cmd))
+                     m.range, m.azimuth, *position, *velocity, *accel, out.heading_cmd))
         signals.append(out.signals)
         # Lists of Python floats (the autopilots take them without a conversion).
         return {names.command_sent: TrajectoryCommand(
-            [*map(float, out.position_cmd_ne), p_down],
-            [*map(float, out.velocity_cmd_ne), w_down],
-            [*map(float, out.accel_cmd_ne), a_down], out.heading_cmd)}
+            position + [p_down], velocity + [w_down], accel + [a_down], out.heading_cmd)}
 
     stages = {
         'plant': _plant_stage(specs['plant'], periods['plant'], backend, topics),
@@ -638,6 +641,13 @@ def _follower(follower, specs, topics, fidelity, periods, leader_at, *, los, nav
 
     return {specs[name].key: stage for name, stage in stages.items()}, \
         backend.vehicle_state(), result
+
+
+def _floats(vector):
+    """Return a guidance output vector as a list of Python floats (the same values)."""
+    if type(vector) is np.ndarray:
+        return vector.tolist()
+    return [float(x) for x in vector]
 
 
 def _as_target(state):
