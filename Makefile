@@ -39,8 +39,8 @@ endif
 	@$(PY) -m pip install --quiet --disable-pip-version-check --no-deps \
 		$(foreach p,$(PACKAGES),-e ros2_ws/src/$(p))
 	@$(PY) -c 'from aff_sim.helicopter import kernel; from aff_autopilot import jk_kernel;\
-		from aff_sim import point_mass; kernel.warm_up(); jk_kernel.warm_up();\
-		point_mass.warm_up()'  # compile once into numba's cache
+		from aff_sim import point_mass; from aff_common import nn; kernel.warm_up();\
+		jk_kernel.warm_up(); point_mass.warm_up(); nn.warm_up()'  # compile once into numba's cache
 	@touch $(STAMP)
 	@echo "[setup] ready: $(VENV)/bin/aff-sitl (Python $$($(PY) -c '$(PYVER)'))"
 

@@ -23,6 +23,14 @@ Conventions
       Vdot = -Gamma_V [mu r^T W^T sigma' + damping_v V]
 
   The sign convention of ``r`` is the caller's business (see the guidance law's Eq. 12 note).
+
+A network of one output (the guidance law's) runs the elementwise parts of its forward pass
+and the whole update compiled (:mod:`aff_common.compiled`: :func:`_sigmoid_output`,
+:func:`_update_one`), with the bits of the numpy form (the tests compare them): the sigmoids
+are scipy's ``expit`` (``1 / (1 + exp(-x))``, the same libm), the output ``W^T sigma_bar`` is
+the FMA chain OpenBLAS computes for a dot product, ``r^T W^T`` of one output is exact products
+plus zero (BLAS turns a -0 product into +0). ``V^T mu`` stays numpy's. Several outputs (the
+autopilot's) keep the numpy form.
 """
 
 import math
@@ -30,6 +38,8 @@ import math
 import numpy as np
 from scipy.linalg import solve_continuous_lyapunov
 from scipy.special import expit
+
+from .compiled import fma, jit, numba
 
 
 def with_bias(x):
@@ -41,6 +51,49 @@ def _frobenius(m):
     """Return the Frobenius norm of ``m`` (np.linalg.norm's sum of squares, minus its checks)."""
     flat = m.ravel()
     return math.sqrt(flat @ flat)
+
+
+@jit
+def _sigmoid_output(a, z, w):
+    """
+    Return ``(W^T sigma_bar, sigma)`` of one output for ``z = V^T mu`` (numpy's bits).
+
+    ``a`` (n_h,) activation potentials, ``w`` (n_h + 1, 1) output weights; the output is
+    an array of one element, as numpy's product.
+    """
+    n = z.size
+    s = np.empty(n)
+    y = w[0, 0] * 1.0
+    for i in range(n):
+        s[i] = 1.0 / (1.0 + math.exp(-(a[i] * z[i])))
+        y = fma(w[i + 1, 0], s[i], y)
+    out = np.empty(1)
+    out[0] = y
+    return out, s
+
+
+@jit
+def _update_one(w, v, mu, z, s, a, r, dt, gamma_w, gamma_v, damping_w, damping_v):
+    """
+    Return the new ``(W, V)`` of a one-output network after one update (numpy's bits).
+
+    The operations of :meth:`ShlNetwork.update`'s numpy form, element by element, in its
+    order: ``r`` is the scalar training signal, the other arguments as there.
+    """
+    n_in, n_h = v.shape
+    d = np.empty(n_h)
+    w_new = np.empty_like(w)
+    w_new[0, 0] = w[0, 0] + dt * (-gamma_w * (1.0 * r + damping_w * w[0, 0]))
+    for k in range(n_h):
+        d[k] = a[k] * s[k] * (1.0 - s[k])
+        sb = s[k] - d[k] * z[k]
+        w_new[k + 1, 0] = w[k + 1, 0] + dt * (-gamma_w * (sb * r + damping_w * w[k + 1, 0]))
+    v_new = np.empty_like(v)
+    for k in range(n_h):
+        rwd = (r * w[k + 1, 0] + 0.0) * d[k]
+        for i in range(n_in):
+            v_new[i, k] = v[i, k] + dt * (-gamma_v * (mu[i] * rwd + damping_v * v[i, k]))
+    return w_new, v_new
 
 
 def lyapunov_p(a, q):
@@ -105,6 +158,10 @@ class ShlNetwork:
                   else np.array(w0, dtype=float).reshape(self.n_h + 1, self.n_out))
         self.V = (np.zeros((self.n_in, self.n_h)) if v0 is None
                   else np.array(v0, dtype=float).reshape(self.n_in, self.n_h))
+        # One output: the compiled forms (module docstring); several: numpy's.
+        self._compiled = self.n_out == 1 and numba is not None
+        if self._compiled:
+            warm_up()
 
     def sigma_bar(self, z):
         """Return ``[1, sigma_1(z_1) .. sigma_nh(z_nh)]`` (``n_h + 1``,)."""
@@ -134,6 +191,9 @@ class ShlNetwork:
         """
         mu = np.asarray(mu, dtype=float)
         z = self.V.T @ mu
+        if self._compiled:
+            y, s = _sigmoid_output(self.a, z, self.W)
+            return y, (mu, z, s)
         s = expit(self.a * z)
         return self.W.T @ np.concatenate(([1.0], s)), (mu, z, s)
 
@@ -161,6 +221,13 @@ class ShlNetwork:
             s = expit(self.a * z)
         else:
             mu, z, s = trace
+        if self._compiled:
+            r = float(np.asarray(r, dtype=float).reshape(-1)[0]) if type(r) is not float else r
+            w, v = _update_one(self.W, self.V, mu, z, s, self.a, r, float(dt), self.gamma_w,
+                               self.gamma_v, float(damping_w), float(damping_v))
+            self.W = self._bound(w, self.w_norm_max)
+            self.V = self._bound(v, self.v_norm_max)
+            return
         r = np.asarray(r, dtype=float).reshape(-1)    # a scalar becomes (1,)
         # sigma' is diag(a s (1 - s)) under a zero row, so its products are elementwise (the
         # same values as the matrix products, whose other terms are exact zeros; for speed).
@@ -189,3 +256,24 @@ class ShlNetwork:
     def v_norm(self):
         """Frobenius norm of ``V``."""
         return _frobenius(self.V)
+
+
+_warm = []
+
+
+def warm_up():
+    """
+    Compile (or load from numba's cache) the one-output forms; return the seconds it took.
+
+    Once per process (later calls return 0); a one-output :class:`ShlNetwork` calls it when
+    it is built, so a node does not compile in its first step.
+    """
+    import time
+    if _warm or numba is None:
+        return 0.0
+    _warm.append(True)
+    start = time.perf_counter()
+    a, z, w, v = np.ones(2), np.zeros(2), np.zeros((3, 1)), np.zeros((3, 2))
+    _sigmoid_output(a, z, w)
+    _update_one(w, v, np.ones(3), z, np.full(2, 0.5), a, 1.0, 0.01, 1.0, 1.0, 0.0, 0.0)
+    return time.perf_counter() - start

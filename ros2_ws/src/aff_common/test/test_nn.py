@@ -109,3 +109,32 @@ def test_lyapunov_matrix_solves_equation():
     p = lyapunov_p(a, np.eye(2))
     np.testing.assert_allclose(a.T @ p + p @ a, -np.eye(2), atol=1e-12)
     assert np.all(np.linalg.eigvalsh(p) > 0)
+
+
+def test_one_output_compiled_forms_give_the_bits_of_the_numpy_form():
+    """Forward pass and update of a one-output network, compiled and numpy, bit for bit."""
+    from aff_common import compiled
+    if compiled.numba is None:
+        pytest.skip('numba not installed: every network runs the numpy form')
+    rng = np.random.default_rng(7)
+    fast, _ = _random_net(rng, n_out=1)
+    assert fast._compiled
+    slow = ShlNetwork(6, fast.a, 1, gamma_w=0.7, gamma_v=1.3, w0=fast.W, v0=fast.V)
+    slow._compiled = False
+    zero_signs = 0
+    for k in range(600):
+        mu = with_bias(rng.normal(size=5) * rng.uniform(0.1, 5.0))
+        # r = 0 on some steps (a zero error, the dead-zone): signed zero products.
+        r = 0.0 if k % 7 == 0 else float(rng.normal() * 10.0 ** rng.uniform(-3, 2))
+        dt, k_w, k_v = 0.02, float(rng.uniform(0, 0.1)), float(rng.uniform(0, 0.1))
+        outs = []
+        for net in (fast, slow):
+            y, trace = net.forward(mu)
+            net.update(mu, r, dt, k_w, k_v, trace)
+            outs.append((y.tobytes(), trace[2].tobytes(), net.W.tobytes(), net.V.tobytes(),
+                         net.output(mu).tobytes()))
+        assert outs[0] == outs[1]
+        zero_signs += r == 0.0 and bool(np.signbit(fast.W).any())
+    assert zero_signs > 10
+    # The numpy form still runs where it must: several outputs (the autopilot's network).
+    assert not _random_net(rng, n_out=3)[0]._compiled
