@@ -173,7 +173,8 @@ class _Stage:
     def __init__(self, spec, period, step, shift=0):
         self.name = spec.key
         self.period = period
-        self.step = step             # step(t_ns, {topic: value}) -> {topic: value}
+        self.step = step             # step(t_ns, {topic: value}) -> {topic: value}; the
+        # inputs dict is the stage's own, refilled at every tick: read it during the call only
         self.shift = shift           # output stamp = tick + shift [ns]
         self.inputs = []             # (topic, rule, producer period [ns])
         self.spec = spec
@@ -214,6 +215,9 @@ def _run(stages, initial, end_ns):
     # its topic's dict itself (no look-up by name per tick).
     store = {topic: {} for s in order for topic in s.spec.outputs}   # topic -> {stamp: value}
     store.update((topic, {0: value}) for topic, value in initial.items())
+    # A stage's inputs dict is one dict, refilled at each of its ticks (a step reads it
+    # during its call only).
+    inputs = {s.name: {} for s in order}
     phases = []
     for phase in range(0, cycle, base):
         ticking = []
@@ -222,14 +226,15 @@ def _run(stages, initial, end_ns):
                 continue
             back = [(topic, phase - needed_stamp(rule, phase + cycle, period) + cycle,
                      store[topic]) for topic, rule, period in s.inputs]
-            ticking.append((s.step, s.shift, back))
+            ticking.append((s.step, s.shift, back, inputs[s.name]))
         phases.append(ticking)
     cycle_ticks = cycle // base
     for k, t in enumerate(range(0, end_ns, base)):
-        for step, shift, back in phases[k % cycle_ticks]:
+        for step, shift, back, given in phases[k % cycle_ticks]:
+            for topic, delta, samples in back:
+                given[topic] = samples.get(t - delta)
             stamp = t + shift
-            for topic, value in step(t, {topic: samples.get(t - delta)
-                                         for topic, delta, samples in back}).items():
+            for topic, value in step(t, given).items():
                 try:
                     samples = store[topic]
                 except KeyError:   # an output the table does not list (no stage reads it)

@@ -54,46 +54,41 @@ def _frobenius(m):
 
 
 @jit
-def _sigmoid_output(a, z, w):
+def _sigmoid_output(a, z, w, y, s):
     """
-    Return ``(W^T sigma_bar, sigma)`` of one output for ``z = V^T mu`` (numpy's bits).
+    Write ``y = W^T sigma_bar`` and ``s = sigma`` of one output for ``z = V^T mu``.
 
-    ``a`` (n_h,) activation potentials, ``w`` (n_h + 1, 1) output weights; the output is
-    an array of one element, as numpy's product.
+    ``a`` (n_h,) activation potentials, ``w`` (n_h + 1, 1) output weights, ``y`` (1,) and
+    ``s`` (n_h,) the outputs (numpy's bits).
     """
-    n = z.size
-    s = np.empty(n)
-    y = w[0, 0] * 1.0
-    for i in range(n):
+    acc = w[0, 0] * 1.0
+    for i in range(z.size):
         s[i] = 1.0 / (1.0 + math.exp(-(a[i] * z[i])))
-        y = fma(w[i + 1, 0], s[i], y)
-    out = np.empty(1)
-    out[0] = y
-    return out, s
+        acc = fma(w[i + 1, 0], s[i], acc)
+    y[0] = acc
 
 
 @jit
-def _update_one(w, v, mu, z, s, a, r, dt, gamma_w, gamma_v, damping_w, damping_v):
+def _update_one(w, v, mu, z, s, a, r, dt, gamma_w, gamma_v, damping_w, damping_v, w_new,
+                v_new):
     """
-    Return the new ``(W, V)`` of a one-output network after one update (numpy's bits).
+    Write the new ``W``, ``V`` of a one-output network after one update (numpy's bits).
 
     The operations of :meth:`ShlNetwork.update`'s numpy form, element by element, in its
-    order: ``r`` is the scalar training signal, the other arguments as there.
+    order: ``r`` is the scalar training signal, ``w_new``, ``v_new`` the outputs (shaped as
+    ``w``, ``v``), the other arguments as there.
     """
     n_in, n_h = v.shape
     d = np.empty(n_h)
-    w_new = np.empty_like(w)
     w_new[0, 0] = w[0, 0] + dt * (-gamma_w * (1.0 * r + damping_w * w[0, 0]))
     for k in range(n_h):
         d[k] = a[k] * s[k] * (1.0 - s[k])
         sb = s[k] - d[k] * z[k]
         w_new[k + 1, 0] = w[k + 1, 0] + dt * (-gamma_w * (sb * r + damping_w * w[k + 1, 0]))
-    v_new = np.empty_like(v)
     for k in range(n_h):
         rwd = (r * w[k + 1, 0] + 0.0) * d[k]
         for i in range(n_in):
             v_new[i, k] = v[i, k] + dt * (-gamma_v * (mu[i] * rwd + damping_v * v[i, k]))
-    return w_new, v_new
 
 
 def lyapunov_p(a, q):
@@ -192,7 +187,8 @@ class ShlNetwork:
         mu = np.asarray(mu, dtype=float)
         z = self.V.T @ mu
         if self._compiled:
-            y, s = _sigmoid_output(self.a, z, self.W)
+            y, s = np.empty(1), np.empty(self.n_h)    # (arrays made here cost less)
+            _sigmoid_output(self.a, z, self.W, y, s)
             return y, (mu, z, s)
         s = expit(self.a * z)
         return self.W.T @ np.concatenate(([1.0], s)), (mu, z, s)
@@ -223,8 +219,9 @@ class ShlNetwork:
             mu, z, s = trace
         if self._compiled:
             r = float(np.asarray(r, dtype=float).reshape(-1)[0]) if type(r) is not float else r
-            w, v = _update_one(self.W, self.V, mu, z, s, self.a, r, float(dt), self.gamma_w,
-                               self.gamma_v, float(damping_w), float(damping_v))
+            w, v = np.empty(self.W.shape), np.empty(self.V.shape)
+            _update_one(self.W, self.V, mu, z, s, self.a, r, float(dt), self.gamma_w,
+                        self.gamma_v, float(damping_w), float(damping_v), w, v)
             self.W = self._bound(w, self.w_norm_max)
             self.V = self._bound(v, self.v_norm_max)
             return
@@ -274,6 +271,7 @@ def warm_up():
     _warm.append(True)
     start = time.perf_counter()
     a, z, w, v = np.ones(2), np.zeros(2), np.zeros((3, 1)), np.zeros((3, 2))
-    _sigmoid_output(a, z, w)
-    _update_one(w, v, np.ones(3), z, np.full(2, 0.5), a, 1.0, 0.01, 1.0, 1.0, 0.0, 0.0)
+    _sigmoid_output(a, z, w, np.empty(1), np.empty(2))
+    _update_one(w, v, np.ones(3), z, np.full(2, 0.5), a, 1.0, 0.01, 1.0, 1.0, 0.0, 0.0,
+                np.empty((3, 1)), np.empty((3, 2)))
     return time.perf_counter() - start

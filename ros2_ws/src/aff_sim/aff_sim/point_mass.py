@@ -227,26 +227,28 @@ class PointMassPlant:
             state is unchanged when this is raised.
 
         """
-        v_cmd = np.asarray(velocity_cmd_ne, dtype=float)
-        if v_cmd.shape != (2,):
-            raise ValueError(f'velocity_cmd_ne must have shape (2,), got {v_cmd.shape}')
-        vcn, vce = v_cmd.tolist()
+        if (type(velocity_cmd_ne) is tuple and len(velocity_cmd_ne) == 2
+                and type(velocity_cmd_ne[0]) is float and type(velocity_cmd_ne[1]) is float):
+            vcn, vce = velocity_cmd_ne     # the backend's form, without numpy's conversion
+        else:
+            v_cmd = np.asarray(velocity_cmd_ne, dtype=float)
+            if v_cmd.shape != (2,):
+                raise ValueError(f'velocity_cmd_ne must have shape (2,), got {v_cmd.shape}')
+            vcn, vce = v_cmd.tolist()
         if not (math.isfinite(vcn + vce) and math.isfinite(heading_cmd)):
             raise ValueError(
-                f'non-finite command: velocity {v_cmd.tolist()}, heading {heading_cmd!r}')
+                f'non-finite command: velocity {[vcn, vce]}, heading {heading_cmd!r}')
         if dt != self._dt:
             self._n, self._dt = self.substeps(dt), dt   # the same dt every exchange: once
         n = self._n
         prm = self.params
-        pn, pe = self.position_ned[:2].tolist()
-        vn, ve = self.velocity_ned[:2].tolist()
-        pn, pe, vn, ve, an, ae, self.heading, self.yaw_rate = _STEP(
+        p, v, a = self.position_ned, self.velocity_ned, self.accel_ned
+        pn, pe, _ = p.tolist()
+        vn, ve, _ = v.tolist()
+        p[0], p[1], v[0], v[1], a[0], a[1], self.heading, self.yaw_rate = _STEP(
             pn, pe, vn, ve, self.heading, vcn, vce, heading_cmd, n, dt / n,
             float(prm.velocity_time_constant), float(prm.max_accel),
             float(prm.heading_time_constant), float(prm.max_yaw_rate))
-        self.position_ned[:2] = pn, pe
-        self.velocity_ned[:2] = vn, ve
-        self.accel_ned[:2] = an, ae
 
     def speed_along_heading(self):
         """Return the speed along the heading, ``v . [cos psi, sin psi]`` [m/s]."""
