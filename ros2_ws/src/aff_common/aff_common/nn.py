@@ -44,6 +44,8 @@ from .compiled import fma, jit, numba
 
 def with_bias(x):
     """Return ``[1, x...]`` (the b1 bias prepended), as a float array."""
+    if type(x) is list and all(type(v) is float for v in x):
+        return np.array([1.0, *x])    # the guidance law's form, without the conversions
     return np.concatenate(([1.0], np.asarray(x, dtype=float).ravel()))
 
 

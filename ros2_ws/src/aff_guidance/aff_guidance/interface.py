@@ -174,14 +174,16 @@ class GuidanceLaw:
     def _advance_position(self, position_ne, v_cmd, dt):
         """Return P_com at this tick (leashed to the own position) and advance it by dt."""
         leash = self.params.position_leash
-        p = np.asarray(position_ne, dtype=float)
-        d = self.p_com - p
-        n = math.hypot(d[0], d[1])
+        # Python floats, element by element: the 2-vector numpy operations' values.
+        p0, p1 = np.asarray(position_ne, dtype=float).tolist()
+        c0, c1 = self.p_com.tolist()
+        d0, d1 = c0 - p0, c1 - p1
+        n = math.hypot(d0, d1)
         if leash > 0.0 and n > leash:
-            self.p_com = p + d * (leash / n)
-        out = self.p_com.copy()
-        self.p_com = self.p_com + v_cmd * dt
-        return out
+            c0, c1 = p0 + d0 * (leash / n), p1 + d1 * (leash / n)
+        v0, v1 = np.asarray(v_cmd, dtype=float).tolist()
+        self.p_com = np.array((c0 + v0 * dt, c1 + v1 * dt))
+        return np.array((c0, c1))
 
     def heading_command(self):
         """Return the heading command ``lambda_A - bearing_offset`` [rad] (Eq. 2 at 0)."""
