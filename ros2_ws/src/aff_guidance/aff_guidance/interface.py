@@ -115,17 +115,18 @@ class DelayLine:
     """
 
     def __init__(self, length, initial=0.0):
-        self._buf = np.full(max(int(length), 1), float(initial))
+        # A list of Python floats (what a float64 array would hold, cheaper to index).
+        self._buf = [float(initial)] * max(int(length), 1)
         self._head = 0
 
     def push(self, value):
         """Store ``value`` as the newest sample."""
-        self._head = (self._head + 1) % self._buf.size
-        self._buf[self._head] = value
+        self._head = (self._head + 1) % len(self._buf)
+        self._buf[self._head] = float(value)
 
     def get(self, k):
         """Return the sample pushed ``k`` pushes ago (0 = newest)."""
-        return float(self._buf[(self._head - k) % self._buf.size])
+        return self._buf[(self._head - k) % len(self._buf)]
 
 
 class GuidanceLaw:
