@@ -3,10 +3,11 @@ Bit-identity check of the in-process loop (not a test): save every output series
 
 Flies a fixed set of in-process runs (``aff_bringup.loop``: both fidelities, 60 s and the
 paper's 200 s, adaptive guidance; seeded noisy sensors and navigation; proportional and
-acceleration guidance; turbulence; ``fly_autopilot`` on a step command) and stores every
-LoopResult series of each in one ``.npz`` per run. ``--check`` compares a new set with a
-saved one bit for bit (the bytes of every array), so a speed change that moves a last bit
-anywhere is seen. Wall times per run are printed as a rough timer.
+acceleration guidance; turbulence; ``fly_autopilot`` on a step command; the noise options
+and the NN's bounds and LOS inputs) and stores every LoopResult series of each in one
+``.npz`` per run. ``--check`` compares a new set with a saved one bit for bit (the bytes of
+every array), so a speed change that moves a last bit anywhere is seen; a run the saved set
+does not have is named and skipped. Wall times per run are printed as a rough timer.
 
 Usage: ``.venv/bin/python bench/loop_reference.py --save DIR`` before a change,
 ``.venv/bin/python bench/loop_reference.py --check DIR`` after it
@@ -55,6 +56,14 @@ def _runs():
             'helicopter', 40.0, wind=WindParams(steady_ned=(1.0, -2.0, 0.0), turbulence=True,
                                                 seed=3)),
         'heli_autopilot_30': autopilot_step,
+        # The noise options (docs/examples/noisy_sensors.yaml), the NN's bounds and LOS inputs.
+        'pm_noisy_options_60': lambda: fly_formation(
+            'point_mass', 60.0, guidance=GuidanceParams(
+                los_filter_bandwidth=1.0, nn_dead_zone=0.15, k_w=0.05,
+                velocity_direction='los'), **noisy),
+        'pm_nn_bounds_60': lambda: fly_formation(
+            'point_mass', 60.0, guidance=GuidanceParams(
+                nn_los_inputs=True, nn_rate_lead=0.0, nn_w_max=2.0, nn_v_max=3.0)),
     }
 
 
@@ -107,10 +116,13 @@ def main():
     os.makedirs(directory, exist_ok=True)
     failed = 0
     for name in names:
+        path = os.path.join(directory, f'{name}.npz')
+        if args.check and not os.path.exists(path):
+            print(f'{name:<20} not in the saved set (saved before the run was added)')
+            continue
         wall = time.perf_counter()
         series = flatten(runs[name]())
         wall = time.perf_counter() - wall
-        path = os.path.join(directory, f'{name}.npz')
         if args.save:
             np.savez(path, **series)
             print(f'{name:<20} saved {len(series)} series   {wall:6.2f} s wall')
