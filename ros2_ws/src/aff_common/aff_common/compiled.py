@@ -105,9 +105,10 @@ HYPOT_EXACT = (numba is not None and sys.version_info[:2] in ((3, 10), (3, 11))
 """
 True where compiled :func:`hypot` returns the bits of ``math.hypot``.
 
-CPython 3.10 and 3.11 compute ``math.hypot`` as :func:`_cpython_hypot` does; 3.12 changed the
-algorithm (the squares' low parts are summed differently), so there the compiled form may
-differ in the last bit and callers keep their Python path. On x86-64 the C compiler that built
+CPython 3.10 and 3.11 compute ``math.hypot`` as :func:`_cpython_hypot` does (the form of
+bpo-41513, 2020); 3.12 changed the algorithm (python/cpython#102734: the squares' low parts
+are summed differently), so there the compiled form may differ in the last bit and callers
+keep their Python path. On x86-64 the C compiler that built
 CPython had no fused multiply-add to contract into (elsewhere it may have had).
 """
 
