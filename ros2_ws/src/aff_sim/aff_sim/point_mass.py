@@ -246,7 +246,7 @@ class PointMassPlant:
         pn, pe, _ = p.tolist()
         vn, ve, _ = v.tolist()
         p[0], p[1], v[0], v[1], a[0], a[1], self.heading, self.yaw_rate = _STEP(
-            pn, pe, vn, ve, self.heading, vcn, vce, heading_cmd, n, dt / n,
+            pn, pe, vn, ve, self.heading, vcn, vce, float(heading_cmd), n, dt / n,
             float(prm.velocity_time_constant), float(prm.max_accel),
             float(prm.heading_time_constant), float(prm.max_yaw_rate))
 
