@@ -3,7 +3,10 @@
 # dropouts and white-noise navigation, with the guidance's LOS processing matched to it: the
 # LOS tracker (1 rad/s), the NN update's dead-zone (0.15 m) with a weaker sigma-modification
 # (k_w 0.05: the dead-zone bounds the weights; the paper's 0.2 holds e outside the zone on the
-# legs) and the velocity command along the (tracked) LOS instead of the noisy heading.
+# legs) and the velocity command along the (tracked) LOS instead of the noisy heading; the
+# autopilot's horizontal outer loop matched to the noisy navigation (docs/flight-quality.md
+# §6.4: a slower outer reference model, 0.8 rad/s instead of 1.0, and a weaker outer NN
+# training weight, 0.02 instead of 0.2, which pass less of the noise into the attitude).
 los_sensor:
   ros__parameters:
     preset: noisy
@@ -19,3 +22,7 @@ guidance:
     nn_dead_zone: 0.15
     k_w: 0.05
     velocity_direction: los
+autopilot:
+  ros__parameters:
+    jk.outer_wn_horizontal: 0.8
+    jk.nn_q_outer: 0.02
