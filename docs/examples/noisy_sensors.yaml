@@ -6,7 +6,9 @@
 # legs) and the velocity command along the (tracked) LOS instead of the noisy heading; the
 # autopilot's horizontal outer loop matched to the noisy navigation (docs/flight-quality.md
 # §6.4: a slower outer reference model, 0.8 rad/s instead of 1.0, and a weaker outer NN
-# training weight, 0.02 instead of 0.2, which pass less of the noise into the attitude).
+# training weight, 0.02 instead of 0.2, which pass less of the noise into the attitude); the
+# helicopter's speed pre-filter off (docs/flight-quality.md §4.2: it raises the range noise's
+# gain in the band it shapes).
 los_sensor:
   ros__parameters:
     preset: noisy
@@ -22,6 +24,7 @@ guidance:
     nn_dead_zone: 0.15
     k_w: 0.05
     velocity_direction: los
+    speed_prefilter_wn: 0.0
 autopilot:
   ros__parameters:
     jk.outer_wn_horizontal: 0.8

@@ -415,7 +415,8 @@ def fly_formation(fidelity='point_mass', duration=200.0, *, rates=None, guidance
     rates : dict of str to float, optional
         Node rates [Hz] by node name (a RunConfig's ``rates``); the graph's defaults otherwise.
     guidance : aff_guidance.params.GuidanceParams, optional
-        Guidance law and mode (default: the paper's adaptive law). Its ``rate_hz`` is replaced
+        Guidance law and mode (default: the paper's adaptive law, with the helicopter's
+        speed pre-filter, aff_guidance.params.HELICOPTER_LOOP). Its ``rate_hz`` is replaced
         by the guidance node's rate, as the node does. ``vertical_mode='offset'`` flies the
         three-dimensional law (docs/guidance-3d.md); the point mass cannot climb.
     los, navigation : LosSensorParams, NavigationParams, optional
@@ -558,7 +559,9 @@ def _follower(follower, specs, topics, fidelity, periods, leader_at, *, los, nav
     from aff_sim.plant_backends import HelicopterBackend, PointMassBackend
     from aff_sim.point_mass import PointMassParams
 
-    guidance = dataclasses.replace(follower.guidance or GuidanceParams(),
+    from aff_guidance.params import HELICOPTER_LOOP
+    default = HELICOPTER_LOOP if fidelity == 'helicopter' else {}
+    guidance = dataclasses.replace(follower.guidance or GuidanceParams(**default),
                                    rate_hz=NS_PER_S / periods['guidance'])
     law = make_guidance(guidance)
     sensor = LosSensor(los or LosSensorParams(), follower.los_seed)

@@ -17,6 +17,7 @@ from aff_autopilot.jk_autopilot import PAPER_LOOP as JK_PAPER_LOOP
 from aff_common.choices import GUIDANCE_MODES, PLANT_FIDELITIES, TIME_MODES
 from aff_common.config import check_choice, ConfigError
 from aff_common.ros.simnode import period_ns
+from aff_guidance.params import HELICOPTER_LOOP as GUIDANCE_HELICOPTER_LOOP
 from aff_sim.datalink import PRESETS as LINK_PRESETS
 
 from . import graph
@@ -230,6 +231,8 @@ def resolve(config_file=None, scenario=None, plant=None, guidance=None, time_mod
     if fidelity == 'helicopter':
         for key, value in JK_PAPER_LOOP.items():  # a parameter file can override them
             params['autopilot'].setdefault(f'jk.{key}', value)
+        for key, value in GUIDANCE_HELICOPTER_LOOP.items():
+            params['guidance'].setdefault(key, value)
     params['los_sensor'].setdefault('seed', 2 * seed + 1)
     if navigation == 'truth':
         params['navigation'].setdefault('seed', 2 * seed + 2)
