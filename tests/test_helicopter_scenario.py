@@ -59,15 +59,15 @@ def test_nn_follows_the_leader_los_velocity_with_the_helicopter(heli):
 
 def test_adaptive_flight_quality_with_the_helicopter(heli):
     """
-    Issue 13: the adaptation loop's 0.44 Hz ringing is damped (docs/flight-quality.md).
+    Issue 13: the adaptation loop's ringing is damped, the turn exits' overshoot shaped out.
 
-    Bank and pitch minus their 4 s moving average (in-process: 0.54 / 0.79 deg while the leader
-    moves, 1.99 / 3.06 before the rate lead; what is left is the path the turn entries and
-    exits demand); tracking and Fig. 11 within the issue's limits.
+    Bank and pitch minus their 4 s moving average (in-process: 0.37 / 0.47 deg while the leader
+    moves with the speed pre-filter, 0.54 / 0.79 with the rate lead alone, 1.99 / 3.06 before
+    it; docs/flight-quality.md §3-§4); tracking and Fig. 11 within the issue's limits.
     """
     s = heli[2]['adaptive']
     osc = s['attitude_oscillation']
-    assert osc['moving']['roll_std_deg'] <= 0.6 and osc['moving']['pitch_std_deg'] <= 0.9, osc
+    assert osc['moving']['roll_std_deg'] <= 0.5 and osc['moving']['pitch_std_deg'] <= 0.5, osc
     assert osc['rest']['roll_std_deg'] <= 0.5 and osc['rest']['pitch_std_deg'] <= 0.5, osc
     assert s['settled_range_error']['ft']['max_abs'] <= 2.0
     assert s['settled_range_error']['ft']['rms'] <= 0.6
