@@ -25,6 +25,153 @@ GRAPH_STARTED = 'clock started'  # the orchestrator's line once a graph flies
 _running = {}  # the test being run, its fixtures' set-up included
 
 
+# Flights: the runs that module fixtures read, flown ahead of the tests --------------------
+
+FLIGHTS = []  # every Flight the test modules declared
+AHEAD = 'AFF_TEST_FLIGHTS_AHEAD'  # how many flights may fly in the background (default 1)
+
+
+class Flight:
+    """
+    One ``aff-sitl`` command (a run, a demo) whose output a module fixture reads.
+
+    Declared by :func:`flight`; flown once per session, by the first test that reads it or
+    earlier, in the background (:class:`_Flights`). The command and its checks are those of
+    a fixture that runs it itself: a lockstep run gives the same bags whenever it flies.
+    """
+
+    def __init__(self, name, build, timeout):
+        self.name, self.build, self.timeout = name, build, timeout
+        self.path = os.path.abspath(build.__code__.co_filename)  # the declaring test module
+        self.tmp = self.proc = self.done = self.error = None
+        self.finished = threading.Event()
+
+    def __call__(self):
+        """Wait for the flight (flying it now if it has not started); return (tmp, done)."""
+        done = _flights['pool'].result(self)
+        require_graph_marker(done.stdout or '')
+        return self.tmp, done
+
+    def read_by(self, item):
+        """Whether test ``item`` reads this flight (its fixture, or a parameter naming it)."""
+        if os.path.abspath(str(item.path)) != self.path:
+            return False
+        params = getattr(item, 'callspec', None)
+        named = params.params.values() if params else ()
+        return self.name in item.fixturenames or self.name in named
+
+    def launch(self, factory, ended):
+        """Start the command in a fresh directory; call ``ended()`` when it has exited."""
+        self.tmp = factory.mktemp(self.name)
+        args = [str(a) for a in self.build(self.tmp)]
+        self.proc = subprocess.Popen(AFF_SITL + args, stdout=subprocess.PIPE,
+                                     stderr=subprocess.PIPE, stdin=subprocess.DEVNULL, text=True)
+        threading.Thread(target=self._wait, args=(args, ended), daemon=True).start()
+
+    def _wait(self, args, ended):
+        try:
+            out, err = self.proc.communicate(timeout=self.timeout)
+            self.done = subprocess.CompletedProcess(args, self.proc.returncode, out, err)
+        except subprocess.TimeoutExpired as e:
+            self.proc.kill()
+            self.proc.communicate()
+            self.error = e
+        finally:
+            ended(self)  # the next flight starts before a waiting test goes on
+            self.finished.set()
+
+    def kill(self):
+        """Stop the command and every process of its run (the session ends early)."""
+        if self.proc is not None and self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait()
+        if self.tmp is not None:
+            for pid in processes_of(self.tmp):
+                os.kill(pid, signal.SIGKILL)
+
+
+def flight(name, build, timeout=900):
+    """
+    Declare the run that the module fixture ``name`` reads; return its :class:`Flight`.
+
+    ``build(tmp)`` writes the run's input files into the fresh directory ``tmp`` and returns
+    the ``aff-sitl`` arguments (its outputs under ``tmp`` too). Calling the flight in the
+    fixture returns ``(tmp, completed process)``; the fixture checks it as before.
+    """
+    declared = Flight(name, build, timeout)
+    FLIGHTS.append(declared)
+    return declared
+
+
+class _Flights:
+    """
+    The session's flights: in the order the tests read them, ``ahead`` of them at most.
+
+    A composed graph keeps about one core busy, and most tests leave the other one idle
+    (waiting for a run of their own, or a unit test): up to ``ahead`` flights fly in the
+    background while the tests go on, besides the one a test waits for.
+    """
+
+    def __init__(self, factory, ahead, queue):
+        self.factory, self.ahead = factory, ahead
+        self.queue, self.running, self.awaited = list(queue), [], None
+        self.lock = threading.Condition()
+        with self.lock:
+            self._start_ready()
+
+    def _launch(self, f):
+        f.launch(self.factory, self._ended)
+        self.running.append(f)
+
+    def _start_ready(self):
+        while self.queue and sum(f is not self.awaited for f in self.running) < self.ahead:
+            self._launch(self.queue.pop(0))
+
+    def _ended(self, f):
+        with self.lock:
+            self.running.remove(f)
+            self._start_ready()
+
+    def result(self, f):
+        """Wait for ``f`` (started now if it was not); return its completed process."""
+        with self.lock:
+            if f in self.queue:
+                self.queue.remove(f)
+            if f.proc is None:
+                self._launch(f)
+            self.awaited = f
+            self._start_ready()  # the awaited flight is the test's own: one more may fly
+        f.finished.wait()
+        with self.lock:
+            self.awaited = None
+        if f.error is not None:
+            raise f.error
+        return f.done
+
+    def stop(self):
+        with self.lock:
+            self.queue = []
+            for f in list(self.running):
+                f.kill()
+
+
+_flights = {}  # 'pool': the session's _Flights
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtestloop(session):
+    queue = []
+    if not (session.config.option.collectonly or session.config.option.setupplan):
+        for item in session.items:  # in the order the tests read them
+            queue += [f for f in FLIGHTS if f not in queue and f.read_by(item)]
+    _flights['pool'] = _Flights(session.config._tmp_path_factory,
+                                int(os.environ.get(AHEAD, '1')), queue)
+    try:
+        return (yield)
+    finally:
+        _flights.pop('pool').stop()
+
+
 @pytest.hookimpl(wrapper=True)
 def pytest_runtest_protocol(item, nextitem):
     _running['item'] = item
@@ -57,9 +204,8 @@ def aff_sitl(*args, timeout=900, **kwargs):
 DEMO_MODES = GUIDANCE_MODES
 
 
-def run_demo(out, *args):
-    """Run ``aff-sitl demo ARGS --out OUT``; return (out, completed process, summaries)."""
-    done = aff_sitl('demo', *args, '--out', out, timeout=3000)
+def demo_results(out, done):
+    """Check a finished ``aff-sitl demo --out OUT``; return (out, completed process, summaries)."""
     assert done.returncode == 0, done.stderr[-3000:]
     summaries = {}
     for run in sorted(os.listdir(out)):  # the three modes, and the Fig. 7 chain if flown

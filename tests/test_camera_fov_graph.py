@@ -24,7 +24,7 @@ from aff_common.units import FT
 from aff_recording import bag, summary
 from aff_recording.bag import read_metadata
 from aff_sensors.los_sensor_node import build as los_build
-from conftest import aff_sitl
+from conftest import flight
 
 pytestmark = pytest.mark.graph
 
@@ -49,17 +49,23 @@ CONFIG = f"""los_sensor:
 LOS_AGE_LIMIT_TICKS, COMMAND_AGE_LIMIT_S = 100, 0.5  # guidance's 2 s; the autopilot's hold
 
 
-@pytest.fixture(scope='module')
-def out_of_view(tmp_path_factory):
-    """Fly the scenario with the camera; return the run directory."""
-    tmp = tmp_path_factory.mktemp('fov')
+def _out_of_view(tmp):
+    """Write the scenario and the camera's files; return the run's arguments."""
     (tmp / 'brake.yaml').write_text(SCENARIO)
     (tmp / 'camera.yaml').write_text(CONFIG)
-    out = tmp / 'run'
-    done = aff_sitl('run', '--scenario', tmp / 'brake.yaml', '--config', tmp / 'camera.yaml',
-                    '--duration', DURATION, '--processes', 'one', '--out', out, '--no-plot')
+    return ['run', '--scenario', tmp / 'brake.yaml', '--config', tmp / 'camera.yaml',
+            '--duration', DURATION, '--processes', 'one', '--out', tmp / 'run', '--no-plot']
+
+
+FOV = flight('out_of_view', _out_of_view)
+
+
+@pytest.fixture(scope='module')
+def out_of_view():
+    """Fly the scenario with the camera; return the run directory."""
+    tmp, done = FOV()
     assert done.returncode == 0, done.stderr[-3000:]
-    return out
+    return tmp / 'run'
 
 
 def in_view(params, leader, follower):

@@ -16,7 +16,7 @@ import pytest
 from aff_common.ros.conversions import stamp_to_ns
 from aff_common.units import FT
 from aff_recording import bag, summary
-from conftest import aff_sitl
+from conftest import flight
 
 LOSS, OUTAGE, DURATION = 0.3, (30.0, 33.0), 55.0
 LINK_RATE_HZ = 50.0
@@ -28,17 +28,23 @@ CONFIG = ''.join(f"""{link}:
 """ for link in ('downlink', 'uplink'))
 
 
-@pytest.fixture(scope='module')
-def bad_link(tmp_path_factory):
-    """Fly 55 s of the paper scenario over a lossy link with an outage; return the bag."""
-    tmp = tmp_path_factory.mktemp('badlink')
+def _bad_link(tmp):
+    """Write the link's configuration; return the run's arguments."""
     config = tmp / 'link.yaml'
     config.write_text(CONFIG)
-    out = tmp / 'run'
-    result = aff_sitl('run', '--duration', DURATION, '--config', config, '--out', out,
-                      '--no-plot')
+    return ['run', '--duration', DURATION, '--config', config, '--out', tmp / 'run',
+            '--no-plot']
+
+
+BAD_LINK = flight('bad_link', _bad_link)
+
+
+@pytest.fixture(scope='module')
+def bad_link():
+    """Fly 55 s of the paper scenario over a lossy link with an outage; return the bag."""
+    tmp, result = BAD_LINK()
     assert result.returncode == 0, result.stderr[-3000:]
-    return out
+    return tmp / 'run'
 
 
 def status(run, link):

@@ -22,7 +22,7 @@ from aff_common.ros.conversions import (gps_position_from_pose, is_link_gap,
 from aff_recording.bag import message_counts, open_bag, read_messages, read_metadata
 from aff_sim.datalink import Datalink, preset_params
 
-from conftest import aff_sitl
+from conftest import aff_sitl, flight
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), '..', 'tools'))
 from compare_bags import compare, payloads  # noqa: E402 (the tool's own comparison)
@@ -36,15 +36,18 @@ LINK_TICK_NS = 20_000_000  # the link's 50 Hz
 RATES = ('/follower/primary/autopilot/rate_command', '/follower/secondary/autopilot/rate_command')
 
 
+FIG7 = flight('fig7_chain', lambda tmp: [
+    'run', '--plant', 'helicopter', '--navigation', 'ekf', '--sensors', 'gtmax',
+    '--datalink', 'default', '--duration', '10', '--processes', 'one', '--out', tmp / 'ekf',
+    '--no-plot'])
+
+
 @pytest.fixture(scope='module')
-def fig7_chain(tmp_path_factory):
+def fig7_chain():
     """Fly 10 s of the Fig. 7 chain composed; return the bag."""
-    out = tmp_path_factory.mktemp('fig7') / 'ekf'
-    done = aff_sitl('run', '--plant', 'helicopter', '--navigation', 'ekf', '--sensors',
-                    'gtmax', '--datalink', 'default', '--duration', '10', '--processes', 'one',
-                    '--out', out, '--no-plot')
+    tmp, done = FIG7()
     assert done.returncode == 0, done.stderr[-3000:]
-    return out
+    return tmp / 'ekf'
 
 
 def test_helicopter_flies_on_the_ekf_with_gtmax_sensors(fig7_chain):

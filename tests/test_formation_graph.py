@@ -16,7 +16,7 @@ import re
 import numpy as np
 import pytest
 
-from conftest import aff_sitl
+from conftest import aff_sitl, flight
 
 from aff_bringup import formation, graph, runconfig
 from aff_bringup.campaign.engines import fly_inprocess_formation, loop_series
@@ -31,12 +31,16 @@ DURATION = 110.0
 NAMESPACES = ['/follower_1', '/follower_2', '/follower_3']
 
 
+STRING = flight('string3', lambda tmp: [
+    'run', '--formation', STRING3, '--plant', 'helicopter', '--duration', DURATION,
+    '--processes', 'one', '--out', tmp / 'run'], timeout=1500)
+
+
 @pytest.fixture(scope='module')
-def string3(tmp_path_factory):
+def string3():
     """Fly the string once; return (bag directory, summary, run output)."""
-    out = tmp_path_factory.mktemp('string3') / 'run'
-    done = aff_sitl('run', '--formation', STRING3, '--plant', 'helicopter', '--duration',
-                    DURATION, '--processes', 'one', '--out', out, timeout=1500)
+    tmp, done = STRING()
+    out = tmp / 'run'
     assert done.returncode == 0, done.stderr[-3000:]
     with open(out / 'summary.json', encoding='utf-8') as f:
         return str(out), json.load(f), done.stdout

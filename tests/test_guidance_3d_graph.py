@@ -18,7 +18,7 @@ from rosbags.typesys import get_typestore, Stores
 
 from aff_common.units import FT
 
-from conftest import aff_sitl, processes_of
+from conftest import flight, processes_of
 
 pytestmark = [pytest.mark.graph, pytest.mark.timeout(1800)]
 
@@ -26,12 +26,16 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CONFIG = os.path.join(ROOT, 'docs', 'examples', 'guidance_3d.yaml')
 
 
+CLIMB = flight('run', lambda tmp: [
+    'run', '--scenario', 'climb_box', '--plant', 'helicopter', '--processes', 'one',
+    '--config', CONFIG, '--out', tmp / 'climb_3d'], timeout=1500)
+
+
 @pytest.fixture(scope='module')
-def run(tmp_path_factory):
+def run():
     """Fly the run once; return (out dir, completed process, summary)."""
-    out = tmp_path_factory.mktemp('guidance_3d') / 'climb_3d'
-    done = aff_sitl('run', '--scenario', 'climb_box', '--plant', 'helicopter',
-                    '--processes', 'one', '--config', CONFIG, '--out', out, timeout=1500)
+    tmp, done = CLIMB()
+    out = tmp / 'climb_3d'
     assert done.returncode == 0, done.stderr[-3000:]
     with open(out / 'summary.json', encoding='utf-8') as f:
         return out, done, json.load(f)

@@ -12,14 +12,18 @@ import os
 import pytest
 import yaml
 
-from conftest import aff_sitl, DEMO_MODES as MODES, processes_of, run_demo
+from conftest import demo_results, DEMO_MODES as MODES, flight, processes_of
 
 # The module fixture runs four 200 s scenarios.
 pytestmark = [pytest.mark.graph, pytest.mark.timeout(3600)]
 
 
+HELI = flight('heli', lambda tmp: ['demo', '--plant', 'helicopter', '--processes', 'one',
+                                    '--out', tmp], timeout=3000)
+
+
 @pytest.fixture(scope='module')
-def heli(tmp_path_factory):
+def heli():
     """
     Run the helicopter demo once; return (out dir, completed process, summaries).
 
@@ -27,8 +31,7 @@ def heli(tmp_path_factory):
     (tests/test_composed.py, both plants, the EKF graph too) and four composed graphs share
     two cores in half the CPU.
     """
-    return run_demo(tmp_path_factory.mktemp('heli'), '--plant', 'helicopter',
-                    '--processes', 'one')
+    return demo_results(*HELI())
 
 
 def test_proportional_offset_with_the_helicopter(heli):
@@ -134,39 +137,49 @@ NOISY_CONFIG = os.path.join(os.path.dirname(__file__), '..', 'docs', 'examples',
                             'noisy_sensors.yaml')
 
 
-def fly_noisy(tmp, *args, without=()):
+def fly_noisy(name, *args, without=()):
     """
-    Fly issue 13's noisy configuration (seed 5, composed); return its summary.
+    Declare a flight of issue 13's noisy configuration (seed 5, composed).
 
     A noisy LOS sensor with 5 % dropouts, white-noise navigation, and the guidance's LOS
     processing matched to them (docs/examples/noisy_sensors.yaml); ``without`` drops sections
     of that file (the EKF graph has no white-noise navigation node).
     """
-    with open(NOISY_CONFIG, encoding='utf-8') as f:
-        config = yaml.safe_load(f)
-    for node in without:
-        del config[node]
-    path = tmp / 'noisy.yaml'
-    path.write_text(yaml.safe_dump(config))
-    out = tmp / 'run'
-    done = aff_sitl('run', '--plant', 'helicopter', '--seed', 5, '--config', path,
-                    '--processes', 'one', '--no-plot', '--out', out, *args, timeout=1800)
+    def build(tmp):
+        with open(NOISY_CONFIG, encoding='utf-8') as f:
+            config = yaml.safe_load(f)
+        for node in without:
+            del config[node]
+        path = tmp / 'noisy.yaml'
+        path.write_text(yaml.safe_dump(config))
+        return ['run', '--plant', 'helicopter', '--seed', 5, '--config', path,
+                '--processes', 'one', '--no-plot', '--out', tmp / 'run', *args]
+    return flight(name, build, timeout=1800)
+
+
+def noisy_summary(flown):
+    """Wait for a noisy flight; return its summary."""
+    tmp, done = flown()
     assert done.returncode == 0, done.stderr[-3000:]
-    with open(os.path.join(out, 'summary.json'), encoding='utf-8') as f:
+    with open(os.path.join(tmp, 'run', 'summary.json'), encoding='utf-8') as f:
         return json.load(f)
 
 
+NOISY = fly_noisy('noisy')
+NOISY_EKF = fly_noisy('noisy_ekf', '--navigation', 'ekf', '--sensors', 'gtmax',
+                      without=('navigation',))
+
+
 @pytest.fixture(scope='module')
-def noisy(tmp_path_factory):
+def noisy():
     """Fly the noisy configuration with white-noise navigation; return its summary."""
-    return fly_noisy(tmp_path_factory.mktemp('noisy'))
+    return noisy_summary(NOISY)
 
 
 @pytest.fixture(scope='module')
-def noisy_ekf(tmp_path_factory):
+def noisy_ekf():
     """Fly it with the EKF on the gtmax sensors in place of white noise; return the summary."""
-    return fly_noisy(tmp_path_factory.mktemp('noisy_ekf'), '--navigation', 'ekf',
-                     '--sensors', 'gtmax', without=('navigation',))
+    return noisy_summary(NOISY_EKF)
 
 
 @pytest.mark.parametrize('run', ['noisy', 'noisy_ekf'])

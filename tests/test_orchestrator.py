@@ -142,7 +142,8 @@ def _wait_until_flying(demo, mode):
 @pytest.mark.graph
 def test_demo_runs_the_modes_at_once_and_ctrl_c_finalises_every_bag(launch_run):
     """The three modes fly in parallel, each in its own domain; Ctrl-C ends them all."""
-    demo = launch_run('--plant', 'point_mass', name='demo', command='demo')
+    # Runs long enough that none ends before the Ctrl-C, however loaded the machine.
+    demo = launch_run('--plant', 'point_mass', '--duration', 2000, name='demo', command='demo')
     demo.wait_until_started(graphs=3)
     for mode in DEMO_MODES:
         _wait_until_flying(demo, mode)
@@ -161,8 +162,8 @@ def test_demo_runs_the_modes_at_once_and_ctrl_c_finalises_every_bag(launch_run):
 @pytest.mark.graph
 def test_a_failing_demo_run_stops_the_others_and_is_named(launch_run):
     """A node of one mode dies: exit 1 naming the mode, the other runs stopped, no orphans."""
-    demo = launch_run('--plant', 'point_mass', '--processes', 'per-node', name='demo',
-                      command='demo')
+    demo = launch_run('--plant', 'point_mass', '--processes', 'per-node', '--duration', 2000,
+                      name='demo', command='demo')
     demo.wait_until_started(graphs=3)
     _wait_until_flying(demo, 'proportional')
     os.kill(demo.node_pid('autopilot', run='proportional'), 9)

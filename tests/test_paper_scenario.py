@@ -22,22 +22,25 @@ from aff_common.ros.conversions import state_from_odometry
 from aff_guidance.params import GuidanceParams
 from aff_recording.bag import read_messages
 
-from conftest import DEMO_MODES as MODES, processes_of, run_demo
+from conftest import demo_results, DEMO_MODES as MODES, flight, processes_of
 
 # The module fixture runs three 200 s scenarios.
 pytestmark = [pytest.mark.graph, pytest.mark.timeout(3600)]
 
 
+DEMO = flight('demo', lambda tmp: ['demo', '--plant', 'point_mass', '--processes', 'one',
+                                    '--out', tmp], timeout=3000)
+
+
 @pytest.fixture(scope='module')
-def demo(tmp_path_factory):
+def demo():
     """
     Run ``aff-sitl demo`` once on the point mass; return (out, process, summaries).
 
     Composed (``--processes one``), as the helicopter's: the lockstep bags are those of the
     per-node graph (tests/test_composed.py), at half the CPU.
     """
-    return run_demo(tmp_path_factory.mktemp('demo'), '--plant', 'point_mass',
-                    '--processes', 'one')
+    return demo_results(*DEMO())
 
 
 def test_proportional_guidance_keeps_the_paper_offset(demo):

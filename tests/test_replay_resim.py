@@ -20,19 +20,22 @@ import pytest
 
 from aff_common.ros.domain import DomainLease
 from aff_recording import bag
-from conftest import AFF_SITL, aff_sitl, processes_of
+from conftest import AFF_SITL, aff_sitl, flight, processes_of
 
 DURATION = 4.0
 STATE = '/follower/secondary/guidance/state'
 
 
+RECORDED = flight('recorded', lambda tmp: [
+    'run', '--duration', DURATION, '--out', tmp / 'run', '--guidance', 'adaptive'])
+
+
 @pytest.fixture(scope='module')
-def recorded(tmp_path_factory):
+def recorded():
     """Record a 4 s lockstep run of the whole graph (adaptive guidance)."""
-    out = tmp_path_factory.mktemp('recorded') / 'run'
-    result = aff_sitl('run', '--duration', DURATION, '--out', out, '--guidance', 'adaptive')
+    tmp, result = RECORDED()
     assert result.returncode == 0, result.stderr
-    return out
+    return tmp / 'run'
 
 
 class RawListener:
