@@ -16,7 +16,7 @@ import re
 import numpy as np
 import pytest
 
-from conftest import aff_sitl
+from conftest import aff_sitl, flight
 
 from aff_bringup import formation, graph, runconfig
 from aff_bringup.campaign.engines import fly_inprocess_formation, loop_series
@@ -31,24 +31,28 @@ DURATION = 110.0
 NAMESPACES = ['/follower_1', '/follower_2', '/follower_3']
 
 
-def fly_formation_file(directory, path, duration):
-    """
-    Fly a formation file as one composed lockstep graph of helicopters into ``directory``.
+def formation_run(path, duration, tmp):
+    """Return the arguments that fly a formation file as one composed graph of helicopters."""
+    return ['run', '--formation', path, '--plant', 'helicopter', '--duration', duration,
+            '--processes', 'one', '--out', tmp / 'run']
 
-    Returns (bag directory, summary, run output).
-    """
-    out = directory / 'run'
-    done = aff_sitl('run', '--formation', path, '--plant', 'helicopter', '--duration',
-                    duration, '--processes', 'one', '--out', out, timeout=1500)
+
+def formation_flown(declared):
+    """Wait for a formation flight; return (bag directory, summary, run output)."""
+    tmp, done = declared()
+    out = tmp / 'run'
     assert done.returncode == 0, done.stderr[-3000:]
     with open(out / 'summary.json', encoding='utf-8') as f:
         return str(out), json.load(f), done.stdout
 
 
+STRING = flight('string3', lambda tmp: formation_run(STRING3, DURATION, tmp), timeout=1500)
+
+
 @pytest.fixture(scope='module')
-def string3(tmp_path_factory):
+def string3():
     """Fly the string once; return (bag directory, summary, run output)."""
-    return fly_formation_file(tmp_path_factory.mktemp('string3'), STRING3, DURATION)
+    return formation_flown(STRING)
 
 
 def test_string_of_three_keeps_its_range_and_its_distance(string3):

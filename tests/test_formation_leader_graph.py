@@ -16,7 +16,8 @@ import os
 import numpy as np
 import pytest
 
-from test_formation_graph import fly_formation_file
+from conftest import flight
+from test_formation_graph import formation_flown, formation_run
 from test_replay_resim import _recorded_payloads, replay_until_received
 
 from aff_bringup import formation, runconfig
@@ -34,10 +35,13 @@ NAMESPACES = ['/follower_1', '/follower_2']
 OFFSETS = {'/follower_1': 30.0, '/follower_2': -30.0}
 
 
+LEADER = flight('leader2', lambda tmp: formation_run(LEADER2, DURATION, tmp), timeout=1500)
+
+
 @pytest.fixture(scope='module')
-def leader2(tmp_path_factory):
+def leader2():
     """Fly the leader topology once; return (bag directory, summary, run output)."""
-    return fly_formation_file(tmp_path_factory.mktemp('leader2'), LEADER2, DURATION)
+    return formation_flown(LEADER)
 
 
 def test_leader_topology_holds_range_and_bearing_in_the_bag(leader2):
