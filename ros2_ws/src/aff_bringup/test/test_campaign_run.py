@@ -120,9 +120,11 @@ def test_a_failed_run_is_a_row_with_its_reason(tmp_path):
     assert row['reason'].startswith('guidance.alpha') and 'settled_rms_ft' not in row
 
 
+# 100 s runs: rows keep coming for seconds after the second, so the SIGINT below always
+# lands mid-campaign (with 20 s runs the eight could all end within one poll of the table).
 SEEDS = """
 name: resume
-duration: 20
+duration: 100
 factors:
   seed: 8
 """
