@@ -31,10 +31,11 @@ One :meth:`VelocityGuidance.step` per guidance tick (docs/paper-notes.md §2.8):
   command ``P_com += v_cmd dt`` (the output at tick k is P_com integrated up to t_k, then
   advanced), kept within ``position_leash`` of the own position.
 
-* optional speed pre-filter (``speed_prefilter_wn`` > 0; off by default): the speed sent is
-  V_com_sat through F(s), the inverse of a second-order model of the autopilot's and
-  vehicle's speed response (``speed_model_wn``, ``speed_model_zeta``) times a well damped
-  target response (``speed_prefilter_wn``, ``speed_prefilter_zeta``), so that the vehicle
+* speed pre-filter (``speed_prefilter_wn`` > 0; off in GuidanceParams, on with the helicopter:
+  ``params.HELICOPTER_LOOP``): the speed sent is V_com_sat through F(s), the inverse of a
+  second-order model of the autopilot's and vehicle's speed response (``speed_model_wn``,
+  ``speed_model_zeta``) times a well damped target response (``speed_prefilter_wn``,
+  ``speed_prefilter_zeta``), so that the vehicle
   follows the pseudo-control without the autopilot's resonant overshoot
   (docs/flight-quality.md §4.2); the hedge still uses the measured V_F;
 * optional command filter (``command_filter_wn`` > 0; off by default): the velocity vector
