@@ -36,6 +36,7 @@ KEYS = {
     'matplotlib': 'python3-matplotlib',
     'pytest': 'python3-pytest',
     'mcap': 'python3-mcap-pip',
+    'zstandard': 'python3-zstandard-pip',
     'mcap_ros2': 'python3-mcap-ros2-support-pip',
     'rosbags': 'python3-rosbags-pip',
     'dask': 'python3-dask-pip',

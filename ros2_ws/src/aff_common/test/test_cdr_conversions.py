@@ -15,7 +15,7 @@ from rosgraph_msgs.msg import Clock
 from aff_common.ros.conversions import (
     CdrWriter, channels_from_joint_state, clock_writer, command_from_trajectory,
     command_from_trajectory_cdr, joint_state_from_channels, joint_state_reader,
-    joint_state_writer, ns_to_stamp, odometry_from_state, odometry_writer,
+    joint_state_writer, ns_to_stamp, odometry_from_state, odometry_values_cdr, odometry_writer,
     point_from_relative_position, point_writer, rate_command_from_vector3,
     rate_command_writer, relative_position_from_point,
     relative_position_from_point_cdr, serialized_as_sent, stamp_ns_from_cdr, stamp_to_ns,
@@ -63,6 +63,10 @@ def test_state_from_odometry_cdr_is_bit_identical_to_the_object_path(special):
             assert stamp_ns_from_cdr(data) == stamp_to_ns(msg.header.stamp)
             expected = state_from_odometry(msg)
             assert _bits(state_from_odometry_cdr(data)) == _bits(expected)
+            p, o = msg.pose.pose.position, msg.pose.pose.orientation
+            v, w = msg.twist.twist.linear, msg.twist.twist.angular
+            sent = (p.x, p.y, p.z, o.x, o.y, o.z, o.w, v.x, v.y, v.z, w.x, w.y, w.z)
+            assert np.array(odometry_values_cdr(data)).tobytes() == np.array(sent).tobytes()
             if special is not None and not math.isfinite(special[1]):
                 assert expected is None  # NaN/Inf still rejected
 
@@ -185,6 +189,7 @@ def test_the_readers_of_the_other_inputs_give_what_the_object_path_gives():
     rng = random.Random(14)
     actuators = ('collective', 'lat', 'lon', 'pedal')
     read_joints, read_any = joint_state_reader(actuators), joint_state_reader()
+    read_as_sent = joint_state_reader(finite_only=False)
     for k in range(60):
         special = rng.choice((None, math.nan, math.inf, -0.0))
         numbers = [rng.uniform(-9, 9) for _ in range(13)]
@@ -213,6 +218,9 @@ def test_the_readers_of_the_other_inputs_give_what_the_object_path_gives():
             expected = channels_from_joint_state(msg, expected_names)
             assert got == expected and (got is None or [math.copysign(1, v) for v in got.values()]
                                         == [math.copysign(1, v) for v in expected.values()])
+        got = read_as_sent(serialized_as_sent(msg))  # what a bag holds, NaN and Inf included
+        assert list(got) == list(msg.name)
+        assert np.array(list(got.values())).tobytes() == np.array(msg.position).tobytes()
 
 
 def test_a_truncated_message_is_rejected_not_raised():

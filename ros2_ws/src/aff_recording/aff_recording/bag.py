@@ -19,6 +19,7 @@ Times are nanoseconds; in this project they are simulation time.
 import contextlib
 import dataclasses
 import errno
+import heapq
 import importlib
 import importlib.metadata
 import json
@@ -29,14 +30,15 @@ import re
 import struct
 import sys
 
-from mcap.data_stream import RecordBuilder
+from mcap.data_stream import ReadDataStream, RecordBuilder
 from mcap.opcode import Opcode
 from mcap.reader import make_reader
-from mcap.records import (Channel, ChunkIndex, DataEnd, Footer, Message, Metadata,
+from mcap.records import (Channel, Chunk, ChunkIndex, DataEnd, Footer, Message, Metadata,
                           MetadataIndex, Schema, Statistics, SummaryOffset)
-from mcap.stream_reader import StreamReader
+from mcap.stream_reader import breakup_chunk, StreamReader
 from mcap.writer import CompressionType, MCAP0_MAGIC, Writer
 import yaml
+import zstandard
 
 _LOG = logging.getLogger(__name__)
 
@@ -740,6 +742,39 @@ def _library_identifier():
 # --------------------------------------------------------------------------------------------
 # Readers
 
+_RECORD_HEAD = struct.Struct('<BQ')  # opcode, length of the record's content
+_MESSAGE_FIELDS = struct.Struct('<HIQQ')  # channel id, sequence, log time, publish time [ns]
+
+
+def _chunk_messages(chunk):
+    """
+    Return ``[(channel_id, log_time_ns, publish_time_ns, data)]`` of a Chunk, in file order.
+
+    The MCAP record layout read with two struct calls a record: the mcap package's own
+    record reader parses field by field, 5-10 times slower, and a run's summary reads every
+    message of a bag. Other records in the chunk (schemas, channels) are skipped: the
+    summary section holds them. Chunks compressed otherwise than as this project writes
+    them (zstd, or not at all) are read by the mcap package.
+    """
+    if chunk.compression == 'zstd':
+        data = zstandard.decompress(chunk.data, chunk.uncompressed_size)
+    elif not chunk.compression:
+        data = chunk.data
+    else:
+        return [(m.channel_id, m.log_time, m.publish_time, m.data)
+                for m in breakup_chunk(chunk) if isinstance(m, Message)]
+    messages, offset, end = [], 0, len(data)
+    while offset < end:
+        opcode, length = _RECORD_HEAD.unpack_from(data, offset)
+        body = offset + _RECORD_HEAD.size
+        if opcode == Opcode.MESSAGE:
+            channel, _, log_time, publish_time = _MESSAGE_FIELDS.unpack_from(data, body)
+            messages.append((channel, log_time, publish_time,
+                             data[body + _MESSAGE_FIELDS.size:body + length]))
+        offset = body + length
+    return messages
+
+
 class Bag:
     """
     A bag opened for reading: the directory (with or without metadata.yaml) or a bare .mcap.
@@ -748,9 +783,14 @@ class Bag:
     last complete chunk; :attr:`complete` is then False and :attr:`recovered_count` says how
     many messages were recovered.
 
+    ``in_memory=True`` reads a complete bag's messages once, at the first read, and keeps
+    them: a reader that goes over several topic sets (a run's summary) then decompresses and
+    parses the file once instead of once a set. Off by default: a long bag replayed needs
+    no more memory than a chunk.
+
     """
 
-    def __init__(self, path):
+    def __init__(self, path, in_memory=False):
         path = Path(path)
         if path.is_dir():
             files = sorted(path.glob('*.mcap'))
@@ -772,6 +812,8 @@ class Bag:
         self.complete = self._summary is not None
         self.recovered_count = None
         self._scan = None
+        self.in_memory = in_memory
+        self._kept = None  # in_memory: (file order, log-time order) of the message tuples
 
     def _read_summary(self):
         with open(self.mcap_path, 'rb') as stream:
@@ -860,12 +902,14 @@ class Bag:
         wanted = None if topics is None else set([topics] if isinstance(topics, str)
                                                  else topics)
         if self.complete:
-            with open(self.mcap_path, 'rb') as stream:
-                reader = make_reader(stream)
-                for schema, channel, message in reader.iter_messages(
-                        topics=wanted, log_time_order=log_time_order):
-                    yield (channel.topic, schema.name, message.log_time, message.publish_time,
-                           message.data)
+            if self.in_memory:
+                in_file_order, in_log_order = self._kept_messages()
+                messages = in_log_order if log_time_order else in_file_order
+            else:
+                messages = self._chunked_messages(log_time_order)
+            for message in messages:
+                if wanted is None or message[0] in wanted:
+                    yield message
             return
         schemas, channels, messages, _ = self._scan_records()
         if log_time_order:
@@ -875,6 +919,58 @@ class Bag:
             if wanted is None or channel.topic in wanted:
                 yield (channel.topic, schemas[channel.schema_id].name, message.log_time,
                        message.publish_time, message.data)
+
+    def _chunked_messages(self, log_time_order):
+        """
+        Yield every message tuple of a complete bag, read a chunk at a time.
+
+        File order, or log-time order with ties in file order: chunks are opened in the
+        order of their first log time, and a message goes out once no chunk still unopened
+        can hold an earlier one (the mcap package's merge, at a few struct calls a message).
+        """
+        summary = self._summary
+        if not summary.chunk_indexes and summary.statistics.message_count:
+            yield from self._library_messages(log_time_order)  # messages outside chunks
+            return
+        names = {cid: (c.topic, summary.schemas[c.schema_id].name if c.schema_id else None)
+                 for cid, c in summary.channels.items()}
+        with open(self.mcap_path, 'rb') as stream:
+            def read(index):
+                stream.seek(index.chunk_start_offset + _RECORD_HEAD.size)
+                return [names[channel] + (log_time, publish_time, data)
+                        for channel, log_time, publish_time, data
+                        in _chunk_messages(Chunk.read(ReadDataStream(stream)))]
+            if not log_time_order:
+                for index in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+                    yield from read(index)
+                return
+            unopened = sorted(summary.chunk_indexes,
+                              key=lambda c: (c.message_start_time, c.chunk_start_offset))
+            pending, k = [], 0  # heap of (log time, chunk offset, index in chunk, message)
+            while pending or k < len(unopened):
+                if k < len(unopened) and (not pending or
+                                          unopened[k].message_start_time <= pending[0][0]):
+                    offset = unopened[k].chunk_start_offset
+                    for i, message in enumerate(read(unopened[k])):
+                        heapq.heappush(pending, (message[2], offset, i, message))
+                    k += 1
+                else:
+                    yield heapq.heappop(pending)[3]
+
+    def _library_messages(self, log_time_order):
+        with open(self.mcap_path, 'rb') as stream:
+            for schema, channel, message in make_reader(stream).iter_messages(
+                    log_time_order=log_time_order):
+                yield (channel.topic, schema.name if schema else None, message.log_time,
+                       message.publish_time, message.data)
+
+    def _kept_messages(self):
+        """Read every message once (in_memory); return it in file and in log-time order."""
+        if self._kept is None:
+            in_file_order = list(self._chunked_messages(log_time_order=False))
+            # sorted() is stable: ties stay in file order, as the streaming path keeps them
+            self._kept = in_file_order, sorted(in_file_order, key=lambda m: m[2])
+        return self._kept
 
     def messages(self, topics=None, log_time_order=True):
         """Yield ``(topic, log_time_ns, message)`` with the message deserialised by rclpy."""
@@ -886,9 +982,9 @@ class Bag:
             yield topic, log_time, deserialize_message(data, classes[type_name])
 
 
-def open_bag(path):
+def open_bag(path, in_memory=False):
     """Open a bag directory or a bare .mcap file for reading; return a :class:`Bag`."""
-    return Bag(path)
+    return Bag(path, in_memory)
 
 
 def read_messages(path, topics=None):

@@ -21,7 +21,8 @@ import math
 
 import numpy as np
 
-from aff_common.ros.conversions import stamp_ns_from_cdr, state_from_odometry_cdr
+from aff_common.ros.conversions import (joint_state_reader, stamp_ns_from_cdr,
+                                        state_from_odometry_cdr)
 
 VEHICLE = '/follower'
 LINKS = ('downlink', 'uplink')
@@ -60,15 +61,12 @@ def link_statistics(source, config, vehicle=VEHICLE):
 
     ``config`` maps that follower's node names (``downlink``, ``uplink``) to parameters.
     """
-    from aff_recording.bag import get_message_class
-    from rclpy.serialization import deserialize_message
-    joint_state = get_message_class('sensor_msgs/msg/JointState')
     out = {}
     for link, topic in topics(vehicle)[0].items():
         last, ages = None, []
+        read = joint_state_reader(finite_only=False)
         for _, _, _, _, data in source.raw_messages([topic], log_time_order=False):
-            msg = deserialize_message(bytes(data), joint_state)
-            last = dict(zip(msg.name, msg.position))
+            last = read(bytes(data))
             if math.isfinite(last['age']):
                 ages.append(last['age'])
         if last is None:

@@ -20,7 +20,7 @@ import math
 import numpy as np
 
 from aff_common.frames import wrap_angle
-from aff_common.ros.conversions import stamp_to_ns
+from aff_common.ros.conversions import odometry_values_cdr, stamp_ns_from_cdr
 from aff_common.units import FT
 
 from . import chain_stats, summary
@@ -62,9 +62,9 @@ def vehicle_positions(source, namespaces):
     """
     tracks = {ns: {} for ns in namespaces}
     topics = {ns + '/odom': ns for ns in namespaces}
-    for topic, _, msg in source.messages(list(topics)):
-        p = msg.pose.pose.position
-        tracks[topics[topic]][stamp_to_ns(msg.header.stamp)] = (p.y, p.x)  # ENU -> N, E
+    for topic, _, _, _, data in source.raw_messages(list(topics)):
+        east, north = odometry_values_cdr(data)[:2]
+        tracks[topics[topic]][stamp_ns_from_cdr(data)] = (north, east)  # ENU -> N, E
     stamps = sorted(set.intersection(*(set(t) for t in tracks.values())))
     return (np.array(stamps) * 1e-9,
             {ns: np.array([tracks[ns][t] for t in stamps]).reshape(-1, 2) for ns in namespaces})

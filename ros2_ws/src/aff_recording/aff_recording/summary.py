@@ -13,7 +13,7 @@ import os
 import numpy as np
 
 from aff_common.frames import quat_enu_flu_to_ned_frd, quat_to_euler, wrap_angle
-from aff_common.ros.conversions import stamp_to_ns
+from aff_common.ros.conversions import joint_state_reader, odometry_values_cdr, stamp_ns_from_cdr
 from aff_common.units import FT
 
 from . import bag, chain_stats
@@ -123,10 +123,17 @@ GUIDANCE_STATE = '/follower/secondary/guidance/state'
 """The guidance's signals (on the secondary flight computer, aff_bringup.graph)."""
 
 
-def _euler(msg):
-    """Return ``(roll, pitch, heading)`` [rad; NED/FRD, ZYX] of an ENU/FLU odometry."""
-    o = msg.pose.pose.orientation
-    return quat_to_euler(quat_enu_flu_to_ned_frd(np.array([o.w, o.x, o.y, o.z])))
+def _series_key(source, vehicle, target):
+    """Return what identifies a complete bag's series (file, inode, size, mtime), or None."""
+    if not source.complete:
+        return None
+    st = os.stat(source.mcap_path)
+    return (os.path.realpath(source.mcap_path), st.st_ino, st.st_size, st.st_mtime_ns,
+            vehicle, target)
+
+
+_SERIES_CACHE = {}  # the last few bags' series: a run's summary and figures read it once
+_SERIES_CACHE_SIZE = 4
 
 
 def load_series(bag_dir, vehicle='/follower', target='/leader'):
@@ -144,27 +151,47 @@ def load_series(bag_dir, vehicle='/follower', target='/leader'):
     ``leader_los_velocity`` (the leader's velocity along the LOS, V_L cos(psi_L - lambda),
     paper Fig. 11) [m/s], every guidance signal under ``sig_<name>``, and the heights
     ``leader_up``, ``follower_up`` [m, up] (the 3-D metrics, :func:`summarize_3d`).
+
+    The series of the last few complete bags are kept (keyed by file, inode, size and
+    modification time) and handed out again, read-only, so that a summary and its figures read a bag once.
     """
+    source = bag_dir if isinstance(bag_dir, bag.Bag) else bag.open_bag(bag_dir)
+    key = _series_key(source, vehicle, target)
+    if key in _SERIES_CACHE:
+        return dict(_SERIES_CACHE[key])
+    series = _read_series(source, vehicle, target, bag_dir)
+    if key is not None:
+        for array in series.values():
+            array.flags.writeable = False  # shared: a caller must not change another's data
+        while len(_SERIES_CACHE) >= _SERIES_CACHE_SIZE:
+            del _SERIES_CACHE[next(iter(_SERIES_CACHE))]
+        _SERIES_CACHE[key] = series
+    return dict(series)
+
+
+def _read_series(source, vehicle, target, label):
     leader, follower, signals = {}, {}, {}
     state = vehicle + GUIDANCE_STATE[len('/follower'):]
     topics = [target + '/odom', vehicle + '/odom', state]
-    source = bag_dir if isinstance(bag_dir, bag.Bag) else bag.open_bag(bag_dir)
-    for topic, _, msg in source.messages(topics):
-        t = stamp_to_ns(msg.header.stamp)
+    read_signals = joint_state_reader(finite_only=False)
+    # The numbers straight from the CDR bytes: the same doubles as the deserialised messages.
+    for topic, _, _, _, data in source.raw_messages(topics):
+        t = stamp_ns_from_cdr(data)
         if topic == state:
-            signals[t] = dict(zip(msg.name, msg.position))
+            signals[t] = read_signals(data)
         else:
-            p, v = msg.pose.pose.position, msg.twist.twist.linear
-            roll, pitch, heading = _euler(msg)
+            px, py, pz, ox, oy, oz, ow, vx, vy = odometry_values_cdr(data)[:9]
+            roll, pitch, heading = quat_to_euler(
+                quat_enu_flu_to_ned_frd(np.array([ow, ox, oy, oz])))
             # ENU -> N, E; the height (up) last, read by the 3-D metrics only
-            record = (p.y, p.x, math.hypot(v.x, v.y), heading, roll, pitch, p.z)
+            record = (py, px, math.hypot(vx, vy), heading, roll, pitch, pz)
             (leader if topic == topics[0] else follower)[t] = record
     # Guidance ticks without signals (before its first input, over a datalink) are left out.
     stamps = sorted(t for t in set(signals) & set(leader) & set(follower)
-                    if 'R_com' in signals[t])
+                    if signals[t] is not None and 'R_com' in signals[t])
     if not stamps:
-        raise ValueError(f'{bag_dir}: no guidance ticks with both truths recorded')
-    names = sorted({k for s in signals.values() for k in s})
+        raise ValueError(f'{label}: no guidance ticks with both truths recorded')
+    names = sorted({k for s in signals.values() if s is not None for k in s})
     lead = np.array([leader[t] for t in stamps])
     foll = np.array([follower[t] for t in stamps])
     series = make_series(np.array(stamps) * 1e-9, lead, foll,
@@ -359,7 +386,7 @@ def summarize_3d(series, config):
 
 def summarize(bag_dir, run_result=None):
     """Return the summary dict of a run (see :func:`format_table` for what it holds)."""
-    source = bag_dir if isinstance(bag_dir, bag.Bag) else bag.open_bag(bag_dir)
+    source = bag_dir if isinstance(bag_dir, bag.Bag) else bag.open_bag(bag_dir, in_memory=True)
     config = _recorded_config(source)
     if 'formation' in source.mcap_metadata():
         from .formation_summary import summarize_formation

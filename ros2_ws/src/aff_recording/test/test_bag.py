@@ -297,6 +297,36 @@ def _write_small_chunks(bag_dir, messages, chunk_size=1500):
     return writer
 
 
+@pytest.mark.parametrize('compression', ['zstd', 'none', 'lz4'])
+def test_the_chunk_reader_gives_what_the_mcap_package_gives(tmp_path, compression):
+    # Small chunks whose log times overlap (each tick's messages logged out of order, one
+    # late), ties in log time, and every compression the writer offers (lz4: the mcap
+    # package's own record reader); streamed and in memory, in both orders, any topic set.
+    messages = make_messages()
+    writer = bag.BagWriter(tmp_path / 'b', chunk_size=1500, compression=compression)
+    for topic, type_name in TOPICS.items():
+        writer.add_topic(topic, type_name)
+    for i, (topic, msg, ns) in enumerate(messages):
+        writer.write(topic, serialize_message(msg), ns + (7 * DT_NS if i % 9 == 4 else 0), i)
+    writer.close()
+    with open(writer.mcap_path, 'rb') as stream:
+        summary = make_reader(stream).get_summary()
+    starts = sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
+    assert any(b.message_start_time < a.message_end_time for a, b in zip(starts, starts[1:]))
+
+    def library(topics, log_time_order):
+        with open(writer.mcap_path, 'rb') as stream:
+            return [(c.topic, s.name, m.log_time, m.publish_time, m.data) for s, c, m in
+                    make_reader(stream).iter_messages(topics, log_time_order=log_time_order)]
+    kept = bag.open_bag(tmp_path / 'b', in_memory=True)
+    for topics in (None, ['/clock', '/follower/los'], ['/silent']):
+        for order in (True, False):
+            expected = library(topics, order)
+            assert list(bag.open_bag(tmp_path / 'b').raw_messages(topics, order)) == expected
+            assert list(kept.raw_messages(topics, order)) == expected
+    assert len(library(None, True)) == len(messages)
+
+
 def test_truncated_file_recovers_every_complete_chunk(tmp_path):
     messages = make_messages()
     writer = _write_small_chunks(tmp_path / 'full', messages)

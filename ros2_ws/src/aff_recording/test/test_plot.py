@@ -9,6 +9,7 @@ and in SI. Bad inputs exit 2 and write nothing.
 import json
 import math
 import os
+import shutil
 import subprocess
 import sys
 
@@ -200,3 +201,22 @@ def test_units_must_be_known(synthetic, tmp_path):
     with pytest.raises(ValueError, match='choose one of: ft, si'):
         plot.make_figures([synthetic[0]], tmp_path / 'fig', units='furlong')
     assert not (tmp_path / 'fig').exists()
+
+
+def test_a_bags_series_is_read_once_kept_read_only_and_read_again_when_it_changes(tmp_path):
+    from aff_recording import summary
+    path = tmp_path / 'run'
+    write_synthetic_bag(path)
+    first = summary.load_series(path)
+    again = summary.load_series(bag.open_bag(path))
+    assert again is not first and again.keys() == first.keys()
+    assert all(again[k] is first[k] for k in first)  # the same arrays: not read twice
+    with pytest.raises(ValueError):
+        first['R'][0] = 0.0  # shared, so read-only
+    first['R'] = np.zeros(3)  # a caller's own dict: rebinding a key changes nobody else's
+    assert summary.load_series(path)['R'].shape == (N,)
+    np.testing.assert_allclose(again['sig_V_ad'], np.arange(N) * DT_NS * 1e-9)
+    shutil.rmtree(path)
+    write_synthetic_bag(path, 'proportional', v_ad_gain=2.0)  # a new bag in the same place
+    np.testing.assert_allclose(summary.load_series(path)['sig_V_ad'],
+                               2.0 * np.arange(N) * DT_NS * 1e-9)

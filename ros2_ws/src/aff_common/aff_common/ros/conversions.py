@@ -210,6 +210,26 @@ def _skip_cdr_string(data, offset):
     return offset + 4 + length
 
 
+def odometry_values_cdr(data):
+    """
+    Return the 13 numbers of a serialized nav_msgs/Odometry as sent (ENU/FLU, unchecked).
+
+    ``(px, py, pz, ox, oy, oz, ow, vx, vy, vz, wx, wy, wz)``: the pose's position [m, ENU]
+    and orientation (x, y, z, w), the twist's linear [m/s] and angular [rad/s] parts (FLU).
+    Any encapsulation other than plain little-endian CDR is deserialised by rclpy.
+    """
+    if data[:2] != _CDR_LE:
+        msg = deserialize_message(data, Odometry)
+        p, o = msg.pose.pose.position, msg.pose.pose.orientation
+        v, w = msg.twist.twist.linear, msg.twist.twist.angular
+        return p.x, p.y, p.z, o.x, o.y, o.z, o.w, v.x, v.y, v.z, w.x, w.y, w.z
+    # Offsets count from the body, after the 4-byte encapsulation: CDR aligns to its start.
+    offset = _skip_cdr_string(data, 8)  # header: stamp, then frame_id
+    offset = _skip_cdr_string(data, offset)  # child_frame_id
+    offset += -offset % 8
+    return _ODOM_LE.unpack_from(data, offset + 4)
+
+
 def state_from_odometry_cdr(data):
     """
     Return the VehicleState of a serialized nav_msgs/Odometry, or None if it holds NaN/Inf.
@@ -218,11 +238,7 @@ def state_from_odometry_cdr(data):
     """
     if data[:2] != _CDR_LE:
         return state_from_odometry(deserialize_message(data, Odometry))
-    # Offsets count from the body, after the 4-byte encapsulation: CDR aligns to its start.
-    offset = _skip_cdr_string(data, 8)  # header: stamp, then frame_id
-    offset = _skip_cdr_string(data, offset)  # child_frame_id
-    offset += -offset % 8
-    return _state_from_values(*_ODOM_LE.unpack_from(data, offset + 4))
+    return _state_from_values(*odometry_values_cdr(data))
 
 
 class _CdrCursor:
@@ -255,20 +271,23 @@ class _CdrCursor:
         return values
 
 
-def joint_state_reader(expected_names=None):
+def joint_state_reader(expected_names=None, finite_only=True):
     """
     Return ``read(data) -> {name: value} | None``: :func:`channels_from_joint_state` of CDR.
 
     The reader remembers the bytes between the stamp and the positions of the last message
     (frame, names, count): a message that repeats them is read with one struct call.
+    ``finite_only=False`` (reading a bag back) keeps NaN/Inf positions as they were sent.
     """
     expected = None if expected_names is None else tuple(expected_names)
     last = [None, (), 0, None]  # the repeated bytes, names, positions' offset, struct
 
     def read(data):
         if data[:2] != _CDR_LE:
-            return channels_from_joint_state(deserialize_message(data, JointState),
-                                             expected_names)
+            msg = deserialize_message(data, JointState)
+            if finite_only:
+                return channels_from_joint_state(msg, expected_names)
+            return dict(zip(msg.name, msg.position))
         if last[0] is None or not data.startswith(last[0], 12):
             cursor = _CdrCursor(data, 8)
             cursor.skip_string()  # frame_id
@@ -280,7 +299,8 @@ def joint_state_reader(expected_names=None):
                 f'<{len(names)}d')
         _, names, offset, values = last
         numbers = values.unpack_from(data, 4 + offset)
-        if not _finite(numbers) or (expected is not None and names != expected):
+        if (finite_only and not _finite(numbers)) or (expected is not None
+                                                       and names != expected):
             return None
         return dict(zip(names, numbers))
     return _or_none_if_malformed(read)
