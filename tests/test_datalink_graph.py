@@ -33,7 +33,7 @@ def _bad_link(tmp):
     config = tmp / 'link.yaml'
     config.write_text(CONFIG)
     return ['run', '--duration', DURATION, '--config', config, '--out', tmp / 'run',
-            '--no-plot']
+            '--no-plot', '--processes', 'one']  # the same bag as per node, at half the CPU
 
 
 BAD_LINK = flight('bad_link', _bad_link)

@@ -405,7 +405,7 @@ def test_resim_alpha_study_gives_the_proportional_offset_v_over_alpha(tmp_path):
     from aff_recording import summary
     run = tmp_path / 'proportional'
     result = aff_sitl('run', '--duration', 40, '--guidance', 'proportional', '--no-plot',
-                      '--out', run)
+                      '--processes', 'one', '--out', run)
     assert result.returncode == 0, result.stderr
     study = tmp_path / 'alpha_0.5'
     # The whole loop, the datalink included (its recorded outputs would cut the loop open).
