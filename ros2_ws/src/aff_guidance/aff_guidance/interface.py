@@ -296,5 +296,10 @@ class GuidanceLaw:
         p_out = self._advance_position(meas.position_ne, v_cmd, dt)
         signals = dict(self.last.signals) if self.last is not None else {}
         signals['hold'] = 1.0
-        self.last = GuidanceOutput(p_out, v_cmd, np.zeros(2), self.heading_command(), signals)
+        self.last = GuidanceOutput(p_out, v_cmd, self._held_acceleration(meas),
+                                   self.heading_command(), signals)
         return self.last
+
+    def _held_acceleration(self, meas):
+        """Return the acceleration feed-forward held over a dropped sample [m/s^2; N, E]."""
+        return np.zeros(2)

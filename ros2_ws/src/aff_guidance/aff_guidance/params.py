@@ -117,6 +117,19 @@ class GuidanceParams:
         (docs/flight-quality.md §4.2).
     speed_prefilter_zeta : float
         Damping ratio z_d of the target response [-].
+    speed_lead : float
+        Velocity laws: low-frequency lead T_c [s] of the sent speed, ``T_c D V_com_sat`` with
+        D the smooth differentiator ``s w_a^2 / (s^2 + 2 z_a w_a s + w_a^2)``; T_c =
+        2 z_d/w_d - 2 z_p/w_p gives back the speed pre-filter's ramp lag while D keeps the
+        noise at the autopilot's resonance out (docs/flight-quality.md §6.5). 0 (default): off.
+    speed_lead_wn, speed_lead_zeta : float
+        w_a [rad/s] (> 0 when ``speed_lead`` > 0) and z_a [-] of that differentiator.
+    speed_feedforward_wn : float
+        Velocity laws: send ``D_f V_com_sat`` along the velocity command as the acceleration
+        feed-forward [m/s^2], D_f the smooth differentiator with w_f = this [rad/s] and z 1;
+        it takes the autopilot reference model's lag out of a long acceleration of the
+        leader (docs/flight-quality.md §6.5). 0 (default): off; not with
+        ``accel_feedforward`` or the command filter.
     speed_model_wn, speed_model_zeta : float
         Natural frequency w_p [rad/s] and damping ratio z_p [-] of the modelled speed response
         (speed command to vehicle speed); 2.2 rad/s, 0.25: the Johnson-Kannan autopilot on the
@@ -213,6 +226,10 @@ class GuidanceParams:
     command_filter_lead: float = 0.0
     speed_prefilter_wn: float = 0.0
     speed_prefilter_zeta: float = 1.0
+    speed_lead: float = 0.0
+    speed_lead_wn: float = 0.0
+    speed_lead_zeta: float = 0.7
+    speed_feedforward_wn: float = 0.0
     speed_model_wn: float = 2.2
     speed_model_zeta: float = 0.25
     c_min: float = 0.3
@@ -250,13 +267,15 @@ class GuidanceParams:
                     'norm_speed', 'accel_limit', 'accel_omega_c', 'accel_zeta_c',
                     'accel_omega_n', 'accel_zeta', 'accel_deriv_tau', 'accel_norm',
                     'accel_lyap_q', 'v_max', 'climb_rate_max', 'los_filter_zeta',
-                    'los_rate_tau', 'command_filter_zeta', 'speed_prefilter_zeta')
+                    'los_rate_tau', 'command_filter_zeta', 'speed_prefilter_zeta',
+                    'speed_lead_zeta')
         for key in positive:
             check_number(SECTION, key, getattr(self, key), 0.0, low_open=True)
         for key in ('gamma_w', 'gamma_v', 'k_w', 'k_v', 'nn_w_max', 'nn_v_max', 'nn_rate_lead',
                     'position_leash', 'accel_k_psi', 'nn_dead_zone', 'los_filter_bandwidth',
                     'command_filter_wn', 'command_filter_lead', 'speed_prefilter_wn',
-                    'speed_model_wn', 'speed_model_zeta'):
+                    'speed_model_wn', 'speed_model_zeta', 'speed_lead', 'speed_lead_wn',
+                    'speed_feedforward_wn'):
             check_number(SECTION, key, getattr(self, key), 0.0)
         check_number(SECTION, 'c_min', self.c_min, 0.0, 1.0, low_open=True)
         check_number(SECTION, 'v_min', self.v_min)
@@ -268,6 +287,14 @@ class GuidanceParams:
             raise ConfigError(f'{SECTION}.bearing_offset: {self.bearing_offset!r} needs a '
                               "velocity law (mode adaptive or proportional) with "
                               "velocity_direction 'heading'")
+        if self.speed_lead > 0.0 and self.speed_lead_wn == 0.0:
+            raise ConfigError(f'{SECTION}.speed_lead_wn: must be > 0 with speed_lead = '
+                              f'{self.speed_lead!r} (its differentiator), got 0.0')
+        if self.speed_feedforward_wn > 0.0 and (self.accel_feedforward
+                                                or self.command_filter_wn > 0.0):
+            raise ConfigError(f'{SECTION}.speed_feedforward_wn: {self.speed_feedforward_wn!r} '
+                              'needs accel_feedforward false and command_filter_wn 0 (one '
+                              'acceleration feed-forward)')
         if self.v_min >= self.v_max:
             raise ConfigError(f'{SECTION}.v_min: must be < v_max = {self.v_max!r}, '
                               f'got {self.v_min!r}')

@@ -38,6 +38,13 @@ One :meth:`VelocityGuidance.step` per guidance tick (docs/paper-notes.md §2.8):
   ``speed_prefilter_zeta``), so that the vehicle
   follows the pseudo-control without the autopilot's resonant overshoot
   (docs/flight-quality.md §4.2); the hedge still uses the measured V_F;
+* low-frequency lead (``speed_lead`` T_c > 0): ``T_c D V_com_sat`` added to the sent speed,
+  D the smooth differentiator ``s w_a^2 / (s^2 + 2 z_a w_a s + w_a^2)`` (``speed_lead_wn``,
+  ``speed_lead_zeta``): it takes back the pre-filter's ramp lag at low frequency only; and
+  the acceleration feed-forward ``D V_com_sat`` along the command with its own ``w_f``
+  (``speed_feedforward_wn`` > 0, z 1; held over a dropped sample), which takes the
+  autopilot reference model's lag a / w_o^2 out of a long acceleration
+  (docs/flight-quality.md §6.5);
 * optional command filter (``command_filter_wn`` > 0; off by default): the velocity vector
   sent is a critically damped second-order filter of ``V_com_sat`` along its direction, and
   the acceleration feed-forward is the filter's own derivative, so P_com, V_com and a_com are
@@ -64,6 +71,20 @@ import numpy as np
 from aff_common.nn import lyapunov_p, ShlNetwork
 
 from .interface import GuidanceLaw, GuidanceOutput
+
+
+def _speed_rate(state, v, wn, zeta, dt):
+    """
+    Advance the speed-rate filter one step; return its new state (filtered speed, rate).
+
+    ``D(s) = s wn^2 / (s^2 + 2 zeta wn s + wn^2)`` on the speed ``v`` [m/s]: the rate [m/s^2]
+    of a constant acceleration passes (after about 2 zeta / wn [s]), a component at
+    w >> wn with the gain wn^2 / w. ``state`` (filtered speed [m/s], rate [m/s^2]), ``wn``
+    [rad/s], ``zeta`` [-], ``dt`` [s]; semi-implicit Euler.
+    """
+    y1, y2 = state
+    y2 = y2 + dt * (wn * wn * (v - y1) - 2.0 * zeta * wn * y2)
+    return y1 + dt * y2, y2
 
 
 class VelocityGuidance(GuidanceLaw):
@@ -100,6 +121,9 @@ class VelocityGuidance(GuidanceLaw):
         # The speed pre-filter's states in steady state at v_sat (its DC gain is 1).
         wd = self.params.speed_prefilter_wn
         self._pre = [self.v_sat / (wd * wd) if wd > 0.0 else 0.0, 0.0]
+        # The speed-rate filters' states (filtered speed, its rate), at rest at v_sat.
+        self._rate = (self.v_sat, 0.0)
+        self._ff = (self.v_sat, 0.0)
         self.a_f = np.zeros(2)
         self._init_histories(self.v_sat * c, meas.range)
 
@@ -133,6 +157,26 @@ class VelocityGuidance(GuidanceLaw):
         x2 = x2 + dt * (-a0 * x1 - a1 * x2 + self.v_sat)
         self._pre = [x1 + dt * x2, x2]
         return self.v_sent
+
+    def _sent_speed(self, dt):
+        """
+        Return the speed to send [m/s]: the pre-filtered V_com_sat plus the low-frequency lead.
+
+        The lead ``T_c D V_com_sat`` (``speed_lead`` > 0) gives back the pre-filter's ramp lag
+        (docs/flight-quality.md §6.5).
+        """
+        prm = self.params
+        v_send = self._prefilter(dt)
+        if prm.speed_lead > 0.0:
+            self._rate = _speed_rate(self._rate, self.v_sat, prm.speed_lead_wn,
+                                     prm.speed_lead_zeta, dt)
+            v_send = self.v_sent = v_send + prm.speed_lead * self._rate[1]
+        return v_send
+
+    def _held_acceleration(self, meas):
+        if self.params.speed_feedforward_wn > 0.0:
+            return self._ff[1] * self._direction(float(meas.heading))
+        return np.zeros(2)
 
     def _held_velocity(self, meas):
         if self.params.command_filter_wn > 0.0:
@@ -175,9 +219,14 @@ class VelocityGuidance(GuidanceLaw):
         self.v_sat = min(max(v_sat, prm.v_min), prm.v_max)
 
         direction = self._direction(psi)
-        v_cmd = self._prefilter(dt) * direction
-        accel = ((self.v_sat - v_prev) / dt * direction if prm.accel_feedforward
-                 else np.zeros(2))
+        v_cmd = self._sent_speed(dt) * direction
+        if prm.accel_feedforward:
+            accel = (self.v_sat - v_prev) / dt * direction
+        elif prm.speed_feedforward_wn > 0.0:
+            self._ff = _speed_rate(self._ff, self.v_sat, prm.speed_feedforward_wn, 1.0, dt)
+            accel = self._ff[1] * direction
+        else:
+            accel = np.zeros(2)
         if prm.command_filter_wn > 0.0:
             # The command filter (docs/flight-quality.md §4.1): the sent velocity is the
             # critically damped second-order filter of V_com_sat's vector, its acceleration

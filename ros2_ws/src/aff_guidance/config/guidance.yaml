@@ -37,6 +37,10 @@ guidance:
     command_filter_lead: 0.0
     speed_prefilter_wn: 0.0
     speed_prefilter_zeta: 1.0
+    speed_lead: 0.0
+    speed_lead_wn: 0.0
+    speed_lead_zeta: 0.7
+    speed_feedforward_wn: 0.0
     speed_model_wn: 2.2
     speed_model_zeta: 0.25
     c_min: 0.3

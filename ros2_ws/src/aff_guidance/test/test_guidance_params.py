@@ -91,6 +91,14 @@ def test_activation_list_becomes_tuple():
     ({'literal_eq12_sign': 1}, 'si', ['literal_eq12_sign', 'true or false']),
     ({'alpha': float('nan')}, 'si', ['guidance.alpha', 'finite']),
     ({}, 'meters', ['guidance.units', "'meters'", 'si, ft']),
+    ({'speed_lead': 0.4}, 'si', ['guidance.speed_lead_wn', 'must be > 0', '0.4']),
+    ({'speed_lead': -0.4}, 'si', ['guidance.speed_lead', '>= 0.0', '-0.4']),
+    ({'speed_lead_zeta': 0.0}, 'si', ['guidance.speed_lead_zeta', '> 0.0']),
+    ({'speed_feedforward_wn': -1.0}, 'si', ['guidance.speed_feedforward_wn', '>= 0.0']),
+    ({'speed_feedforward_wn': 0.3, 'accel_feedforward': True}, 'si',
+     ['guidance.speed_feedforward_wn', '0.3', 'accel_feedforward false']),
+    ({'speed_feedforward_wn': 0.3, 'command_filter_wn': 2.0}, 'si',
+     ['guidance.speed_feedforward_wn', 'command_filter_wn 0']),
 ])
 def test_config_errors_name_key_value_and_range(mapping, units, words):
     with pytest.raises(ConfigError) as info:

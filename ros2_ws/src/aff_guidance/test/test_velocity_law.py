@@ -7,6 +7,7 @@ import pytest
 import yaml
 
 from aff_common.units import FT
+from aff_guidance import velocity_law
 from aff_guidance.guidance import GuidanceMeasurement, GuidanceParams, make_guidance
 
 DT = 0.02
@@ -369,6 +370,18 @@ def test_command_filter_sends_a_consistent_smooth_trajectory(lead):
     np.testing.assert_array_equal(v[:, 1], 0.0)
 
 
+def _assert_law_signals_unchanged(prm):
+    """Check that the law with ``prm`` sends another velocity but keeps e, h, V_h, V_com_sat."""
+    ref = make_guidance(GuidanceParams(mode='proportional'))
+    law = make_guidance(prm)
+    for k in range(300):
+        a = law.step(k * DT, DT, meas(40.0, 0.0, speed=2.0))
+        b = ref.step(k * DT, DT, meas(40.0, 0.0, speed=2.0))
+    for key in ('e', 'h', 'V_h', 'V_com_sat'):
+        assert a.signals[key] == b.signals[key]
+    assert not np.array_equal(a.velocity_cmd_ne, b.velocity_cmd_ne)
+
+
 @pytest.mark.parametrize('model_wn', [2.2, 0.0])
 def test_speed_prefilter_is_the_inverse_model_times_the_target(model_wn):
     """
@@ -406,14 +419,110 @@ def test_speed_prefilter_is_the_inverse_model_times_the_target(model_wn):
     if model_wn:
         assert gain < 0.5                    # the notch at the autopilot's resonance
     # The hedge uses the unfiltered desired pseudo-control: the law's signals are unchanged.
-    ref = make_guidance(GuidanceParams(mode='proportional'))
+    _assert_law_signals_unchanged(prm)
+
+
+def _drive(law, v_of_t, seconds, send):
+    """Feed ``law.v_sat = v_of_t(t)`` tick by tick; return t and ``send(DT)`` per tick."""
+    t = np.arange(int(seconds / DT)) * DT
+    out = []
+    for x in t:
+        law.v_sat = v_of_t(x)
+        out.append(send(DT))
+    return t, np.array(out)
+
+
+def _sine_gain(t, y, w, amp, after=30.0):
+    m = t > after
+    basis = np.column_stack([np.sin(w * t[m]), np.cos(w * t[m]), np.ones(m.sum())])
+    c = np.linalg.lstsq(basis, y[m], rcond=None)[0]
+    return complex(c[0], c[1]) / amp
+
+
+def test_speed_lead_takes_back_the_prefilter_ramp_lag_at_low_frequency_only():
+    """
+    speed_lead: the sent speed is F V_com_sat + T_c D V_com_sat (docs/flight-quality.md §6.5).
+
+    On a ramp (the leader's deceleration) the pre-filter alone lags by 2 z_d/w_d - 2 z_p/w_p;
+    with T_c equal to that lag the sent speed settles on V_com_sat itself. At the autopilot's
+    resonance the gain is the closed form |F + T_c D|, still a notch; the law's signals (and
+    so the hedge) are untouched.
+    """
+    wd, zd, wa, za = 2.2, 0.7, 1.0, 0.7
+    lag = 2 * zd / wd - 2 * 0.25 / 2.2
+    ramp = lambda x: 9.0 - 0.6 * x                 # noqa: E731  (m/s, 0.6 m/s^2)
+    sent = {}
+    for lead in (0.0, lag):
+        prm = GuidanceParams(mode='proportional', speed_prefilter_wn=wd,
+                             speed_prefilter_zeta=zd, speed_lead=lead, speed_lead_wn=wa,
+                             speed_lead_zeta=za)
+        law = make_guidance(prm)
+        law._pre, law._rate = [9.0 / wd ** 2, 0.0], (9.0, 0.0)     # steady at 9 m/s
+        t, sent[lead] = _drive(law, ramp, 15.0, law._sent_speed)
+    late = t > 12.0
+    # Without the lead: the ramp lag of F (0.41 s, 0.25 m/s at 0.6 m/s^2).
+    np.testing.assert_allclose(sent[0.0][late] - ramp(t[late]), 0.6 * lag, atol=0.01)
+    # With it: on the command (what is left is D's settling, exp(-z_a w_a t) small at 12 s).
+    np.testing.assert_allclose(sent[lag][late], ramp(t[late]), atol=0.005)
+    # The gain at the resonance: the closed form of F + T_c D, a notch with the lead in it.
+    prm = GuidanceParams(mode='proportional', speed_prefilter_wn=wd, speed_prefilter_zeta=zd,
+                         speed_lead=lag, speed_lead_wn=wa, speed_lead_zeta=za)
     law = make_guidance(prm)
-    for k in range(300):
-        a = law.step(k * DT, DT, meas(40.0, 0.0, speed=2.0))
-        b = ref.step(k * DT, DT, meas(40.0, 0.0, speed=2.0))
-    for key in ('e', 'h', 'V_h', 'V_com_sat'):
-        assert a.signals[key] == b.signals[key]
-    assert not np.array_equal(a.velocity_cmd_ne, b.velocity_cmd_ne)
+    law._pre, law._rate = [9.0 / wd ** 2, 0.0], (9.0, 0.0)
+    w = 2.2
+    t, y = _drive(law, lambda x: 9.0 + 0.2 * math.sin(w * x), 60.0, law._sent_speed)
+    s = 1j * w
+    f = (s * s + 2 * 0.25 * 2.2 * s + 2.2 ** 2) / (s * s + 2 * zd * wd * s + wd ** 2)
+    d = s * wa ** 2 / (s * s + 2 * za * wa * s + wa ** 2)
+    gain = abs(_sine_gain(t, y, w, 0.2))
+    assert gain == pytest.approx(abs(f + lag * d), rel=0.03)
+    assert gain < 0.55
+    # The hedge sees the unfiltered pseudo-control: the law's signals are those without it.
+    _assert_law_signals_unchanged(prm)
+
+
+def test_speed_feedforward_is_the_smooth_rate_of_the_speed_command_and_is_held():
+    """
+    speed_feedforward_wn: a_com = D_f V_com_sat along the command (z 1).
+
+    A constant deceleration passes (after the filter's settling), a component at the
+    autopilot's resonance with the closed-form gain |s w_f^2 / (s^2 + 2 w_f s + w_f^2)|
+    (about w_f^2 / w, 0.04 at 0.3 rad/s); over a dropped LOS sample the last a_com is held,
+    not zeroed (a 5 % dropout would otherwise be a 5 % chopped feed-forward).
+    """
+    wf = 0.3
+    state = (9.0, 0.0)
+    rates = []
+    t = np.arange(int(40.0 / DT)) * DT
+    for x in t:
+        state = velocity_law._speed_rate(state, 9.0 - 0.6 * x, wf, 1.0, DT)
+        rates.append(state[1])
+    rates = np.array(rates)
+    assert rates[t > 35.0] == pytest.approx(-0.6, abs=0.01)
+    assert np.all(rates >= -0.6 - 1e-9)              # critically damped: no overshoot
+    state, y = (9.0, 0.0), []
+    t = np.arange(int(200.0 / DT)) * DT
+    for x in t:
+        state = velocity_law._speed_rate(state, 9.0 + 0.2 * math.sin(2.2 * x), wf, 1.0, DT)
+        y.append(state[1])
+    s = 2.2j
+    expected = abs(s * wf ** 2 / (s * s + 2 * wf * s + wf ** 2))
+    assert abs(_sine_gain(t, np.array(y), 2.2, 0.2, after=100.0)) == pytest.approx(
+        expected, rel=0.03)
+    assert expected < 0.045
+    # In the law: along the velocity command, zero at the start, held over a dropout.
+    law = make_guidance(GuidanceParams(mode='proportional', speed_feedforward_wn=wf))
+    for k in range(100):
+        out = law.step(k * DT, DT, meas(40.48, 0.0))
+    assert out.accel_cmd_ne[0] > 0.0 and out.accel_cmd_ne[1] == 0.0
+    held = law.step(100 * DT, DT, meas(float('nan'), 0.0))
+    assert held.signals['hold'] == 1.0
+    np.testing.assert_array_equal(held.accel_cmd_ne, out.accel_cmd_ne)
+    off = make_guidance(GuidanceParams(mode='proportional'))
+    for k in range(100):
+        ref = off.step(k * DT, DT, meas(40.48, 0.0))
+    np.testing.assert_array_equal(ref.accel_cmd_ne, [0.0, 0.0])
+    np.testing.assert_array_equal(ref.velocity_cmd_ne, out.velocity_cmd_ne)
 
 
 def test_dead_zone_freezes_the_nn_inside_and_shrinks_the_error_outside():
