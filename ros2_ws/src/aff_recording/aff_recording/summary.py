@@ -153,7 +153,8 @@ def load_series(bag_dir, vehicle='/follower', target='/leader'):
     ``leader_up``, ``follower_up`` [m, up] (the 3-D metrics, :func:`summarize_3d`).
 
     The series of the last few complete bags are kept (keyed by file, inode, size and
-    modification time) and handed out again, read-only, so that a summary and its figures read a bag once.
+    modification time) and handed out again, read-only, so that a summary and its figures
+    read a bag once.
     """
     source = bag_dir if isinstance(bag_dir, bag.Bag) else bag.open_bag(bag_dir)
     key = _series_key(source, vehicle, target)
