@@ -64,7 +64,7 @@ def test_string_of_three_keeps_its_range_and_its_distance(string3):
     after60 = [f[ns]['max_abs_range_error_ft_after']['60'] for ns in NAMESPACES]
     assert max(after60) <= 6.0, after60
     # Along the string: the last follower, which sees the others' errors as manoeuvres of
-    # its target, has the largest error (measured: 1.3, 1.2, 2.7 ft).
+    # its target, has the largest error (measured: 0.9, 1.0, 1.7 ft).
     assert after60[2] >= max(after60[:2]), after60
     for ns in NAMESPACES:
         assert f[ns]['nn_vs_leader_los_velocity_rms_ftps'] <= 3.0, ns

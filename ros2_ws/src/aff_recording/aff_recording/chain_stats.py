@@ -21,8 +21,8 @@ import math
 
 import numpy as np
 
-from aff_common.ros.conversions import (joint_state_reader, stamp_ns_from_cdr,
-                                        state_from_odometry_cdr)
+from aff_common.ros.conversions import (joint_state_reader, relative_position_from_point_cdr,
+                                        stamp_ns_from_cdr, state_from_odometry_cdr)
 
 VEHICLE = '/follower'
 LINKS = ('downlink', 'uplink')
@@ -86,13 +86,11 @@ def link_statistics(source, config, vehicle=VEHICLE):
 
 def los_availability(source, vehicle=VEHICLE):
     """Return the fraction of LOS sensor ticks with a measurement (None: no LOS topic)."""
-    from aff_recording.bag import get_message_class
-    from rclpy.serialization import deserialize_message
-    point = get_message_class('geometry_msgs/msg/PointStamped')
     valid = total = 0
     for _, _, _, _, data in source.raw_messages([topics(vehicle)[1]], log_time_order=False):
         total += 1
-        valid += math.isfinite(deserialize_message(bytes(data), point).point.x)
+        # The guidance's own test of a sample: no measurement is NaN (or Inf) in the point.
+        valid += relative_position_from_point_cdr(bytes(data)) is not None
     return {'ticks': total, 'with_measurement': valid,
             'fraction': valid / total} if total else None
 
