@@ -29,6 +29,10 @@ _running = {}  # the test being run, its fixtures' set-up included
 
 FLIGHTS = []  # every Flight the test modules declared
 AHEAD = 'AFF_TEST_FLIGHTS_AHEAD'  # how many flights may fly in the background (default 1)
+# A flight runs at a lower CPU priority than the tests: a test's own graph (or unit test) is
+# the suite's critical path and gets the cores first; the flights take the rest. At equal
+# priority a formation's container and its DDS threads left a test half a core.
+FLIGHT_NICE = ['nice', '-n', '10']
 
 
 class Flight:
@@ -64,7 +68,7 @@ class Flight:
         """Start the command in a fresh directory; call ``ended()`` when it has exited."""
         self.tmp = factory.mktemp(self.name)
         args = [str(a) for a in self.build(self.tmp)]
-        self.proc = subprocess.Popen(AFF_SITL + args, stdout=subprocess.PIPE,
+        self.proc = subprocess.Popen(FLIGHT_NICE + AFF_SITL + args, stdout=subprocess.PIPE,
                                      stderr=subprocess.PIPE, stdin=subprocess.DEVNULL, text=True)
         threading.Thread(target=self._wait, args=(args, ended), daemon=True).start()
 

@@ -31,10 +31,10 @@ DURATION = 110.0
 NAMESPACES = ['/follower_1', '/follower_2', '/follower_3']
 
 
-def formation_run(path, duration, tmp):
+def formation_run(path, duration, tmp, *extra):
     """Return the arguments that fly a formation file as one composed graph of helicopters."""
     return ['run', '--formation', path, '--plant', 'helicopter', '--duration', duration,
-            '--processes', 'one', '--out', tmp / 'run']
+            '--processes', 'one', '--out', tmp / 'run', *extra]
 
 
 def formation_flown(declared):

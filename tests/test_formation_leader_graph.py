@@ -35,7 +35,9 @@ NAMESPACES = ['/follower_1', '/follower_2']
 OFFSETS = {'/follower_1': 30.0, '/follower_2': -30.0}
 
 
-LEADER = flight('leader2', lambda tmp: formation_run(LEADER2, DURATION, tmp), timeout=1500)
+# No figures: test_formation_graph checks the formation figures on the string's run.
+LEADER = flight('leader2', lambda tmp: formation_run(LEADER2, DURATION, tmp, '--no-plot'),
+                timeout=1500)
 
 
 @pytest.fixture(scope='module')

@@ -121,6 +121,17 @@ def test_the_fig7_chain_keeps_the_paper_tracking(heli):
     assert s['los_availability']['fraction'] == 1.0
 
 
+def test_the_demo_draws_each_run_and_the_runs_overlaid(heli):
+    """The main job's figures: every run's own, and the modes overlaid (PNG and SVG)."""
+    out, done = heli[0], heli[1]
+    assert f'figures (PNG, SVG): {out}/figures' in done.stdout
+    for name in ('fig08_trajectory', 'fig11_nn_output', 'compare_panels'):
+        for ext in ('png', 'svg'):
+            assert os.path.getsize(os.path.join(out, 'figures', f'{name}.{ext}')) > 10_000
+    for run in heli[2]:
+        assert os.path.getsize(os.path.join(out, run, 'figures', 'fig08_trajectory.png')) > 10_000
+
+
 def test_helicopter_runs_exit_cleanly_and_record_the_rotor(heli):
     """Every process exited 0, none is left, and the rotor/autopilot topics were recorded."""
     from aff_recording.bag import message_counts

@@ -28,8 +28,9 @@ from conftest import demo_results, DEMO_MODES as MODES, flight, processes_of
 pytestmark = [pytest.mark.graph, pytest.mark.timeout(3600)]
 
 
+# No figures: the helicopter's demo (tests/test_helicopter_scenario.py) draws the demo's.
 DEMO = flight('demo', lambda tmp: ['demo', '--plant', 'point_mass', '--processes', 'one',
-                                    '--out', tmp], timeout=3000)
+                                    '--no-plot', '--out', tmp], timeout=3000)
 
 
 @pytest.fixture(scope='module')
