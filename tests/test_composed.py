@@ -17,7 +17,7 @@ import pytest
 
 from aff_bringup import container, graph, orchestrator
 
-from conftest import bag_message_count, processes_of
+from conftest import bag_message_count, flight, processes_of
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), '..', 'tools'))
 from compare_bags import compare, payloads  # noqa: E402 (the tool's own comparison)
@@ -28,32 +28,44 @@ def _summary(run_dir):
         return json.load(f)
 
 
+def _layout_flight(plant, layout):
+    """Declare 20 s of lockstep on ``plant`` in ``layout`` (a flight: flown once, ahead)."""
+    return flight(f'{layout.replace("-", "_")}_{plant}', lambda tmp: [
+        'run', '--plant', plant, '--duration', 20, '--no-plot', '--processes', layout,
+        '--out', tmp / 'run'])
+
+
+LAYOUT_FLIGHTS = {f.name: f for f in (_layout_flight(plant, layout)
+                                      for plant in ('point_mass', 'helicopter')
+                                      for layout in graph.PROCESS_LAYOUTS)}
+
+
 @pytest.mark.graph
-@pytest.mark.parametrize('plant', ['point_mass', 'helicopter'])
-def test_composed_and_per_node_graphs_record_identical_bags(launch_run, plant):
-    """20 s lockstep, both layouts at once: every data topic's payloads are equal."""
-    args = ('--plant', plant, '--duration', 20, '--no-plot')
-    runs = {layout: launch_run(*args, '--processes', layout, name=layout)
-            for layout in graph.PROCESS_LAYOUTS}
-    for run in runs.values():
-        run.wait_until_started()
-    results = {layout: run.finish() for layout, run in runs.items()}
-    assert {r[0] for r in results.values()} == {0}, {k: r[2][-2000:] for k, r in
-                                                     results.items()}
-    assert '9 nodes in 2 processes' in results['one'][1]
-    per_node, one = (payloads(runs[layout].out_dir, {'/sim/status'})
-                     for layout in ('per-node', 'one'))
-    assert set(per_node) == set(graph.recorded_topics(plant)) - {'/sim/status'}
-    assert len(one['/clock']) == 2001 and len(one['/follower/secondary/los']) == 1001
-    assert compare(per_node, one) == []
+@pytest.mark.parametrize('plant, per_node, one', [
+    ('point_mass', 'per_node_point_mass', 'one_point_mass'),
+    ('helicopter', 'per_node_helicopter', 'one_helicopter')], ids=['point_mass', 'helicopter'])
+def test_composed_and_per_node_graphs_record_identical_bags(plant, per_node, one):
+    """20 s lockstep in either layout: every data topic's payloads are equal."""
+    results = {}
+    for layout, name in (('per-node', per_node), ('one', one)):
+        tmp, done = LAYOUT_FLIGHTS[name]()
+        assert done.returncode == 0, (layout, done.stderr[-2000:])
+        results[layout] = (tmp / 'run', done)
+    assert '9 nodes in 2 processes' in results['one'][1].stdout
+    apart, composed = (payloads(str(results[layout][0]), {'/sim/status'})
+                       for layout in ('per-node', 'one'))
+    assert set(apart) == set(graph.recorded_topics(plant)) - {'/sim/status'}
+    assert len(composed['/clock']) == 2001 and len(composed['/follower/secondary/los']) == 1001
+    assert compare(apart, composed) == []
     # The ideal datalink hands on every message as it was sent, in its own tick.
-    assert one['/follower/secondary/nav/odom'] == one['/follower/primary/nav/odom'][::2]
-    assert one['/follower/primary/guidance/command'] == one[
+    assert composed['/follower/secondary/nav/odom'] == composed[
+        '/follower/primary/nav/odom'][::2]
+    assert composed['/follower/primary/guidance/command'] == composed[
         '/follower/secondary/guidance/command']
     # Per node as in its own process: an exit code and a counters record each.
-    summary = _summary(runs['one'].out_dir)
+    summary = _summary(results['one'][0])
     assert summary['exit_codes'] == {name: 0 for name in graph.NODE_NAMES + ['recorder']}
-    with open(os.path.join(runs['one'].out_dir, 'logs', 'container.log'),
+    with open(os.path.join(results['one'][0], 'logs', 'container.log'),
               encoding='utf-8') as f:
         records = [json.loads(line.split(' ', 1)[1]) for line in f
                    if line.startswith('AFF_COUNTERS ')]

@@ -22,7 +22,7 @@ from aff_common.ros.conversions import (gps_position_from_pose, is_link_gap,
 from aff_recording.bag import message_counts, open_bag, read_messages, read_metadata
 from aff_sim.datalink import Datalink, preset_params
 
-from conftest import aff_sitl, flight
+from conftest import flight
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), '..', 'tools'))
 from compare_bags import compare, payloads  # noqa: E402 (the tool's own comparison)
@@ -134,15 +134,36 @@ def test_the_downlink_carries_the_rate_commands_as_sent_delayed_as_configured(fi
     assert np.sqrt(((commanded - flown) ** 2).mean()) < 0.5 * np.sqrt((flown ** 2).mean())
 
 
-def test_the_ekf_graph_records_the_same_bag_per_node_and_composed(tmp_path):
+def _layout_bag(layout):
+    """Declare 4 s with the sensors and the filter in ``layout`` (degraded sensors, seed 3)."""
+    return flight(f'ekf_{layout.replace("-", "_")}', lambda tmp: [
+        'run', '--plant', 'helicopter', '--navigation', 'ekf', '--sensors', 'degraded',
+        '--duration', '4', '--seed', '3', '--processes', layout, '--out', tmp / 'run',
+        '--no-plot'])
+
+
+EKF_PER_NODE, EKF_ONE = _layout_bag('per-node'), _layout_bag('one')
+
+
+def _payloads(flown):
+    tmp, done = flown()
+    assert done.returncode == 0, done.stderr[-3000:]
+    return payloads(str(tmp / 'run'), {'/sim/status'})
+
+
+@pytest.fixture(scope='module')
+def ekf_per_node():
+    """Fly the EKF graph a process per node; return its payloads."""
+    return _payloads(EKF_PER_NODE)
+
+
+@pytest.fixture(scope='module')
+def ekf_one():
+    """Fly the EKF graph composed; return its payloads."""
+    return _payloads(EKF_ONE)
+
+
+def test_the_ekf_graph_records_the_same_bag_per_node_and_composed(ekf_per_node, ekf_one):
     """Lockstep with the sensors and the filter: every payload equal in both layouts."""
-    bags = {}
-    for layout in ('per-node', 'one'):
-        out = tmp_path / layout
-        done = aff_sitl('run', '--plant', 'helicopter', '--navigation', 'ekf', '--sensors',
-                        'degraded', '--duration', '4', '--seed', '3', '--processes', layout,
-                        '--out', out, '--no-plot')
-        assert done.returncode == 0, done.stderr[-3000:]
-        bags[layout] = payloads(str(out), {'/sim/status'})
-    assert len(bags['one']['/follower/gps/pose']) == 20  # 5 Hz
-    assert compare(bags['per-node'], bags['one']) == []
+    assert len(ekf_one['/follower/gps/pose']) == 20  # 5 Hz
+    assert compare(ekf_per_node, ekf_one) == []

@@ -161,15 +161,17 @@ def test_demo_runs_the_modes_at_once_and_ctrl_c_finalises_every_bag(launch_run):
 
 @pytest.mark.graph
 def test_a_failing_demo_run_stops_the_others_and_is_named(launch_run):
-    """A node of one mode dies: exit 1 naming the mode, the other runs stopped, no orphans."""
-    demo = launch_run('--plant', 'point_mass', '--processes', 'per-node', '--duration', 2000,
-                      name='demo', command='demo')
+    """A run of one mode dies: exit 1 naming the mode, the other runs stopped, no orphans."""
+    # Composed, as the demo flies by default: its container dies with every node in it (a
+    # node's own process dying is test_a_node_crash_stops_the_run_naming_the_node's).
+    demo = launch_run('--plant', 'point_mass', '--duration', 2000, name='demo', command='demo')
     demo.wait_until_started(graphs=3)
     _wait_until_flying(demo, 'proportional')
     os.kill(demo.node_pid('autopilot', run='proportional'), 9)
     code, _, err = demo.finish(timeout=300)
     assert code == 1, err
-    assert "node 'autopilot' exited with code -9" in err
+    assert 'the container of nodes plant, leader, navigation, autopilot' in err
+    assert 'exited with code -9 before the end of the run' in err
     assert 'the proportional run failed (exit 1); the other runs were stopped' in err
     for mode in DEMO_MODES:
         assert bag_message_count(os.path.join(demo.out_dir, mode)) > 0, mode
@@ -188,16 +190,35 @@ def test_bad_demo_configuration_is_said_once_and_starts_nothing(tmp_path):
     assert not (tmp_path / 'never').exists()
 
 
+DEMO_JOBS = {jobs: conftest.flight(f'jobs{jobs}', lambda tmp, jobs=jobs: [
+    'demo', '--plant', 'point_mass', '--duration', 4, '--no-plot', '--jobs', jobs,
+    '--out', tmp], timeout=600) for jobs in (1, 3)}
+
+
+def _demo_out(jobs):
+    """Wait for the demo flown with ``--jobs JOBS``; return its output directory."""
+    tmp, done = DEMO_JOBS[jobs]()
+    assert done.returncode == 0, done.stderr[-2000:]
+    return tmp
+
+
+@pytest.fixture(scope='module')
+def jobs1():
+    """Fly the demo's modes one after another (4 s each); return the output directory."""
+    return _demo_out(1)
+
+
+@pytest.fixture(scope='module')
+def jobs3():
+    """Fly the demo's modes at once; return the output directory."""
+    return _demo_out(3)
+
+
 @pytest.mark.graph
-def test_demo_gives_the_same_bags_in_parallel_and_one_after_another(tmp_path):
+def test_demo_gives_the_same_bags_in_parallel_and_one_after_another(jobs1, jobs3):
     """--jobs 3 and --jobs 1 record identical payloads for each mode (lockstep)."""
-    args = ('--plant', 'point_mass', '--duration', 4, '--no-plot')
-    for jobs in (1, 3):
-        done = aff_sitl('demo', *args, '--jobs', jobs, '--out', tmp_path / f'jobs{jobs}',
-                        timeout=600)
-        assert done.returncode == 0, done.stderr[-2000:]
     for mode in DEMO_MODES:
-        one, three = (payloads(tmp_path / f'jobs{jobs}' / mode) for jobs in (1, 3))
+        one, three = (payloads(out / mode) for out in (jobs1, jobs3))
         assert len(one['/clock']) == 401
         assert one == three, mode
 

@@ -397,16 +397,26 @@ def test_resim_of_a_truncated_bag_compares_the_recovered_part(recorded, tmp_path
         in result.stdout
 
 
+PROPORTIONAL = flight('proportional', lambda tmp: [
+    'run', '--duration', 40, '--guidance', 'proportional', '--no-plot', '--processes', 'one',
+    '--out', tmp / 'run'])
+
+
+@pytest.fixture(scope='module')
+def proportional():
+    """Record 40 s of proportional guidance (composed); return the bag directory."""
+    tmp, result = PROPORTIONAL()
+    assert result.returncode == 0, result.stderr
+    return tmp / 'run'
+
+
 @pytest.mark.graph
-def test_resim_alpha_study_gives_the_proportional_offset_v_over_alpha(tmp_path):
+def test_resim_alpha_study_gives_the_proportional_offset_v_over_alpha(proportional, tmp_path):
     """Closed loop on the recorded leader: the no-NN range offset is V_L / alpha (Fig. 9)."""
     import numpy as np
     from aff_common.units import FT
     from aff_recording import summary
-    run = tmp_path / 'proportional'
-    result = aff_sitl('run', '--duration', 40, '--guidance', 'proportional', '--no-plot',
-                      '--processes', 'one', '--out', run)
-    assert result.returncode == 0, result.stderr
+    run = proportional
     study = tmp_path / 'alpha_0.5'
     # The whole loop, the datalink included (its recorded outputs would cut the loop open).
     result = aff_sitl('resim', run, '--nodes',
@@ -431,12 +441,21 @@ def test_run_draws_its_figures_by_default(recorded):
                                                 'fig11_nn_output') for e in ('png', 'svg'))
 
 
-@pytest.mark.graph
-def test_resim_of_a_helicopter_bag_compares_its_extra_outputs(tmp_path):
-    run = tmp_path / 'heli'
-    result = aff_sitl('run', '--duration', 1, '--plant', 'helicopter', '--no-plot',
-                      '--out', run)
+HELICOPTER = flight('helicopter', lambda tmp: [
+    'run', '--duration', 1, '--plant', 'helicopter', '--no-plot', '--out', tmp / 'run'])
+
+
+@pytest.fixture(scope='module')
+def helicopter():
+    """Record 1 s of the helicopter graph (a process per node); return the bag directory."""
+    tmp, result = HELICOPTER()
     assert result.returncode == 0, result.stderr
+    return tmp / 'run'
+
+
+@pytest.mark.graph
+def test_resim_of_a_helicopter_bag_compares_its_extra_outputs(helicopter, tmp_path):
+    run = helicopter
     counts = bag.message_counts(run)
     assert counts['/follower/rotor_state'] == counts['/follower/primary/autopilot/state'] == 101
     result = aff_sitl('resim', run, '--nodes',
