@@ -5,6 +5,8 @@ Short runs (a few simulated seconds) of the full graph, each in its own ROS doma
 """
 
 import os
+import subprocess
+import sys
 import time
 
 import pytest
@@ -242,3 +244,24 @@ def test_a_test_that_flies_a_graph_must_be_marked(monkeypatch, marked):
     else:
         with pytest.raises(pytest.fail.Exception, match='mark it @pytest.mark.graph'):
             conftest.require_graph_marker('(ROS_DOMAIN_ID 7); clock started')
+
+
+def test_a_child_in_a_session_of_its_own_keeps_its_parents_priority():
+    """`nice aff-sitl ...`: every node, each a session (an autogroup) of its own, stays nice."""
+    probe = ('import os, subprocess\n'
+             'from aff_bringup.orchestrator import session_child\n'
+             'os.nice(7)\n'
+             'child = subprocess.run(["cat", "/proc/self/autogroup"], capture_output=True,\n'
+             '                       text=True, start_new_session=True,\n'
+             '                       preexec_fn=session_child(15))\n'
+             'print(child.returncode, child.stdout.strip())\n')
+    done = subprocess.run([sys.executable, '-c', probe], capture_output=True, text=True,
+                          timeout=60)
+    assert done.returncode == 0, done.stderr
+    code, _, group = done.stdout.strip().partition(' ')
+    if os.path.exists('/proc/self/autogroup'):  # Linux with autogroups (this machine, CI)
+        assert code == '0' and group.endswith(' nice 7'), group
+        with open('/proc/self/autogroup', encoding='ascii') as f:
+            assert group.split()[0] != f.read().split()[0]  # a group of its own
+    else:  # no autogroups: the process's own nice value is all there is, and it is inherited
+        assert code == '1', done.stdout

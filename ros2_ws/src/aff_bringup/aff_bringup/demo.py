@@ -24,7 +24,7 @@ import time
 
 from aff_common.choices import GUIDANCE_MODES
 
-from .orchestrator import die_with_parent
+from .orchestrator import session_child
 
 MODES = GUIDANCE_MODES
 CHAIN = 'fig7_chain'
@@ -55,7 +55,7 @@ class ModeRun:
         # once, and the child's own cleanup is never interrupted twice.
         self.popen = subprocess.Popen(command, stdout=subprocess.PIPE, stdin=subprocess.DEVNULL,
                                       text=True, start_new_session=True,
-                                      preexec_fn=die_with_parent(signal.SIGINT))
+                                      preexec_fn=session_child(signal.SIGINT))
         self.reader = threading.Thread(target=self._forward, daemon=True)
         self.reader.start()
 

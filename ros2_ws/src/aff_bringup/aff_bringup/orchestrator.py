@@ -52,17 +52,27 @@ def recorder_disk_full(proc, out_dir):
                     f'disk full (ENOSPC or EDQUOT) writing the bag in {out_dir}')
 
 
-def die_with_parent(signum):
+def session_child(signum):
     """
-    Return a ``preexec_fn`` for Popen: the child gets ``signum`` when its parent dies.
+    Return a ``preexec_fn`` for Popen of a child in a session of its own.
 
-    It runs in the child before exec; if the parent is killed, the kernel stops the child too.
+    It runs in the child before exec. The child gets ``signum`` when its parent dies, so if
+    the parent is killed the kernel stops the child too. And it keeps its parent's priority:
+    Linux schedules each session as a group (autogroup) with a nice value of its own, 0 for
+    a new one, so without this ``nice aff-sitl run`` would leave every node at full priority.
     """
     def preexec():
         try:
             ctypes.CDLL('libc.so.6', use_errno=True).prctl(_PR_SET_PDEATHSIG, signum)
         except OSError:
             pass
+        nice = os.nice(0)
+        if nice > 0:
+            try:
+                with open('/proc/self/autogroup', 'w') as f:
+                    f.write(str(nice))
+            except OSError:  # no autogroups: the process's own nice value is all there is
+                pass
     return preexec
 
 
@@ -89,7 +99,7 @@ class Process:
         self.popen = subprocess.Popen(cmd, env=env, stdin=subprocess.DEVNULL,
                                       stdout=self._log, stderr=subprocess.STDOUT,
                                       start_new_session=True,
-                                      preexec_fn=die_with_parent(signal.SIGTERM))
+                                      preexec_fn=session_child(signal.SIGTERM))
 
     def poll(self):
         """Return the exit code, or None while running."""
