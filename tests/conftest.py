@@ -28,10 +28,11 @@ _running = {}  # the test being run, its fixtures' set-up included
 # Flights: the runs that module fixtures read, flown ahead of the tests --------------------
 
 FLIGHTS = []  # every Flight the test modules declared
-AHEAD = 'AFF_TEST_FLIGHTS_AHEAD'  # how many flights may fly in the background (default 1)
+AHEAD = 'AFF_TEST_FLIGHTS_AHEAD'  # how many flights may fly in the background (default 2)
 # A flight runs at a lower CPU priority than the tests: a test's own graph (or unit test) is
 # the suite's critical path and gets the cores first; the flights take the rest. At equal
-# priority a formation's container and its DDS threads left a test half a core.
+# priority a formation's container and its DDS threads left a test half a core. Its nodes,
+# each a session of its own, keep the priority (orchestrator.session_child).
 FLIGHT_NICE = ['nice', '-n', '10']
 
 
@@ -111,9 +112,10 @@ class _Flights:
     """
     The session's flights: in the order the tests read them, ``ahead`` of them at most.
 
-    A composed graph keeps about one core busy, and most tests leave the other one idle
-    (waiting for a run of their own, or a unit test): up to ``ahead`` flights fly in the
-    background while the tests go on, besides the one a test waits for.
+    A composed graph keeps about one core busy, and most tests leave a core idle (waiting
+    for a run of their own, or a unit test): up to ``ahead`` flights fly in the background
+    while the tests go on, besides the one a test waits for. They fly at a lower priority
+    (:data:`FLIGHT_NICE`), so they take what the tests leave and never slow a test down.
     """
 
     def __init__(self, factory, ahead, queue):
@@ -169,7 +171,7 @@ def pytest_runtestloop(session):
         for item in session.items:  # in the order the tests read them
             queue += [f for f in FLIGHTS if f not in queue and f.read_by(item)]
     _flights['pool'] = _Flights(session.config._tmp_path_factory,
-                                int(os.environ.get(AHEAD, '1')), queue)
+                                int(os.environ.get(AHEAD, '2')), queue)
     try:
         return (yield)
     finally:
