@@ -115,7 +115,7 @@ class _Flights:
     A composed graph keeps about one core busy, and most tests leave a core idle (waiting
     for a run of their own, or a unit test): up to ``ahead`` flights fly in the background
     while the tests go on, besides the one a test waits for. They fly at a lower priority
-    (:data:`FLIGHT_NICE`), so they take what the tests leave and never slow a test down.
+    (:data:`FLIGHT_NICE`): they take what the tests leave.
     """
 
     def __init__(self, factory, ahead, queue):
