@@ -265,3 +265,14 @@ def test_a_child_in_a_session_of_its_own_keeps_its_parents_priority():
             assert group.split()[0] != f.read().split()[0]  # a group of its own
     else:  # no autogroups: the process's own nice value is all there is, and it is inherited
         assert code == '1', done.stdout
+
+
+def test_a_run_at_a_lower_priority_waits_longer_before_it_gives_up():
+    """The start-up, stall and shutdown limits grow with the kernel's weight per nice step."""
+    from aff_bringup.orchestrator import patience
+    probe = ('import os\nfrom aff_bringup.orchestrator import patience\n'
+             'os.nice(10)\nprint(patience())\n')
+    done = subprocess.run([sys.executable, '-c', probe], capture_output=True, text=True,
+                          timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert float(done.stdout) / patience() == pytest.approx(1.25 ** 10)  # 9.3

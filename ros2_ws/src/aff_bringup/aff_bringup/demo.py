@@ -24,7 +24,7 @@ import time
 
 from aff_common.choices import GUIDANCE_MODES
 
-from .orchestrator import session_child
+from .orchestrator import patience, session_child
 
 MODES = GUIDANCE_MODES
 CHAIN = 'fig7_chain'
@@ -85,7 +85,7 @@ class ModeRun:
     def wait_or_kill(self):
         """Wait for an interrupted child; kill it if it hangs (its nodes then stop too)."""
         try:
-            self.popen.wait(CHILD_GRACE_S)
+            self.popen.wait(CHILD_GRACE_S * patience())
         except subprocess.TimeoutExpired:
             os.killpg(self.popen.pid, signal.SIGKILL)
             self.popen.wait()

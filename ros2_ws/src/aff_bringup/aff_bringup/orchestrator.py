@@ -33,6 +33,17 @@ from . import graph
 READY_TIMEOUT_S = 60.0
 STALL_TIMEOUT_S = 60.0
 GRACE_S = (5.0, 3.0)  # after SIGINT, after SIGTERM; then SIGKILL
+
+
+def patience():
+    """
+    Return the factor by which this process's wall-clock limits grow at its nice value.
+
+    Beside runs at nice 0, a run started with ``nice -n N`` gets about 1.25**N times less of
+    a busy machine (the kernel's weight per nice step), so its start-up, stalls and shutdown
+    take that much longer; the limits above grow alike (nice 10: 9.3 times).
+    """
+    return 1.25 ** max(0, os.nice(0))
 _PR_SET_PDEATHSIG = 1
 
 
@@ -107,8 +118,9 @@ class Process:
 
     def stop(self):
         """SIGINT, then SIGTERM, then SIGKILL (to the whole process group); return the code."""
-        for sig, grace in ((signal.SIGINT, GRACE_S[0]), (signal.SIGTERM, GRACE_S[1]),
-                           (signal.SIGKILL, 5.0)):
+        slower = patience()
+        for sig, grace in ((signal.SIGINT, GRACE_S[0] * slower),
+                           (signal.SIGTERM, GRACE_S[1] * slower), (signal.SIGKILL, 5.0)):
             if self.popen.poll() is not None:
                 break
             try:
@@ -323,12 +335,15 @@ def ros_environment(env):
                 os.environ[key] = value
 
 
-def wait_until_ready(monitor, processes, names, timeout=READY_TIMEOUT_S):
+def wait_until_ready(monitor, processes, names, timeout=None):
     """
     Spin ``monitor`` until every name in ``names`` was published on /sim/ready.
 
-    Raises RunFailed when a process dies first or after ``timeout`` [s].
+    Raises RunFailed when a process dies first or after ``timeout`` [s] (default
+    READY_TIMEOUT_S, times :func:`patience`).
     """
+    if timeout is None:
+        timeout = READY_TIMEOUT_S * patience()
     deadline = time.monotonic() + timeout
     while not monitor.ready.issuperset(names):
         check_alive(processes)
@@ -412,15 +427,16 @@ def run_graph(run_config, out_dir, label='run', metadata=None, domain_id=None,
         wall_start = time.monotonic()
         progress = Progress(label, run_config.duration, stream)
         last_time, last_change = -1.0, time.monotonic()
+        stall_timeout = STALL_TIMEOUT_S * patience()
         while processes['recorder'].poll() is None:
             check_alive(processes, exclude='recorder')
             monitor.spin(0.05)
             now = time.monotonic()
             if monitor.sim_time != last_time:
                 last_time, last_change = monitor.sim_time, now
-            elif now - last_change > STALL_TIMEOUT_S:
+            elif now - last_change > stall_timeout:
                 raise RunFailed(f'the graph stalled at t = {monitor.sim_time:.2f} s '
-                                f'(no progress for {STALL_TIMEOUT_S:.0f} s); see {log_dir}')
+                                f'(no progress for {stall_timeout:.0f} s); see {log_dir}')
             progress.update(monitor.sim_time, now - wall_start)
         progress.update(monitor.sim_time, (monitor.finished_at or time.monotonic()) - wall_start,
                         force=True)

@@ -327,7 +327,7 @@ def rerun(opened, plan, types, log_dir, stream=sys.stdout):
                     node, path, os.path.join(log_dir, f'{log}.log'), env)
             orchestrator.wait_until_ready(monitor, processes, ready_names)
             # Volatile topics: play only once each re-run reader has matched.
-            deadline = time.monotonic() + orchestrator.READY_TIMEOUT_S
+            deadline = time.monotonic() + orchestrator.READY_TIMEOUT_S * orchestrator.patience()
             while any(p.get_subscription_count() < plan.consumers[t]
                       for t, p in collector.pubs.items()):
                 if time.monotonic() > deadline:
