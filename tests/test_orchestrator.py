@@ -262,7 +262,8 @@ def test_a_child_in_a_session_of_its_own_keeps_its_parents_priority():
     if os.path.exists('/proc/self/autogroup'):  # Linux with autogroups (this machine, CI)
         assert code == '0' and group.endswith(' nice 7'), group
         with open('/proc/self/autogroup', encoding='ascii') as f:
-            assert group.split()[0] != f.read().split()[0]  # a group of its own
+            ours = f.read().split()  # empty in the kernel's default group (CI's pytest is there)
+        assert group.split()[0] != (ours or [''])[0]  # a group of its own
     else:  # no autogroups: the process's own nice value is all there is, and it is inherited
         assert code == '1', done.stdout
 
