@@ -50,11 +50,14 @@ class Flight:
         self.path = os.path.abspath(build.__code__.co_filename)  # the declaring test module
         self.tmp = self.proc = self.done = self.error = None
         self.finished = threading.Event()
+        self.started = self.ended = None  # time.monotonic() [s]
+        self.awaited_s = 0.0  # how long tests waited for it
 
     def __call__(self):
         """Wait for the flight (flying it now if it has not started); return (tmp, done)."""
         done = _flights['pool'].result(self)
         require_graph_marker(done.stdout or '')
+        assert done.returncode == 0, f'{self.name}: exit {done.returncode}\n{done.stderr[-3000:]}'
         return self.tmp, done
 
     def read_by(self, item):
@@ -69,6 +72,7 @@ class Flight:
         """Start the command in a fresh directory; call ``ended()`` when it has exited."""
         self.tmp = factory.mktemp(self.name)
         args = [str(a) for a in self.build(self.tmp)]
+        self.started = time.monotonic()
         self.proc = subprocess.Popen(FLIGHT_NICE + AFF_SITL + args, stdout=subprocess.PIPE,
                                      stderr=subprocess.PIPE, stdin=subprocess.DEVNULL, text=True)
         threading.Thread(target=self._wait, args=(args, ended), daemon=True).start()
@@ -82,6 +86,7 @@ class Flight:
             self.proc.communicate()
             self.error = e
         finally:
+            self.ended = time.monotonic()
             ended(self)  # the next flight starts before a waiting test goes on
             self.finished.set()
 
@@ -101,7 +106,7 @@ def flight(name, build, timeout=900):
 
     ``build(tmp)`` writes the run's input files into the fresh directory ``tmp`` and returns
     the ``aff-sitl`` arguments (its outputs under ``tmp`` too). Calling the flight in the
-    fixture returns ``(tmp, completed process)``; the fixture checks it as before.
+    fixture returns ``(tmp, completed process)`` once the command has exited with 0.
     """
     declared = Flight(name, build, timeout)
     FLIGHTS.append(declared)
@@ -119,7 +124,8 @@ class _Flights:
     """
 
     def __init__(self, factory, ahead, queue):
-        self.factory, self.ahead = factory, ahead
+        self.factory, self.ahead, self.opened = factory, ahead, time.monotonic()
+        self.flown = list(queue)
         self.queue, self.running, self.awaited = list(queue), [], None
         self.lock = threading.Condition()
         with self.lock:
@@ -147,9 +153,11 @@ class _Flights:
                 self._launch(f)
             self.awaited = f
             self._start_ready()  # the awaited flight is the test's own: one more may fly
+        waiting_since = time.monotonic()
         f.finished.wait()
         with self.lock:
             self.awaited = None
+            f.awaited_s += time.monotonic() - waiting_since
         if f.error is not None:
             raise f.error
         return f.done
@@ -175,7 +183,23 @@ def pytest_runtestloop(session):
     try:
         return (yield)
     finally:
-        _flights.pop('pool').stop()
+        _flights['pool'].stop()
+
+
+def pytest_terminal_summary(terminalreporter):
+    """Print when each flight flew and how long the tests waited for it (tuning the order)."""
+    pool = _flights.pop('pool', None)
+    flown = [f for f in (pool.flown if pool else ()) if f.ended is not None]
+    if not flown:
+        return
+    terminalreporter.section('flights (seconds from the first test)')
+    terminalreporter.line(f'{"flight":<24}{"start":>8}{"end":>8}{"wall":>8}{"waited":>8}')
+    for f in flown:
+        start, end = f.started - pool.opened, f.ended - pool.opened
+        terminalreporter.line(f'{f.name:<24}{start:8.0f}{end:8.0f}{end - start:8.0f}'
+                              f'{f.awaited_s:8.0f}')
+    waited = sum(f.awaited_s for f in flown)
+    terminalreporter.line(f'tests waited {waited:.0f} s for flights in all')
 
 
 @pytest.hookimpl(wrapper=True)
@@ -211,8 +235,7 @@ DEMO_MODES = GUIDANCE_MODES
 
 
 def demo_results(out, done):
-    """Check a finished ``aff-sitl demo --out OUT``; return (out, completed process, summaries)."""
-    assert done.returncode == 0, done.stderr[-3000:]
+    """Read a flown ``aff-sitl demo --out OUT``; return (out, completed process, summaries)."""
     summaries = {}
     for run in sorted(os.listdir(out)):  # the three modes, and the Fig. 7 chain if flown
         path = os.path.join(out, run, 'summary.json')

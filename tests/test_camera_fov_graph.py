@@ -63,9 +63,7 @@ FOV = flight('out_of_view', _out_of_view)
 @pytest.fixture(scope='module')
 def out_of_view():
     """Fly the scenario with the camera; return the run directory."""
-    tmp, done = FOV()
-    assert done.returncode == 0, done.stderr[-3000:]
-    return tmp / 'run'
+    return FOV()[0] / 'run'
 
 
 def in_view(params, leader, follower):

@@ -49,7 +49,6 @@ def test_composed_and_per_node_graphs_record_identical_bags(plant, per_node, one
     results = {}
     for layout, name in (('per-node', per_node), ('one', one)):
         tmp, done = LAYOUT_FLIGHTS[name]()
-        assert done.returncode == 0, (layout, done.stderr[-2000:])
         results[layout] = (tmp / 'run', done)
     assert '9 nodes in 2 processes' in results['one'][1].stdout
     apart, composed = (payloads(str(results[layout][0]), {'/sim/status'})

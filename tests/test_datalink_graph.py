@@ -42,9 +42,7 @@ BAD_LINK = flight('bad_link', _bad_link)
 @pytest.fixture(scope='module')
 def bad_link():
     """Fly 55 s of the paper scenario over a lossy link with an outage; return the bag."""
-    tmp, result = BAD_LINK()
-    assert result.returncode == 0, result.stderr[-3000:]
-    return tmp / 'run'
+    return BAD_LINK()[0] / 'run'
 
 
 def status(run, link):

@@ -45,9 +45,7 @@ FIG7 = flight('fig7_chain', lambda tmp: [
 @pytest.fixture(scope='module')
 def fig7_chain():
     """Fly 10 s of the Fig. 7 chain composed; return the bag."""
-    tmp, done = FIG7()
-    assert done.returncode == 0, done.stderr[-3000:]
-    return tmp / 'ekf'
+    return FIG7()[0] / 'ekf'
 
 
 def test_helicopter_flies_on_the_ekf_with_gtmax_sensors(fig7_chain):
@@ -146,9 +144,7 @@ EKF_PER_NODE, EKF_ONE = _layout_bag('per-node'), _layout_bag('one')
 
 
 def _payloads(flown):
-    tmp, done = flown()
-    assert done.returncode == 0, done.stderr[-3000:]
-    return payloads(str(tmp / 'run'), {'/sim/status'})
+    return payloads(str(flown()[0] / 'run'), {'/sim/status'})
 
 
 @pytest.fixture(scope='module')

@@ -41,7 +41,6 @@ def formation_flown(declared):
     """Wait for a formation flight; return (bag directory, summary, run output)."""
     tmp, done = declared()
     out = tmp / 'run'
-    assert done.returncode == 0, done.stderr[-3000:]
     with open(out / 'summary.json', encoding='utf-8') as f:
         return str(out), json.load(f), done.stdout
 

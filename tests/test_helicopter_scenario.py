@@ -170,8 +170,7 @@ def fly_noisy(name, *args, without=()):
 
 def noisy_summary(flown):
     """Wait for a noisy flight; return its summary."""
-    tmp, done = flown()
-    assert done.returncode == 0, done.stderr[-3000:]
+    tmp, _ = flown()
     with open(os.path.join(tmp, 'run', 'summary.json'), encoding='utf-8') as f:
         return json.load(f)
 

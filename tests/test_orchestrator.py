@@ -199,9 +199,7 @@ DEMO_JOBS = {jobs: conftest.flight(f'jobs{jobs}', lambda tmp, jobs=jobs: [
 
 def _demo_out(jobs):
     """Wait for the demo flown with ``--jobs JOBS``; return its output directory."""
-    tmp, done = DEMO_JOBS[jobs]()
-    assert done.returncode == 0, done.stderr[-2000:]
-    return tmp
+    return DEMO_JOBS[jobs]()[0]
 
 
 @pytest.fixture(scope='module')
@@ -244,6 +242,14 @@ def test_a_test_that_flies_a_graph_must_be_marked(monkeypatch, marked):
     else:
         with pytest.raises(pytest.fail.Exception, match='mark it @pytest.mark.graph'):
             conftest.require_graph_marker('(ROS_DOMAIN_ID 7); clock started')
+
+
+def test_a_failed_flight_fails_its_readers_with_the_commands_error():
+    """A module fixture reading a flight that exited non-zero gets the error, not a bag."""
+    failing = conftest.Flight('failing', lambda tmp: ['run', '--duration', '-1', '--out', tmp],
+                              timeout=60)
+    with pytest.raises(AssertionError, match=r'failing: exit 2\n.*plant.duration: must be > 0'):
+        failing()
 
 
 def test_a_child_in_a_session_of_its_own_keeps_its_parents_priority():

@@ -33,9 +33,7 @@ RECORDED = flight('recorded', lambda tmp: [
 @pytest.fixture(scope='module')
 def recorded():
     """Record a 4 s lockstep run of the whole graph (adaptive guidance)."""
-    tmp, result = RECORDED()
-    assert result.returncode == 0, result.stderr
-    return tmp / 'run'
+    return RECORDED()[0] / 'run'
 
 
 class RawListener:
@@ -405,9 +403,7 @@ PROPORTIONAL = flight('proportional', lambda tmp: [
 @pytest.fixture(scope='module')
 def proportional():
     """Record 40 s of proportional guidance (composed); return the bag directory."""
-    tmp, result = PROPORTIONAL()
-    assert result.returncode == 0, result.stderr
-    return tmp / 'run'
+    return PROPORTIONAL()[0] / 'run'
 
 
 @pytest.mark.graph
@@ -448,9 +444,7 @@ HELICOPTER = flight('helicopter', lambda tmp: [
 @pytest.fixture(scope='module')
 def helicopter():
     """Record 1 s of the helicopter graph (a process per node); return the bag directory."""
-    tmp, result = HELICOPTER()
-    assert result.returncode == 0, result.stderr
-    return tmp / 'run'
+    return HELICOPTER()[0] / 'run'
 
 
 @pytest.mark.graph
