@@ -44,11 +44,11 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from aff_common.choices import PLANT_FIDELITIES
+from aff_common.command import TrajectoryCommand
 from aff_common.config import check_choice, check_number
 from aff_common.ros.conversions import (command_from_trajectory_cdr, gap_aware,
                                         joint_state_writer, rate_command_writer,
-                                        state_from_odometry_cdr,
-                                        TrajectoryCommand as WireCommand)
+                                        state_from_odometry_cdr)
 from aff_common.ros.simnode import NS_PER_S, run_node, SimNode
 from aff_common.schema import NodeSchema
 
@@ -136,8 +136,8 @@ class AutopilotNode(SimNode):
         """Return the fallback's command: hover where the vehicle was when it began."""
         self.fallback_ticks += 1
         if self._hover is None:
-            self._hover = WireCommand(nav.position_ned.copy(), np.zeros(3), np.zeros(3),
-                                      nav.heading)
+            self._hover = TrajectoryCommand(nav.position_ned.copy(), np.zeros(3), np.zeros(3),
+                                            nav.heading)
         return self._hover
 
     def _point_mass(self, nav):
@@ -152,16 +152,13 @@ class AutopilotNode(SimNode):
                 'heading': heading}
 
     def _helicopter(self, t_ns, nav):
-        from .jk_autopilot import TrajectoryCommand
         if self._command is None:  # hold where we are until guidance speaks
             if self._hold is None:
                 self._hold = TrajectoryCommand(nav.position_ned.copy(), (0.0, 0.0, 0.0),
                                                heading=nav.heading)
             command = self._hold
         else:
-            c = self._command
-            command = TrajectoryCommand(c.position_ned, c.velocity_ned, c.accel_ned, c.heading,
-                                        c.heading_rate)
+            command = self._command
         self.jk.step(t_ns / NS_PER_S, self.dt, command, nav)
         return self.jk.command_dict()
 

@@ -57,6 +57,7 @@ import typing
 
 import numpy as np
 
+from aff_common.command import TrajectoryCommand
 from aff_common.config import ConfigError, dataclass_from_config
 from aff_common.frames import quat_to_dcm_floats, quat_to_euler, quat_to_yaw
 from aff_common.nn import lyapunov_p, ShlNetwork
@@ -364,33 +365,6 @@ class JkPlantModel:
     def replace(self, **changes):
         """Return a copy with fields replaced (e.g. a scaled ``b_hat`` for robustness tests)."""
         return dataclasses.replace(self, **changes)
-
-
-@dataclasses.dataclass(frozen=True)
-class TrajectoryCommand:
-    """
-    Trajectory command of paper Eq. 23.
-
-    Attributes
-    ----------
-    position_ned : array_like, shape (3,)
-        P_com [m; NED].
-    velocity_ned : array_like, shape (3,)
-        V_com [m/s; NED].
-    accel_ned : array_like, shape (3,)
-        Feed-forward acceleration [m/s^2; NED] (zeros for the guidance law).
-    heading : float
-        psi_com = lambda_A [rad, from North, clockwise] (theta_com = phi_com = 0).
-    heading_rate : float
-        Feed-forward heading rate [rad/s] (0 in Eq. 23).
-
-    """
-
-    position_ned: typing.Sequence[float]
-    velocity_ned: typing.Sequence[float]
-    accel_ned: typing.Sequence[float] = (0.0, 0.0, 0.0)
-    heading: float = 0.0
-    heading_rate: float = 0.0
 
 
 def _vector(name, value, n):

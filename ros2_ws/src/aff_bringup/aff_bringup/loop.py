@@ -34,6 +34,7 @@ import types
 
 import numpy as np
 
+from aff_common.command import TrajectoryCommand
 from aff_common.frames import quat_from_euler, quat_multiply, wrap_angle
 from aff_common.lockstep import needed_stamp, NS_PER_S, period_ns
 from aff_common.los import leader_los_velocity
@@ -354,7 +355,6 @@ def _autopilot_stage(spec, period, fidelity, autopilot, recorder, source=None, t
     Before the first command it holds as the node does (point mass: zero velocity and the
     current heading; helicopter: the position and heading of its first tick).
     """
-    from aff_autopilot.jk_autopilot import TrajectoryCommand
     dt = period / NS_PER_S
     hold = []
     names = topics or _TOPICS
@@ -550,7 +550,6 @@ def fly_followers(followers, fidelity='point_mass', duration=200.0, *, topology=
 def _follower(follower, specs, topics, fidelity, periods, leader_at, *, los, navigation,
               point_mass, tracker, helicopter_params, wind, altitude, jk):
     """Return one follower's stages, its start state and the function making its result."""
-    from aff_autopilot.jk_autopilot import TrajectoryCommand
     from aff_autopilot.point_mass_tracker import PointMassTracker, TrackerParams
     from aff_guidance.guidance import GuidanceMeasurement, GuidanceParams, make_guidance
     from aff_sensors.los_sensor import LosSensor, LosSensorParams
@@ -681,7 +680,7 @@ def fly_autopilot(autopilot, model, command, duration, x0, *, rate_hz=100.0, nav
     model : aff_sim.helicopter.HelicopterModel
         The plant model (its own parameters and wind).
     command : callable
-        ``command(t) -> aff_autopilot.jk_autopilot.TrajectoryCommand`` [t in s].
+        ``command(t) -> aff_common.command.TrajectoryCommand`` [t in s].
     duration : float
         Simulated time [s].
     x0 : array_like, shape (19,)

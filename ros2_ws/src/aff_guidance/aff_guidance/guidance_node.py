@@ -36,11 +36,11 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
+from aff_common.command import TrajectoryCommand
 from aff_common.config import check_choice, check_number
 from aff_common.ros.conversions import (gap_aware, joint_state_writer, link_gap_cdr,
                                         relative_position_from_point_cdr, restamp_cdr,
-                                        state_from_odometry_cdr, TrajectoryCommand,
-                                        trajectory_writer)
+                                        state_from_odometry_cdr, trajectory_writer)
 from aff_common.ros.simnode import NS_PER_S, SimNode, run_node
 from aff_common.schema import NodeSchema
 

@@ -26,6 +26,7 @@ from sensor_msgs.msg import Imu, JointState, MagneticField, Range
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
 from .. import frames
+from ..command import TrajectoryCommand
 from ..state import VehicleState
 
 WORLD_FRAME = 'map'
@@ -493,31 +494,6 @@ def clock_writer():
 
 
 # --- guidance command (REP 147 command_trajectory) --------------------------------------
-
-class TrajectoryCommand:
-    """
-    Guidance command in the cores' conventions (paper Eq. 23).
-
-    Attributes
-    ----------
-    position_ned : ndarray (3,)  [m; NED]
-    velocity_ned : ndarray (3,)  [m/s; NED]
-    accel_ned : ndarray (3,)     [m/s^2; NED] feed-forward
-    heading : float              [rad, from North, clockwise]
-    heading_rate : float         [rad/s, about Down] feed-forward (0: paper Eq. 23); on the
-                                 wire the first velocity's angular z (ENU: about Up, negated)
-
-    """
-
-    __slots__ = ('position_ned', 'velocity_ned', 'accel_ned', 'heading', 'heading_rate')
-
-    def __init__(self, position_ned, velocity_ned, accel_ned, heading, heading_rate=0.0):
-        self.position_ned = np.asarray(position_ned, dtype=float)
-        self.velocity_ned = np.asarray(velocity_ned, dtype=float)
-        self.accel_ned = np.asarray(accel_ned, dtype=float)
-        self.heading = float(heading)
-        self.heading_rate = float(heading_rate)
-
 
 def _trajectory_numbers(command):
     """
