@@ -10,7 +10,8 @@ A YAML file (``aff-sitl run --formation FILE.yaml``)::
 
 Per follower: ``initial_north``, ``initial_east`` [m, of the map origin] (required),
 ``initial_heading_deg`` [deg, from North, clockwise], ``initial_altitude`` [m] (helicopter),
-``range_cmd`` [m] (its commanded range to its target; default the guidance's),
+``range_cmd`` [m] (its commanded range to its target; default the guidance's), ``tau`` [s]
+(its guidance's command-filter time constant, Eq. 26; default the guidance's),
 ``bearing_offset_deg`` [deg, positive: the target to the right of the nose; default 0].
 One follower runs in ``/follower``, as without a formation file. Everything else (plant,
 guidance mode, navigation, datalink, seed, ``--config`` overrides) is the run's, the same
@@ -32,7 +33,7 @@ MAX_FOLLOWERS = 9
 """More followers than this are refused (the graph grows by seven nodes per follower)."""
 
 _FOLLOWER_KEYS = ('initial_north', 'initial_east', 'initial_heading_deg', 'initial_altitude',
-                  'range_cmd', 'bearing_offset_deg')
+                  'range_cmd', 'tau', 'bearing_offset_deg')
 
 
 @dataclasses.dataclass(frozen=True)
@@ -50,6 +51,8 @@ class FollowerEntry:
         Helicopter start height [m]; None: the plant's default.
     range_cmd : float or None
         Commanded range to its target [m]; None: the guidance's.
+    tau : float or None
+        Its guidance's command-filter time constant [s] (Eq. 26); None: the guidance's.
     bearing_offset_deg : float
         Commanded bearing offset [deg, positive: the target to the right of the nose].
 
@@ -60,6 +63,7 @@ class FollowerEntry:
     initial_heading_deg: float = None
     initial_altitude: float = None
     range_cmd: float = None
+    tau: float = None
     bearing_offset_deg: float = 0.0
 
 
@@ -116,8 +120,9 @@ class Formation:
                 if key not in entry:
                     raise ConfigError(f'{where}.{key}: missing (the start position [m])')
             values = {key: check_number(where, key, entry[key]) for key in entry}
-            if 'range_cmd' in values:
-                check_number(where, 'range_cmd', values['range_cmd'], 0.0, low_open=True)
+            for key in ('range_cmd', 'tau'):
+                if key in values:
+                    check_number(where, key, values[key], 0.0, low_open=True)
             if 'initial_altitude' in values:
                 check_number(where, 'initial_altitude', values['initial_altitude'], 0.0)
             check_number(where, 'bearing_offset_deg', values.get('bearing_offset_deg', 0.0),
@@ -170,6 +175,8 @@ def follower_params(base, spec, index, entry, units_ft):
     if spec.name == 'guidance':
         if entry.range_cmd is not None:
             params['range_cmd'] = entry.range_cmd / (FT if units_ft else 1.0)
+        if entry.tau is not None:
+            params['tau'] = entry.tau  # seconds in either unit system
         if entry.bearing_offset_deg:
             params['bearing_offset'] = math.radians(entry.bearing_offset_deg)
     return params

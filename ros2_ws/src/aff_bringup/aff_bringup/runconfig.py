@@ -183,8 +183,8 @@ def resolve(config_file=None, scenario=None, plant=None, guidance=None, time_mod
     value}}``, flattened keys as in a parameter file) applies over ``config_file`` and under
     the flags: the campaign's ``node.param`` factors. ``formation`` (a
     :class:`aff_bringup.formation.Formation`) makes each of its followers a chain of these
-    nodes with these parameters, but for its start, its commanded range and bearing offset,
-    its seeds and one clock source.
+    nodes with these parameters, but for its start, commanded range, range filter (``tau``),
+    bearing offset, seeds and one clock source.
     """
     check_choice('--mode', 'value', time_mode, TIME_MODES)
     check_choice('--navigation', 'value', navigation, graph.NAVIGATIONS)

@@ -8,6 +8,7 @@ and this loop agree to the last digits); the string of three flies as a graph th
 
 import dataclasses
 import math
+import os
 
 import numpy as np
 import pytest
@@ -77,6 +78,8 @@ def test_recorded_topics_are_every_followers():
     ({'followers': [{'initial_north': -60.0, 'initial_east': 0.0,
                      'bearing_offset_deg': 95.0}]}, 'bearing_offset_deg'),
     ({'followers': [{'initial_north': 'far', 'initial_east': 0.0}]}, 'initial_north'),
+    ({'followers': [{'initial_north': -60.0, 'initial_east': 0.0, 'tau': 0}]},
+     r'followers[0].tau: must be > 0'),
 ])
 def test_bad_formation_files_are_refused_with_the_key(content, message):
     with pytest.raises(ConfigError, match=message.replace('[', r'\[').replace(']', r'\]')):
@@ -86,12 +89,13 @@ def test_bad_formation_files_are_refused_with_the_key(content, message):
 def test_formation_file_is_read_and_validated(tmp_path):
     path = tmp_path / 'f.yaml'
     path.write_text('topology: leader\nfollowers:\n  - {initial_north: -50, initial_east: 5,'
-                    ' range_cmd: 40, bearing_offset_deg: 20}\n')
+                    ' range_cmd: 40, tau: 6, bearing_offset_deg: 20}\n')
     f = formation.load_formation(str(path))
     assert f.namespaces == ['/follower'] and f.targets == ['/leader']
     config = runconfig.resolve(formation=f)
     assert config.params['plant']['initial_north'] == -50.0
     assert config.params['guidance']['range_cmd'] == 40.0
+    assert config.params['guidance']['tau'] == 6.0
     assert config.params['guidance']['bearing_offset'] == pytest.approx(math.radians(20.0))
     with pytest.raises(ConfigError, match='no such file'):
         formation.load_formation(str(tmp_path / 'missing.yaml'))
@@ -109,6 +113,14 @@ def test_each_follower_gets_its_start_its_seeds_and_its_guidance():
     assert by['/follower_2/secondary/guidance']['bearing_offset'] == pytest.approx(
         math.radians(-30.0))
     assert '/follower_2/odom=3' in by['/follower_2/plant']['expected_subscribers']
+    slower = dict(LEADER2, followers=[LEADER2['followers'][0],
+                                      dict(LEADER2['followers'][1], tau=9.0)])
+    config = runconfig.resolve(formation=formation.Formation.from_config(slower),
+                               overrides={'guidance': {'units': 'ft'}})
+    guidance = {spec.key: values.get('tau') for spec, values in config.placed
+                if spec.name == 'guidance'}
+    assert guidance == {'/follower_1/secondary/guidance': None,  # the guidance's default
+                        '/follower_2/secondary/guidance': 9.0}   # [s] in feet units too
     bad = dict(LEADER2, followers=[dict(LEADER2['followers'][0], bearing_offset_deg=80.0)])
     with pytest.raises(ConfigError, match='/follower: guidance.bearing_offset: must be <='):
         runconfig.resolve(formation=formation.Formation.from_config(bad))
@@ -240,12 +252,17 @@ def test_the_heading_rate_travels_on_the_wire():
     assert write(7, still) == cv.serialized_as_sent(plain)
 
 
-def test_leader_topology_keeps_the_vehicles_apart(leader_pair):
-    results, _ = leader_pair
+def _positions(results):
+    """Return (t, {vehicle: (n, 2) positions [m; North, East]}) of in-process followers."""
     t = results[0].t_guidance
     positions = {'/leader': results[0].leader_position[:, :2]}
-    for ns, r in zip(('/follower_1', '/follower_2'), results):
-        positions[ns] = r.follower_position[np.searchsorted(r.t, t), :2]
+    for k, r in enumerate(results, 1):
+        positions[f'/follower_{k}'] = r.follower_position[np.searchsorted(r.t, t), :2]
+    return t, positions
+
+
+def test_leader_topology_keeps_the_vehicles_apart(leader_pair):
+    t, positions = _positions(leader_pair[0])
     sep = formation_summary.min_separation(t, positions)
     assert sep['min_ft'] > 50.0, sep
     # The two followers sit 2 R sin(30 deg) = R_com = 100 ft apart on the legs.
@@ -284,3 +301,23 @@ def test_the_point_masss_outside_follower_needs_the_heading_lead(lead, worst_ft)
     late = outside['t'] > 60.0
     worst = np.max(np.abs(outside['R'] - outside['sig_R_com'])[late]) / FT
     assert worst_ft[0] < worst < worst_ft[1], worst   # measured: 22.2 ft / 197.7 ft
+
+
+JOIN_UP = os.path.join(os.path.dirname(__file__), *(['..'] * 4), 'docs', 'examples',
+                       'formation_string3_join.yaml')
+
+
+def test_a_slower_range_filter_for_each_later_follower_lets_the_string_join_up():
+    """200 ft apart (docs/examples/formation_string3_join.yaml), 30 s in process (helicopter)."""
+    join = formation.load_formation(JOIN_UP)
+    assert [f.tau for f in join.followers] == [None, 6.0, 12.0]
+    one_filter = dataclasses.replace(join, followers=tuple(
+        dataclasses.replace(f, tau=None) for f in join.followers))
+    closest = {}
+    for name, flown in (('join', join), ('one filter', one_filter)):
+        results = fly_inprocess_formation(runconfig.resolve(formation=flown, plant='helicopter',
+                                                            duration=30.0))
+        closest[name] = formation_summary.min_separation(*_positions(results))
+    assert closest['one filter']['pair'] == ['/follower_2', '/follower_3']
+    assert closest['one filter']['min_ft'] == pytest.approx(5.5, abs=0.1)  # follower 3 overruns
+    assert closest['join']['min_ft'] > 98.0, closest  # nobody closer than the spacing
