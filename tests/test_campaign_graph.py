@@ -52,3 +52,5 @@ def test_graph_rows_equal_inprocess_rows(tmp_path):
     for row in graph_rows:
         run_dir = tmp_path / 'graph' / 'engines' / 'runs' / row['run_id']
         assert (run_dir / 'trace.json').exists() and not (run_dir / 'bag').exists()
+        # The graph engine's default layout: the nodes composed (the recorder apart).
+        assert '(9 nodes in 2 processes, ' in (run_dir / 'run.log').read_text()

@@ -249,3 +249,19 @@ def test_cli_exit_code_is_10_plus_the_failed_runs(tmp_path, capsys):
     # Started again: nothing to run, the table still counts its failed runs.
     assert cli.main(argv) == 12
     assert 'aff-sitl: 2 of 3 runs failed (0 in this session)' in capsys.readouterr().err
+
+
+def test_the_graph_engine_composes_the_nodes_unless_told_otherwise(tmp_path, capsys):
+    from aff_bringup import cli
+    run = spec.Run('r1', {}, 4, 'helicopter', None, None, {}, 20.0)
+    composed = engines.graph_command(run, str(tmp_path))
+    apart = engines.graph_command(run, str(tmp_path), 'per-node')
+    assert composed[composed.index('--processes') + 1] == 'one'
+    assert apart[apart.index('--processes') + 1] == 'per-node'
+    path = tmp_path / 'seeds.yaml'
+    path.write_text('name: seeds\nduration: 1\nfactors:\n  seed: 1\n')
+    argv = ['campaign', str(path), '--out', str(tmp_path / 'out'), '--processes', 'per-node']
+    assert cli.main(argv) == 2  # the in-process engine has no node processes to lay out
+    assert ('--processes per-node: only with --engine graph (the inprocess engine runs no '
+            'processes per node)') in capsys.readouterr().err
+    assert not (tmp_path / 'out').exists()

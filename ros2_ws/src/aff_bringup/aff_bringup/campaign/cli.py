@@ -2,7 +2,8 @@
 ``aff-sitl campaign``: fly a campaign file's runs on Dask, then write its table and report.
 
 ``aff-sitl campaign FILE.yaml [--engine inprocess|graph] [--scheduler tcp://HOST:PORT]
-[--keep-bags failed|all|none] [--out DIR] [--workers N]`` and ``aff-sitl campaign report DIR``.
+[--keep-bags failed|all|none] [--processes one|per-node] [--out DIR] [--workers N]`` and
+``aff-sitl campaign report DIR``.
 
 Exit codes: 0 every run succeeded; 2 bad input (a bad campaign file or parameter, an
 unreachable scheduler: nothing was started); 3 the disk is full (the campaign started no new
@@ -17,7 +18,8 @@ import sys
 from aff_common.config import ConfigError
 from aff_recording.bag import DISK_FULL_EXIT, DiskFull
 
-from .engines import ENGINES, KEEP_BAGS
+from ..graph import PROCESS_LAYOUTS
+from .engines import ENGINES, GRAPH_PROCESSES, KEEP_BAGS
 
 EXIT_USAGE, EXIT_INTERRUPTED, EXIT_FAILED_BASE, MAX_COUNTED = 2, 130, 10, 100
 
@@ -48,6 +50,10 @@ def add_parser(sub):
                    help='workers of the embedded cluster (default: one per core)')
     p.add_argument('--keep-bags', default='failed', choices=KEEP_BAGS,
                    help='graph engine: keep the bags of the failed runs (default), all, none')
+    p.add_argument('--processes', choices=PROCESS_LAYOUTS,
+                   help=f'graph engine: {GRAPH_PROCESSES}: the nodes of a run composed in one '
+                        'container process (default; about half the CPU, the same bags); '
+                        'per-node: each node its own process, as on the flight computers')
     p.add_argument('--out', default='campaigns', metavar='DIR',
                    help='campaigns directory (default campaigns/): <DIR>/<name>/')
 
@@ -72,6 +78,9 @@ def main(args):
         return _error(f'campaign: unexpected argument {args.dir!r}')
     if args.workers is not None and args.workers < 1:
         return _error(f'--workers: expected a whole number >= 1, got {args.workers}')
+    if args.processes is not None and args.engine != 'graph':
+        return _error(f'--processes {args.processes}: only with --engine graph (the '
+                      f'{args.engine} engine runs no processes per node)')
     try:
         campaign = spec.load(args.file)
         spec.validate(campaign)
@@ -79,7 +88,8 @@ def main(args):
         return _error(exc)
     try:
         rows, failed = runner.run_campaign(campaign, args.out, args.engine, args.scheduler,
-                                           args.keep_bags, args.workers)
+                                           args.keep_bags, args.workers,
+                                           processes=args.processes or GRAPH_PROCESSES)
     except (runner.SchedulerUnreachable, runner.CampaignMismatch) as exc:
         return _error(exc)
     except KeyboardInterrupt:

@@ -30,6 +30,9 @@ from aff_common.lockstep import NS_PER_S
 
 ENGINES = ('inprocess', 'graph')
 KEEP_BAGS = ('failed', 'all', 'none')
+GRAPH_PROCESSES = 'one'
+"""The graph engine's default layout: the nodes composed, at about half the CPU of a process
+per node and with the same bags (tests/test_composed.py), as ``aff-sitl demo``."""
 
 
 def fly_inprocess(config):
@@ -152,12 +155,16 @@ def parameter_file(run, path):
         yaml.safe_dump(content, f, sort_keys=True)
 
 
-def graph_command(run, run_dir):
-    """Return the ``aff-sitl run`` command line of a run (bag in ``<run_dir>/bag``)."""
+def graph_command(run, run_dir, processes=GRAPH_PROCESSES):
+    """
+    Return the ``aff-sitl run`` command line of a run (bag in ``<run_dir>/bag``).
+
+    ``processes`` is its ``--processes`` layout (:data:`aff_bringup.graph.PROCESS_LAYOUTS`).
+    """
     params = os.path.join(run_dir, 'params.yaml')
     cmd = [sys.executable, '-m', 'aff_bringup.cli', 'run', '--config', params,
            '--seed', str(run.seed), '--duration', repr(run.duration),
-           '--out', os.path.join(run_dir, 'bag'), '--no-plot']
+           '--out', os.path.join(run_dir, 'bag'), '--no-plot', '--processes', processes]
     for flag, value in (('--plant', run.plant), ('--guidance', run.guidance),
                         ('--scenario', run.scenario)):
         if value is not None:
@@ -173,7 +180,7 @@ class GraphRunFailed(Exception):
         self.code = code
 
 
-def run_graph(run, run_dir):
+def run_graph(run, run_dir, processes=GRAPH_PROCESSES):
     """Return ``(summary, trace, extra)`` of a run flown as ``aff-sitl run`` in a subprocess."""
     from aff_recording.summary import load_series
     os.makedirs(run_dir, exist_ok=True)
@@ -183,7 +190,7 @@ def run_graph(run, run_dir):
     parameter_file(run, os.path.join(run_dir, 'params.yaml'))
     log = open(os.path.join(run_dir, 'run.log'), 'w', encoding='utf-8')
     try:
-        proc = subprocess.run(graph_command(run, run_dir), stdout=log,
+        proc = subprocess.run(graph_command(run, run_dir, processes), stdout=log,
                               stderr=subprocess.PIPE, text=True, check=False)
         with contextlib.suppress(OSError):  # a full disk: the reason is kept all the same
             log.write(proc.stderr)
@@ -199,9 +206,11 @@ def run_graph(run, run_dir):
     return report, _trace(load_series(bag_dir)), {'domain_id': report.get('domain_id')}
 
 
-def execute(run, engine, run_dir, keep_bags):
+def execute(run, engine, run_dir, keep_bags, processes=GRAPH_PROCESSES):
     """
     Fly one run with ``engine``; return its result row (never raises for a failed run).
+
+    ``keep_bags`` and ``processes`` (the node layout) are the graph engine's.
 
     Returns
     -------
@@ -216,7 +225,7 @@ def execute(run, engine, run_dir, keep_bags):
     trace, report, extra = None, None, {}
     status, code, reason = 'ok', 0, ''
     try:
-        report, trace, extra = (run_graph(run, run_dir) if engine == 'graph'
+        report, trace, extra = (run_graph(run, run_dir, processes) if engine == 'graph'
                                 else run_inprocess(run))
     except GraphRunFailed as exc:
         status, code, reason = 'failed', exc.code, str(exc)

@@ -123,7 +123,7 @@ def _fmt_eta(seconds):
 
 
 def run_campaign(campaign, out_root, engine='inprocess', scheduler=None, keep_bags='failed',
-                 workers=None, say=print):
+                 workers=None, say=print, processes=engines.GRAPH_PROCESSES):
     """
     Fly every run of ``campaign`` that has no row yet; return ``(rows, failed this time)``.
 
@@ -143,6 +143,8 @@ def run_campaign(campaign, out_root, engine='inprocess', scheduler=None, keep_ba
         Workers of the embedded cluster (default: one per core).
     say : callable
         Where the progress lines go.
+    processes : {'one', 'per-node'}
+        Graph engine: the nodes of a run composed in one process (default) or each its own.
 
     Raises
     ------
@@ -184,8 +186,8 @@ def run_campaign(campaign, out_root, engine='inprocess', scheduler=None, keep_ba
             if full is None:
                 raise
             raise CampaignDiskFull(str(full), rows) from None
-        failed = _fly(client, campaign, camp_dir, engine, keep_bags, rows, todo, scheduler,
-                      say)
+        failed = _fly(client, campaign, camp_dir, engine, keep_bags, processes, rows, todo,
+                      scheduler, say)
     except _Stopped as stop:
         failed, full = stop.failed, stop.reason
     finally:
@@ -207,11 +209,12 @@ class _Stopped(Exception):
         self.reason, self.failed = reason, failed
 
 
-def _fly(client, campaign, camp_dir, engine, keep_bags, rows, todo, scheduler, say):
+def _fly(client, campaign, camp_dir, engine, keep_bags, processes, rows, todo, scheduler, say):
     """Hand the runs to Dask, write each row as it comes; return the number that failed."""
     from distributed import as_completed
     total = len(campaign.runs)
-    say(f'[campaign] {campaign.name}: {len(todo)} runs ({engine}) on '
+    layout = f', --processes {processes}' if engine == 'graph' else ''
+    say(f'[campaign] {campaign.name}: {len(todo)} runs ({engine}{layout}) on '
         f'{len(client.scheduler_info()["workers"])} Dask workers '
         f'({scheduler or "embedded LocalCluster"})')
     waiting, by_key, running = list(reversed(todo)), {}, as_completed()
@@ -224,7 +227,7 @@ def _fly(client, campaign, camp_dir, engine, keep_bags, rows, todo, scheduler, s
             run = waiting.pop()
             future = client.submit(engines.execute, run, engine,
                                    os.path.join(camp_dir, 'runs', run.run_id), keep_bags,
-                                   key=f'aff-run-{run.run_id}-{engine}', pure=False)
+                                   processes, key=f'aff-run-{run.run_id}-{engine}', pure=False)
             by_key[future.key] = run
             running.add(future)
 
