@@ -1,9 +1,10 @@
 """
 Campaigns with the graph engine: each run the real node graph (aff-sitl run), on Dask.
 
-Two runs of 20 s (seed 1, adaptive law, ideal and noisy LOS sensor) fly as graphs on the
+Two runs of 40 s (seed 1, adaptive law, ideal and noisy LOS sensor) fly as graphs on the
 embedded cluster, two at once, each in a ROS domain of its own; their rows must equal the
-in-process engine's. With the ideal sensor the two engines agree bit for bit. With noise
+in-process engine's. With the ideal sensor the two engines agree bit for bit, the settled
+window (t > 30 s) included: a bag's stamps [ns] become the loop's tick times exactly. With noise
 they agree to the last digits only: the graph carries a LOS sample as a relative position
 (PointStamped), and guidance turns it back into range and azimuth (aff_bringup/loop.py).
 """
@@ -14,7 +15,7 @@ from aff_bringup.campaign import runner, spec
 
 CAMPAIGN = """
 name: engines
-duration: 20
+duration: 40
 factors:
   seed: [1]
   guidance: [adaptive]

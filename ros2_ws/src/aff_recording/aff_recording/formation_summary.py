@@ -20,6 +20,7 @@ import math
 import numpy as np
 
 from aff_common.frames import wrap_angle
+from aff_common.lockstep import NS_PER_S
 from aff_common.ros.conversions import odometry_values_cdr, stamp_ns_from_cdr
 from aff_common.units import FT
 
@@ -66,7 +67,7 @@ def vehicle_positions(source, namespaces):
         east, north = odometry_values_cdr(data)[:2]
         tracks[topics[topic]][stamp_ns_from_cdr(data)] = (north, east)  # ENU -> N, E
     stamps = sorted(set.intersection(*(set(t) for t in tracks.values())))
-    return (np.array(stamps) * 1e-9,
+    return (np.array(stamps) / NS_PER_S,
             {ns: np.array([tracks[ns][t] for t in stamps]).reshape(-1, 2) for ns in namespaces})
 
 

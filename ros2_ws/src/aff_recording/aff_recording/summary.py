@@ -13,6 +13,7 @@ import os
 import numpy as np
 
 from aff_common.frames import quat_enu_flu_to_ned_frd, quat_to_euler, wrap_angle
+from aff_common.lockstep import NS_PER_S
 from aff_common.ros.conversions import joint_state_reader, odometry_values_cdr, stamp_ns_from_cdr
 from aff_common.units import FT
 
@@ -195,7 +196,7 @@ def _read_series(source, vehicle, target, label):
     names = sorted({k for s in signals.values() if s is not None for k in s})
     lead = np.array([leader[t] for t in stamps])
     foll = np.array([follower[t] for t in stamps])
-    series = make_series(np.array(stamps) * 1e-9, lead, foll,
+    series = make_series(np.array(stamps) / NS_PER_S, lead, foll,
                          {name: np.array([signals[t].get(name, np.nan) for t in stamps])
                           for name in names})
     series['leader_up'], series['follower_up'] = lead[:, 6], foll[:, 6]
