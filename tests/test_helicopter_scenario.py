@@ -123,12 +123,12 @@ def test_the_fig7_chain_keeps_the_paper_tracking(heli):
 
 def test_the_demo_draws_each_run_and_the_runs_overlaid(heli):
     """The main job's figures: every run's own, and the modes overlaid (PNG and SVG)."""
-    out, done = heli[0], heli[1]
+    out, done, summaries = heli
     assert f'figures (PNG, SVG): {out}/figures' in done.stdout
     for name in ('fig08_trajectory', 'fig11_nn_output', 'compare_panels'):
         for ext in ('png', 'svg'):
             assert os.path.getsize(os.path.join(out, 'figures', f'{name}.{ext}')) > 10_000
-    for run in heli[2]:
+    for run in summaries:
         assert os.path.getsize(os.path.join(out, run, 'figures', 'fig08_trajectory.png')) > 10_000
 
 

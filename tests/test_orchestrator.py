@@ -197,21 +197,16 @@ DEMO_JOBS = {jobs: conftest.flight(f'jobs{jobs}', lambda tmp, jobs=jobs: [
     '--out', tmp], timeout=600) for jobs in (1, 3)}
 
 
-def _demo_out(jobs):
-    """Wait for the demo flown with ``--jobs JOBS``; return its output directory."""
-    return DEMO_JOBS[jobs]()[0]
-
-
 @pytest.fixture(scope='module')
 def jobs1():
     """Fly the demo's modes one after another (4 s each); return the output directory."""
-    return _demo_out(1)
+    return DEMO_JOBS[1]()[0]
 
 
 @pytest.fixture(scope='module')
 def jobs3():
     """Fly the demo's modes at once; return the output directory."""
-    return _demo_out(3)
+    return DEMO_JOBS[3]()[0]
 
 
 @pytest.mark.graph

@@ -33,6 +33,7 @@ from . import graph
 READY_TIMEOUT_S = 60.0
 STALL_TIMEOUT_S = 60.0
 GRACE_S = (5.0, 3.0)  # after SIGINT, after SIGTERM; then SIGKILL
+_PR_SET_PDEATHSIG = 1
 
 
 def patience():
@@ -44,7 +45,6 @@ def patience():
     take that much longer; the limits above grow alike (nice 10: 9.3 times).
     """
     return 1.25 ** max(0, os.nice(0))
-_PR_SET_PDEATHSIG = 1
 
 
 class RunFailed(Exception):

@@ -79,7 +79,7 @@ def test_recorded_topics_are_every_followers():
                      'bearing_offset_deg': 95.0}]}, 'bearing_offset_deg'),
     ({'followers': [{'initial_north': 'far', 'initial_east': 0.0}]}, 'initial_north'),
     ({'followers': [{'initial_north': -60.0, 'initial_east': 0.0, 'tau': 0}]},
-     r'followers[0].tau: must be > 0'),
+     'followers[0].tau: must be > 0'),
 ])
 def test_bad_formation_files_are_refused_with_the_key(content, message):
     with pytest.raises(ConfigError, match=message.replace('[', r'\[').replace(']', r'\]')):
