@@ -12,11 +12,22 @@ does not have is named and skipped. Wall times per run are printed as a rough ti
 Usage: ``.venv/bin/python bench/loop_reference.py --save DIR`` before a change,
 ``.venv/bin/python bench/loop_reference.py --check DIR`` after it
 (``--only NAME ...`` for a subset).
+
+Bit-identity is promised on one machine only: numpy's products go to the OpenBLAS kernel the
+CPU (or ``OPENBLAS_CORETYPE``) selects, and each kernel rounds its own way. So a save records
+the machine it was made on (``machine.json``: CPU model, the OpenBLAS kernel running and
+``OPENBLAS_CORETYPE``, the numpy, scipy, numba and Python builds), and ``--check`` against a
+save of another machine says so and reports differences as expected, not as a regression
+(exit 0); save anew on this machine to compare bits.
 """
 
 import argparse
+import ctypes
 import dataclasses
+import glob
+import json
 import os
+import platform
 import sys
 import time
 
@@ -67,6 +78,44 @@ def _runs():
     }
 
 
+def _cpu_model():
+    try:
+        with open('/proc/cpuinfo') as f:
+            for line in f:
+                if line.startswith('model name'):
+                    return line.split(':', 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def _openblas_kernel():
+    """Return the OpenBLAS kernel numpy's bundled library runs here (or 'unknown')."""
+    libs = glob.glob(os.path.join(os.path.dirname(np.__file__), os.pardir, 'numpy.libs',
+                                  'libscipy_openblas*.so*'))
+    for path in libs:
+        lib = ctypes.CDLL(path)
+        for name in ('scipy_openblas_get_corename64_', 'scipy_openblas_get_corename',
+                     'openblas_get_corename'):
+            func = getattr(lib, name, None)
+            if func is not None:
+                func.restype = ctypes.c_char_p
+                return func().decode()
+    return 'unknown'
+
+
+def machine():
+    """Return what decides the bits of a run on this machine (saved beside the runs)."""
+    import numba
+    import scipy
+    blas = np.show_config(mode='dicts')['Build Dependencies']['blas']
+    return {'cpu': _cpu_model(), 'openblas_kernel': _openblas_kernel(),
+            'OPENBLAS_CORETYPE': os.environ.get('OPENBLAS_CORETYPE', ''),
+            'numpy': np.__version__, 'numpy_blas': f"{blas['name']} {blas['version']}",
+            'scipy': scipy.__version__, 'numba': numba.__version__,
+            'python': platform.python_version()}
+
+
 def flatten(result):
     """Return {key: ndarray} of every series of a LoopResult (dicts as 'field.key')."""
     out = {}
@@ -114,6 +163,23 @@ def main():
     names = args.only or list(runs)
     directory = args.save or args.check
     os.makedirs(directory, exist_ok=True)
+    here, machine_file = machine(), os.path.join(directory, 'machine.json')
+    other_machine = {}
+    if args.save:
+        with open(machine_file, 'w') as f:
+            json.dump(here, f, indent=1)
+    elif os.path.exists(machine_file):
+        with open(machine_file) as f:
+            saved_machine = json.load(f)
+        other_machine = {k: (saved_machine.get(k), v) for k, v in here.items()
+                         if saved_machine.get(k) != v}
+    else:
+        other_machine = {'machine.json': ('none (saved before it was recorded)', 'this machine')}
+    if other_machine:
+        print('saved on another machine (or an unknown one): differences are rounding, '
+              'not a regression')
+        for key, (saved, now) in other_machine.items():
+            print(f'    {key}: saved {saved!r}, here {now!r}')
     failed = 0
     for name in names:
         path = os.path.join(directory, f'{name}.npz')
@@ -135,6 +201,10 @@ def main():
               f'({len(series)} series)   {wall:6.2f} s wall')
         for line in problems[:20]:
             print('    ' + line)
+    if failed and other_machine:
+        print(f'{failed} runs differ from a save of another machine (expected); '
+              f'save anew here to compare bits')
+        return 0
     return 1 if failed else 0
 
 

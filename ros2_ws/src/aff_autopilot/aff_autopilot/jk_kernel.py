@@ -6,11 +6,12 @@ NN's output and its update (module docstring there: wind-up guard, trim schedule
 inner pseudo-controls and inversions, limits, servo model, hedges, the NN's training signal)
 plus the reference models' advance, on float64 arrays in the layouts below. It is compiled by
 :func:`aff_common.compiled.jit` (no fastmath): each operation is the one the Python form did, in
-its order, and numpy's BLAS products are written as the fused multiply-adds OpenBLAS does
-(:mod:`aff_common.compiled`), so the step keeps its bits (``bench/loop_reference.py``; the tests
-compare the compiled function with its Python source). Units: SI, NED world, FRD body,
-quaternions [w, x, y, z] body -> NED. The yaw of the attitude reference model comes in
-computed (numpy's arctan2, which differs from libm's in the last bit for some arguments).
+its order, and numpy's BLAS products are written as fixed fused multiply-add chains
+(:mod:`aff_common.compiled`: numpy's to rounding), so the step gives the bits of its Python
+source on any machine (the tests compare them) and both engines run the same bits. Units: SI,
+NED world, FRD body, quaternions [w, x, y, z] body -> NED. The yaw of the attitude reference
+model comes in computed (numpy's arctan2, which differs from libm's in the last bit for some
+arguments).
 """
 
 import math
@@ -98,7 +99,7 @@ def _quat_error(w1, x1, y1, z1, w2, x2, y2, z2):
 
 @jit
 def _matvec(m, diagonal, x0, x1, x2):
-    """``jk_autopilot._matvec``: the scalar sum from +0 if diagonal, else numpy's product."""
+    """``jk_autopilot._matvec``: the scalar sum from +0 if diagonal, else an FMA chain."""
     if diagonal:
         return (0.0 + m[0, 0] * x0 + m[0, 1] * x1 + m[0, 2] * x2,
                 0.0 + m[1, 0] * x0 + m[1, 1] * x1 + m[1, 2] * x2,

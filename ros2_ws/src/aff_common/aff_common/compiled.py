@@ -8,17 +8,23 @@ libm, so a compiled function returns the bits of its Python source (``func.py_fu
 machine code is cached in ``__pycache__`` (``cache=True``). Without numba the functions run as
 Python, with the same results.
 
-:func:`fma` is the one deliberate fused multiply-add: numpy's dot and matrix-vector products
-on short vectors go to OpenBLAS, whose kernels fuse (numpy 2.x, the Haswell kernels of
-scipy-openblas, checked on random data and by ``bench/loop_reference.py``):
+:func:`fma` is the one deliberate fused multiply-add: :func:`dot3` and the matrix helpers below
+write short dot and matrix-vector products as fixed FMA chains, the ones OpenBLAS's SkylakeX
+kernels compute for numpy (those of the machine where they were written):
 
 * ``x @ y`` (1-D, length n <= 6): ``fma(x[n-1], y[n-1], ... fma(x[1], y[1], x[0] * y[0]))``;
 * ``A.T @ x`` (A a C-ordered 3x3, so the product's matrix is F-ordered): row i of ``A.T`` the
   same chain as a dot product;
 * ``A @ x`` (A C-ordered 3x3): ``fma(A[i,2], x[2], fma(A[i,0], x[0], A[i,1] * x[1]))``.
 
-:func:`dot3` and the matrix helpers below write these out, so compiled code reproduces what
-numpy computed.
+What these chains define is exact and the same on every machine (``py_func`` with the exact
+:func:`_fma_py` gives the compiled bits). numpy's own products are not: which kernel OpenBLAS
+runs depends on the CPU (and on ``OPENBLAS_CORETYPE``), and its Haswell, Sandybridge or Prescott
+kernels fuse in another order or not at all. So compiled code equals numpy's products to rounding
+(:func:`dot_rounding_bound`), and bit for bit only where OpenBLAS happens to run the same chain.
+The project's promise is bit-identity between its engines and between runs **on one machine**
+(both engines call these same functions); across CPUs and BLAS kernels results agree to
+rounding (docs/performance.md).
 
 :func:`hypot` is ``math.hypot`` of two numbers. Compiled code's ``math.hypot`` is libm's,
 which rounds differently from CPython's own algorithm (the last bit of about 0.2 % of random
@@ -80,22 +86,40 @@ else:
     """``a * b + c`` rounded once: the hardware FMA in compiled code, exact Python otherwise."""
 
 
+_UNIT_ROUNDOFF = 2.0 ** -53
+
+
+def dot_rounding_bound(x, y):
+    """
+    Return the most two evaluations of the dot product ``x . y`` can differ by.
+
+    Any evaluation order, with or without fused multiply-adds, is within
+    ``gamma_n sum |x_i y_i|`` of the exact value (Higham, *Accuracy and Stability of Numerical
+    Algorithms*, 2nd ed., Eq. 3.5), ``gamma_n = n u / (1 - n u)`` with ``u = 2^-53`` and ``n``
+    the length; two evaluations (ours and a BLAS kernel's) so differ by at most twice that.
+    ``x``, ``y``: 1-D sequences of floats of one length; the bound is in their product's unit.
+    """
+    n = len(x)
+    gamma = n * _UNIT_ROUNDOFF / (1.0 - n * _UNIT_ROUNDOFF)
+    total = math.fsum(abs(float(a) * float(b)) for a, b in zip(x, y))
+    return 2.0 * gamma * total * (1.0 + 1e-15)   # (and a few ulps for rounding the bound)
+
 @jit
 def dot3(x0, x1, x2, y0, y1, y2):
-    """Return numpy's ``x @ y`` of two 3-vectors (BLAS ddot: an FMA chain)."""
+    """Return ``x @ y`` of two 3-vectors as the FMA chain above (numpy's to rounding)."""
     return fma(x2, y2, fma(x1, y1, x0 * y0))
 
 
 @jit
 def matvec3(a, x, out):
-    """Write numpy's ``A @ x`` (A C-ordered (3, 3), x (3,)) into ``out`` (BLAS dgemv)."""
+    """Write ``A @ x`` (A C-ordered (3, 3), x (3,)) into ``out``, as the FMA chains above."""
     for i in range(3):
         out[i] = fma(a[i, 2], x[2], fma(a[i, 0], x[0], a[i, 1] * x[1]))
 
 
 @jit
 def matvec3_t(a, x, out):
-    """Write numpy's ``A.T @ x`` (A C-ordered (3, 3), x (3,)) into ``out`` (BLAS dgemv)."""
+    """Write ``A.T @ x`` (A C-ordered (3, 3), x (3,)) into ``out``, as the FMA chains above."""
     for i in range(3):
         out[i] = fma(a[2, i], x[2], fma(a[1, i], x[1], a[0, i] * x[0]))
 

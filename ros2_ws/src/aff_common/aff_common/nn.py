@@ -26,11 +26,12 @@ Conventions
 
 A network of one output (the guidance law's) runs the elementwise parts of its forward pass
 and the whole update compiled (:mod:`aff_common.compiled`: :func:`_sigmoid_output`,
-:func:`_update_one`), with the bits of the numpy form (the tests compare them): the sigmoids
-are scipy's ``expit`` (``1 / (1 + exp(-x))``, the same libm), the output ``W^T sigma_bar`` is
-the FMA chain OpenBLAS computes for a dot product, ``r^T W^T`` of one output is exact products
-plus zero (BLAS turns a -0 product into +0). ``V^T mu`` stays numpy's. Several outputs (the
-autopilot's) keep the numpy form.
+:func:`_update_one`): the sigmoids are scipy's ``expit`` (``1 / (1 + exp(-x))``, the same
+libm) and the update the numpy form's elementwise operations, bit for bit; ``r^T W^T`` of one
+output is exact products plus zero (BLAS turns a -0 product into +0). The output
+``W^T sigma_bar`` is a fixed FMA chain (:mod:`aff_common.compiled`), equal to numpy's BLAS dot
+product to rounding (bit for bit where OpenBLAS's kernel runs the same chain). ``V^T mu`` stays
+numpy's. Several outputs (the autopilot's) keep the numpy form.
 """
 
 import math

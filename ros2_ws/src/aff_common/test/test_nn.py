@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from aff_common.nn import lyapunov_p, ShlNetwork, with_bias
+from aff_common import compiled
+from aff_common.nn import _sigmoid_output, lyapunov_p, ShlNetwork, with_bias
 
 
 def _random_net(rng, n_in=6, n_h=8, n_out=3):
@@ -111,9 +112,17 @@ def test_lyapunov_matrix_solves_equation():
     assert np.all(np.linalg.eigvalsh(p) > 0)
 
 
-def test_one_output_compiled_forms_give_the_bits_of_the_numpy_form():
-    """Forward pass and update of a one-output network, compiled and numpy, bit for bit."""
-    from aff_common import compiled
+def test_one_output_compiled_forms_are_the_numpy_form_to_rounding():
+    """
+    Forward pass and update of a one-output network, compiled and numpy.
+
+    The sigmoids and the weight updates are elementwise IEEE operations in the same order in
+    both forms (``V^T mu`` is numpy's in both), so they agree bit for bit; ``V`` by value, as
+    its ``r^T W^T`` is a one-term product in BLAS (one rounding in any kernel). The output
+    ``W^T sigma_bar`` is a BLAS dot product in the numpy form, whose order of operations depends
+    on the CPU's OpenBLAS kernel: there the compiled output is its own exact FMA chain
+    (``py_func``, bit for bit) and numpy's within ``dot_rounding_bound``.
+    """
     if compiled.numba is None:
         pytest.skip('numba not installed: every network runs the numpy form')
     rng = np.random.default_rng(7)
@@ -127,13 +136,19 @@ def test_one_output_compiled_forms_give_the_bits_of_the_numpy_form():
         # r = 0 on some steps (a zero error, the dead-zone): signed zero products.
         r = 0.0 if k % 7 == 0 else float(rng.normal() * 10.0 ** rng.uniform(-3, 2))
         dt, k_w, k_v = 0.02, float(rng.uniform(0, 0.1)), float(rng.uniform(0, 0.1))
-        outs = []
-        for net in (fast, slow):
-            y, trace = net.forward(mu)
-            net.update(mu, r, dt, k_w, k_v, trace)
-            outs.append((y.tobytes(), trace[2].tobytes(), net.W.tobytes(), net.V.tobytes(),
-                         net.output(mu).tobytes()))
-        assert outs[0] == outs[1]
+        w_before = fast.W.copy()
+        (y_fast, trace), (y_slow, trace_slow) = fast.forward(mu), slow.forward(mu)
+        exact_y, exact_s = np.empty(1), np.empty(fast.n_h)
+        _sigmoid_output.py_func(fast.a, trace[1], w_before, exact_y, exact_s)
+        assert y_fast.tobytes() == exact_y.tobytes()
+        sigma_bar = np.concatenate(([1.0], trace[2]))
+        assert abs(y_fast[0] - y_slow[0]) <= compiled.dot_rounding_bound(w_before[:, 0],
+                                                                         sigma_bar)
+        assert trace[2].tobytes() == trace_slow[2].tobytes() == exact_s.tobytes()
+        fast.update(mu, r, dt, k_w, k_v, trace)
+        slow.update(mu, r, dt, k_w, k_v, trace_slow)
+        assert fast.W.tobytes() == slow.W.tobytes()
+        np.testing.assert_array_equal(fast.V, slow.V)
         zero_signs += r == 0.0 and bool(np.signbit(fast.W).any())
     assert zero_signs > 10
     # The numpy form still runs where it must: several outputs (the autopilot's network).

@@ -6,8 +6,8 @@ Plain scalar code on float64 arrays (SI; the state, command and constant layouts
 every operation is the IEEE one Python does, in the same order (no fused multiply-adds, no
 reassociation; ``sqrt`` and ``abs`` are exact, the density's ``**`` is libm's ``pow`` either
 way). The compiled functions therefore give the same bits as their Python source
-(``func.py_func``), which the tests check, and as the model's scalar Python code before it
-(``bench/loop_reference.py``).
+(``func.py_func``) on any machine, which the tests check, and as the model's scalar Python
+code before it (``bench/loop_reference.py``, on one machine).
 
 ``cache=True`` keeps the machine code in ``__pycache__`` (``make venv`` compiles it once:
 :func:`warm_up`), so a node starting on a clean clone does not compile. Without numba the same
