@@ -1,9 +1,9 @@
 """
 Follower navigation estimate: truth plus seeded Gaussian noise (ROS-free).
 
-This is the first stage of the navigation emulation of the architecture: what the follower
-knows of its own position, velocity and heading. An emulated IMU/GPS/magnetometer/baro with a
-filter (the GTMax uses a 17-state EKF) comes later and will replace this white-noise model.
+The ``truth`` navigation of a run: what the follower knows of its own position, velocity and
+heading, as white noise on the truth (the ``ekf`` navigation fuses emulated sensors instead,
+:mod:`aff_sensors.ekf`). :class:`NavigationTick` is the navigation node's tick.
 
 Determinism: every call draws exactly seven standard normals (3 position, 3 velocity,
 1 heading) from ``numpy.random.default_rng(seed)``, whatever the parameters. Frames and units:
@@ -16,7 +16,9 @@ import math
 import numpy as np
 
 from aff_common.config import dataclass_from_config
-from aff_common.frames import wrap_angle
+from aff_common.frames import quat_from_euler, quat_to_euler, wrap_angle
+from aff_common.state import VehicleState
+from aff_common.tick import Held
 
 
 @dataclasses.dataclass(frozen=True)
@@ -112,3 +114,32 @@ class Navigation:
             position_ned=np.array((p0 + sp * n[0], p1 + sp * n[1], p2 + sp * n[2])),
             velocity_ned=np.array((v0 + sv * n[3], v1 + sv * n[4], v2 + sv * n[5])),
             heading=psi if -math.pi <= psi < math.pi else float(wrap_angle(psi)))
+
+
+class NavigationTick:
+    """
+    The navigation node's tick: the estimate of the vehicle's truth.
+
+    ``tick(t_ns, truth)``: ``truth`` the vehicle's state (:class:`VehicleState`, NED/FRD;
+    None if rejected, then the last valid one is used). Returns ``{'nav': VehicleState}``:
+    the estimate's position, velocity and heading, the truth's roll, pitch and body rates;
+    nothing before a first valid truth.
+    """
+
+    def __init__(self, params, seed):
+        self.navigation = Navigation(params, seed)
+        self._truth = Held()
+
+    def tick(self, t_ns, truth):
+        """Return the estimate of tick ``t_ns`` [ns] (see the class)."""
+        truth = self._truth.update(truth)
+        if truth is None:  # only if the very first sample was rejected
+            return {}
+        roll, pitch, heading = quat_to_euler(truth.quaternion)
+        est = self.navigation.estimate(truth.position_ned, truth.velocity_ned, heading)
+        return {'nav': VehicleState(est.position_ned, est.velocity_ned,
+                                    quat_from_euler(roll, pitch, est.heading), truth.rates_frd)}
+
+    def counters(self):
+        """Return the node's counters (none of its own)."""
+        return {}

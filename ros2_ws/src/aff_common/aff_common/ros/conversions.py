@@ -26,6 +26,7 @@ from sensor_msgs.msg import Imu, JointState, MagneticField, Range
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
 from .. import frames
+from ..tick import NO_SAMPLE  # noqa: F401 (readers return it; nodes import it here)
 from ..command import TrajectoryCommand
 from ..state import VehicleState
 
@@ -64,15 +65,6 @@ def _finite(values):
 LINK_GAP_FRAME = 'datalink/gap'
 
 
-class _NoSample:
-    __slots__ = ()
-
-    def __repr__(self):
-        return 'NO_SAMPLE'
-
-
-NO_SAMPLE = _NoSample()
-"""What a reader's convert returns for a datalink gap: no sample this tick."""
 
 _GAP_FRAME_CDR = struct.pack('<I', len(LINK_GAP_FRAME) + 1) + LINK_GAP_FRAME.encode() + b'\x00'
 

@@ -54,11 +54,12 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import String
 
-from .conversions import NO_SAMPLE, stamp_ns_from_cdr, stamp_to_ns
+from .conversions import stamp_ns_from_cdr, stamp_to_ns
 from .qos import DATA_QOS, LATCHED_QOS
 from ..choices import STAMP_RULES, TIME_MODES
 from ..config import ConfigError
 from ..lockstep import needed_stamp, NS_PER_S, period_ns  # noqa: F401 (nodes import them here)
+from ..tick import Held
 
 _PARAMETER_TYPES = {
     bool: Parameter.Type.BOOL, int: Parameter.Type.INTEGER, float: Parameter.Type.DOUBLE,
@@ -167,8 +168,7 @@ class SimNode(Node):
         self.rejected = Counter()
         self.ticks = 0
         self._inputs = []
-        self._held = {}  # topic -> last valid value (see held())
-        self._held_age = {}  # topic -> ticks since it
+        self._held = {}  # topic -> Held (see held())
         self._outputs = {}
         self._next_tick = 0
         self._last_realtime_tick = -1
@@ -185,8 +185,11 @@ class SimNode(Node):
         ``base_link`` of a node in ``/follower/primary`` is ``follower/base_link``, in
         ``/follower_2`` ``follower_2/base_link``; in ``/`` it is ``follower/<frame>``.
         """
-        vehicle = self.get_namespace().strip('/').split('/')[0] or 'follower'
-        return f'{vehicle}/{frame}'
+        return f'{self.vehicle_name()}/{frame}'
+
+    def vehicle_name(self):
+        """Return the node's vehicle: the first part of its namespace (``follower`` in ``/``)."""
+        return self.get_namespace().strip('/').split('/')[0] or 'follower'
 
     def declare_schema(self, schema):
         """
@@ -274,17 +277,15 @@ class SimNode(Node):
         None (rejected) and NO_SAMPLE (a datalink gap) keep the last valid value; its age
         is :meth:`held_age`. None before the first valid value.
         """
-        value = inputs[topic]
-        if value is None or value is NO_SAMPLE:
-            self._held_age[topic] = self._held_age.get(topic, 0) + 1
-            return self._held.get(topic)
-        self._held[topic] = value
-        self._held_age[topic] = 0
-        return value
+        held = self._held.get(topic)
+        if held is None:
+            held = self._held[topic] = Held()
+        return held.update(inputs[topic])
 
     def held_age(self, topic):
         """Return the ticks since :meth:`held` last got a valid ``topic`` (0: this tick)."""
-        return self._held_age.get(topic, 0)
+        held = self._held.get(topic)
+        return 0 if held is None else held.age
 
     def _on_message(self, item, msg):
         value = item.convert(msg)
