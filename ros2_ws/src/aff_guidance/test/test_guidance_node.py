@@ -47,13 +47,14 @@ class Harness:
         self.los_pub = self.peer.create_publisher(PointStamped, '/follower/los', DATA_QOS)
         self.nav_pub = self.peer.create_publisher(Odometry, '/follower/nav/odom', DATA_QOS)
         self.commands, self.states = [], []
-        self.peer.create_subscription(MultiDOFJointTrajectory, '/follower/guidance/command',
-                                      self.commands.append, DATA_QOS)
+        command_sub = self.peer.create_subscription(
+            MultiDOFJointTrajectory, '/follower/guidance/command', self.commands.append,
+            DATA_QOS)
         self.peer.create_subscription(JointState, '/follower/guidance/state',
                                       self.states.append, DATA_QOS)
         self.spin_until(lambda: self.los_pub.get_subscription_count() == 1
                         and self.nav_pub.get_subscription_count() == 1
-                        and self.node._cmd_pub.get_subscription_count() == 1)
+                        and command_sub.get_publisher_count() == 1)
 
     def spin_until(self, condition, timeout=10.0):
         """Spin both nodes until ``condition()`` holds."""
@@ -128,7 +129,7 @@ def test_nan_inputs_are_rejected_counted_and_never_propagated(harness):
     harness.publish_los(2 * TICK, None)  # dropout: NaN point
     harness.spin_until(lambda: len(harness.commands) == 3)
     assert harness.node.rejected['/follower/nav/odom'] == 1
-    assert harness.node.los_missing == 1
+    assert harness.node.tick.los_missing == 1
     for msg in harness.commands:
         c = command_from_trajectory(msg)
         assert c is not None and np.all(np.isfinite(c.position_ned))
@@ -154,7 +155,7 @@ def test_stale_navigation_is_held_then_falls_back_and_recovers():
         assert all(m.header.frame_id == 'datalink/gap' for m in h.commands[6:11])
         holds = [dict(zip(m.name, m.position))['hold'] for m in h.states]
         assert holds == [0.0] * 6 + [2.0] * 5 + [0.0] * 9
-        assert h.node.fallback_ticks == 5 and h.node.rejected == {}
+        assert h.node.tick.fallback_ticks == 5 and h.node.rejected == {}
         # the law is frozen in the fallback: the weights and R_com are those of tick 5
         s5, s8 = (dict(zip(h.states[k].name, h.states[k].position)) for k in (5, 8))
         assert s8['W_norm'] == s5['W_norm'] and s8['R_com'] == s5['R_com']
@@ -175,7 +176,8 @@ def test_a_leader_out_of_view_is_held_then_falls_back_and_recovers():
         assert holds == [0.0] * 3 + [1.0] * 5 + [2.0] * 5 + [0.0] * 7
         commands = [command_from_trajectory(m) for m in h.commands]
         assert [k for k, c in enumerate(commands) if c is None] == list(range(8, 13))
-        assert h.node.los_missing == 10 and h.node.fallback_ticks == 5
+        assert h.node.tick.los_missing == 10 and h.node.tick.fallback_ticks == 5
+        assert h.node.rejected == {}  # a dropout is no measurement, not a bad message
         # restarted from the fresh sample: the command filter starts at the measured range
         # (e = R - R_c = 0), where it had drifted from it before the dropout
         s2, s13 = (dict(zip(h.states[k].name, h.states[k].position)) for k in (2, 13))
