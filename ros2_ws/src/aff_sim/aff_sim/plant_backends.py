@@ -2,15 +2,19 @@
 The plant's dynamics backends: one class per fidelity level behind one small interface.
 
 Each backend names its actuator channels, holds a command before the first one arrives,
-advances by ``dt`` and reports its state in the cores' conventions (NED/FRD, SI). The plant
-node does the ROS side; these classes never see a message.
+advances by ``dt`` and reports its state in the cores' conventions (NED/FRD, SI).
+:class:`PlantTick` is the plant node's tick (:mod:`aff_common.tick`): the backend of the
+chosen fidelity, the command hold, the end of the run and the outputs. The plant node does
+the ROS side and the run control; these classes never see a message.
 """
 
 import numpy as np
 
+from aff_common.lockstep import NS_PER_S
 from aff_common.state import VehicleState
+from aff_common.tick import Held
 
-from .helicopter.model import A1, ACT, B1, POS, vehicle_state
+from .helicopter.model import A1, ACT, B1, DivergenceError, POS, vehicle_state
 from .point_mass import PointMassPlant
 
 
@@ -100,3 +104,79 @@ class HelicopterBackend:
             'torque_main': out['torque_main'], 'power': out['power'],
             'command_faults': float(sum(self.model.command_faults.values())),
         }
+
+
+class PlantModelDiverged(Exception):
+    """
+    The plant's model diverged at a tick: the run stops (the node's ``PlantDiverged``).
+
+    ``str()`` is the one-line reason of the run (fidelity, sim time); ``reason`` is the
+    model's own (:class:`aff_sim.helicopter.DivergenceError`), for ``failed <reason>``.
+    """
+
+    def __init__(self, message, reason):
+        super().__init__(message)
+        self.reason = reason
+
+
+class PlantTick:
+    """
+    The plant node's tick: integrate the vehicle one period on the actuator command.
+
+    ``params`` are the plant node's validated parameters (``aff_sim.plant_node.build``:
+    ``fidelity``, the start, ``period_ns``, ``end_tick``, ``publish_clock``, ...).
+
+    ``tick(t_ns, actuators)``: ``actuators`` the command of tick ``t_ns`` [ns] (``{channel:
+    value}`` in the backend's channels; None if rejected, then the last valid command is
+    held, before any the backend's :meth:`hold_command`). Advances the model from ``t_ns``
+    to ``t_ns + period`` and returns the state at the end of the step (the node stamps it
+    one period on): ``{'state': VehicleState}`` (NED/FRD), ``'clock': None`` with
+    ``publish_clock``, and ``'rotor': {channel: value}`` for the helicopter. At the end
+    tick (``t_ns >= end_tick * period``) it does not step, returns ``{}`` and
+    :attr:`finished` becomes True. A divergent model raises :class:`PlantModelDiverged`.
+    """
+
+    def __init__(self, params):
+        self.params = params
+        if params.fidelity == 'helicopter':
+            self.backend = HelicopterBackend(params.helicopter_params, params.wind, params.north,
+                                             params.east, params.altitude, params.heading)
+        else:
+            self.backend = PointMassBackend(params.point_mass, params.north, params.east,
+                                            params.heading)
+        self.period_ns = params.period_ns
+        self.dt = params.period_ns / NS_PER_S
+        self.end_ns = params.end_tick * params.period_ns
+        self.finished = False
+        self._command = Held()
+
+    def state_at_start(self):
+        """Return the outputs of the initial state, stamped 0 (what the run starts with)."""
+        return self._outputs()
+
+    def tick(self, t_ns, actuators):
+        """Step tick ``t_ns`` [ns] to ``t_ns + period``; return its outputs (see the class)."""
+        command = self._command.update(actuators)
+        if t_ns >= self.end_ns:
+            self.finished = True
+            return {}
+        try:
+            self.backend.step(command or self.backend.hold_command(), self.dt)
+        except DivergenceError as exc:
+            raise PlantModelDiverged(
+                f'plant: the {self.params.fidelity} model diverged at t = '
+                f'{t_ns / NS_PER_S:.2f} s: {exc}', str(exc)) from None
+        return self._outputs()
+
+    def _outputs(self):
+        outputs = {'state': self.backend.vehicle_state()}
+        if self.params.publish_clock:
+            outputs['clock'] = None  # the clock is the stamp itself
+        rotor = self.backend.rotor_state()
+        if rotor is not None:
+            outputs['rotor'] = rotor
+        return outputs
+
+    def counters(self):
+        """Return the tick's counters (none of its own)."""
+        return {}

@@ -4,6 +4,8 @@ The follower plant node: owns ``/clock`` and publishes the follower's truth.
 Two fidelity levels behind the same topics (:mod:`aff_sim.plant_backends`):
 ``point_mass`` (the paper's guidance-design model, a named simplification) and
 ``helicopter`` (the nonlinear 6-DOF R-Max-class model, trimmed in hover at the start).
+The tick (:class:`aff_sim.plant_backends.PlantTick`) steps the model; the node adds the run
+control: the start, realtime pacing, progress and the finish.
 
 Topics
 ------
@@ -33,12 +35,12 @@ from aff_common.config import check_choice, check_number, ConfigError
 from aff_common.ros.conversions import (clock_writer, joint_state_reader,
                                         joint_state_writer, odometry_writer)
 from aff_common.ros.qos import LATCHED_QOS
-from aff_common.ros.simnode import NodeFailure, NS_PER_S, period_ns, run_node, SimNode
+from aff_common.ros.simnode import NodeFailure, NS_PER_S, period_ns, run_node
+from aff_common.ros.ticknode import Binding, In, Out, TickNode
 from aff_common.schema import NodeSchema
 
 from .helicopter.atmosphere import WindParams
-from .helicopter.model import DivergenceError
-from .plant_backends import HelicopterBackend, PointMassBackend
+from .plant_backends import PlantModelDiverged, PlantTick
 from .point_mass import PointMassParams, PointMassPlant
 
 FIDELITIES = PLANT_FIDELITIES
@@ -98,41 +100,57 @@ def build(values, rate_hz):
     return cfg
 
 
+def _clock_write():
+    """Return the /clock port's writer: the clock message of the stamp (no value)."""
+    clock = clock_writer()
+    return lambda stamp_ns, _value: clock(stamp_ns)
+
+
+def bind(values, rate_hz, vehicle):
+    """
+    Return the node's tick and ports (:mod:`aff_common.ros.ticknode`).
+
+    The state of the end of a step is stamped one period on; ``/clock`` only with
+    ``publish_clock``, ``rotor_state`` only for the helicopter. Publish order: odometry
+    and the clock first (what the loop waits for), the rotor state last.
+    """
+    cfg = build(values, rate_hz)
+    tick = PlantTick(cfg)
+    body, period = f'{vehicle}/base_link', cfg.period_ns
+    outputs = [Out('state', 'odom', Odometry, odometry_writer(body), period)]
+    if cfg.publish_clock:
+        outputs.append(Out('clock', '/clock', Clock, _clock_write(), period))
+    if cfg.fidelity == 'helicopter':
+        outputs.append(Out('rotor', 'rotor_state', JointState, joint_state_writer(body), period))
+    return Binding(tick,
+                   (In('actuators', 'actuators', JointState,
+                       joint_state_reader(tick.backend.channels)),),
+                   tuple(outputs))
+
+
 class PlantDiverged(NodeFailure):
     """The model's state became invalid: the run stops with this one-line reason."""
 
 
-class PlantNode(SimNode):
-    """Integrates the follower and drives sim time."""
+class PlantNode(TickNode):
+    """
+    Integrates the follower (:class:`aff_sim.plant_backends.PlantTick`) and drives sim time.
+
+    The node's own part is run control: it starts on ``/sim/start``, paces the ticks by the
+    wall clock in realtime mode, reports progress on ``/sim/status`` and finishes the run.
+    """
 
     def __init__(self, **kwargs):
-        super().__init__('plant', 100.0, **kwargs)
-        cfg = build(self.declare_schema(SCHEMA), self.rate_hz)
+        super().__init__('plant', 100.0, SCHEMA, bind, **kwargs)
+        cfg = self.tick.params
         self.fidelity, self.duration = cfg.fidelity, cfg.duration
-        self.realtime_factor, self.end_tick = cfg.realtime_factor, cfg.end_tick
-        if cfg.fidelity == 'helicopter':
-            self.backend = HelicopterBackend(cfg.helicopter_params, cfg.wind, cfg.north,
-                                             cfg.east, cfg.altitude, cfg.heading)
-        else:
-            self.backend = PointMassBackend(cfg.point_mass, cfg.north, cfg.east, cfg.heading)
+        self.realtime_factor = cfg.realtime_factor
         self.dt = self.period_ns / NS_PER_S
-        self._command = None  # last valid actuator command
         self._started = False
         self._finished = False
-        self._t_ns = 0
-
-        self._clock_pub = self.add_output('/clock', Clock) if cfg.publish_clock else None
-        self._odom_pub = self.add_output('odom', Odometry)
-        self._rotor_pub = (self.add_output('rotor_state', JointState)
-                           if cfg.fidelity == 'helicopter' else None)
+        self._t_ns = 0  # the stamp of the last state published [ns]
         self._status_pub = self.create_publisher(String, '/sim/status', LATCHED_QOS)
-        body = self.vehicle_frame('base_link')
-        self._odom_cdr, self._clock_cdr = odometry_writer(body), clock_writer()
-        self._rotor_cdr = joint_state_writer(body)
-        self.add_input('actuators', JointState,
-                       joint_state_reader(self.backend.channels), raw=True)
         self.create_subscription(String, '/sim/start', self._on_start, LATCHED_QOS)
-        self.start_schedule()
 
     def start_schedule(self):
         """Only the readiness handshake: the plant's own pace starts on /sim/start."""
@@ -146,43 +164,34 @@ class PlantNode(SimNode):
         self._started = True
         self._loop_start = time.monotonic()
         self.get_logger().info(f'start: {self.fidelity}, {self.time_mode}, {self.duration} s')
-        self._publish_state(0)
+        # The ports stamp a state one period on: the start state is the stamp 0's.
+        self.publish_outputs(-self.period_ns, self.tick.state_at_start())
+        self._published(0)
         if self.time_mode == 'realtime':
             # Only this node reads the wall clock: it paces /clock for all the others.
             self._wall_start = time.monotonic()
             self.create_timer(self.dt / self.realtime_factor / 4, self._on_wall_timer,
                               clock=self._steady)
 
-    def _publish_state(self, t_ns):
-        self._t_ns = t_ns
-        state = self.backend.vehicle_state()
-        # What the loop waits for first (odometry, the leader's clock), the rotor state last.
-        self._odom_pub.publish(self._odom_cdr(t_ns, state))
-        if self._clock_pub is not None:
-            self._clock_pub.publish(self._clock_cdr(t_ns))
-        if self._rotor_pub is not None:
-            self._rotor_pub.publish(self._rotor_cdr(t_ns, self.backend.rotor_state()))
-        if t_ns % NS_PER_S == 0:  # progress for the orchestrator, once per sim second
-            self._status_pub.publish(String(data=f'running {t_ns / NS_PER_S:.0f}'))
-
-    def _advance(self, t_ns, command):
-        if command is not None:
-            self._command = command
-        if t_ns >= self.end_tick * self.period_ns:
-            self._finish()
-            return False
-        try:
-            self.backend.step(self._command or self.backend.hold_command(), self.dt)
-        except DivergenceError as exc:  # stop the run with one clear line; the bag is kept
-            self._status_pub.publish(String(data=f'failed {exc}'))
-            raise PlantDiverged(f'plant: the {self.fidelity} model diverged at t = '
-                                f'{t_ns / NS_PER_S:.2f} s: {exc}') from None
-        self._publish_state(t_ns + self.period_ns)
-        return True
+    def _published(self, stamp_ns):
+        """Note that the state stamped ``stamp_ns`` [ns] is out; each sim second, say so."""
+        self._t_ns = stamp_ns
+        if stamp_ns % NS_PER_S == 0:  # progress for the orchestrator, once per sim second
+            self._status_pub.publish(String(data=f'running {stamp_ns / NS_PER_S:.0f}'))
 
     def on_tick(self, t_ns, inputs):
         """Lockstep: the actuator command of tick t arrived; integrate to t + dt."""
-        return self._advance(t_ns, inputs['actuators'])
+        try:
+            outputs = self.tick.tick(t_ns, inputs['actuators'])
+        except PlantModelDiverged as exc:  # stop the run with one clear line; the bag is kept
+            self._status_pub.publish(String(data=f'failed {exc.reason}'))
+            raise PlantDiverged(str(exc)) from None
+        if self.tick.finished:
+            self._finish()
+            return False
+        self.publish_outputs(t_ns, outputs)
+        self._published(t_ns + self.period_ns)
+        return True
 
     def _on_wall_timer(self):
         if self._finished:
@@ -191,7 +200,7 @@ class PlantNode(SimNode):
         while not self._finished and (self._t_ns + self.period_ns) / NS_PER_S <= sim_due:
             item = self._inputs[0]
             self.ticks += 1
-            self._advance(self._t_ns, item.latest if item.has_latest else None)
+            self.on_tick(self._t_ns, {'actuators': item.latest if item.has_latest else None})
 
     def _finish(self):
         if not self._finished:
@@ -202,8 +211,8 @@ class PlantNode(SimNode):
                 # Everything of ours acknowledged first, so 'finished' means all was delivered.
                 # Lockstep needs no wait (up to a DDS heartbeat period, ~3 s): the recorder
                 # waits for the last tick of every stamped topic after 'finished <t>'.
-                for pub in (self._clock_pub, self._odom_pub):
-                    if pub is not None:
+                for port, pub in self._out_ports:
+                    if port.name in ('state', 'clock'):
                         pub.wait_for_all_acked(Duration(seconds=5.0))
             self._drain_s = time.monotonic() - drain_start
             self._status_pub.publish(String(data=f'finished {self._t_ns / NS_PER_S:.3f}'))

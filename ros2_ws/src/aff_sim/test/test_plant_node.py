@@ -44,7 +44,7 @@ class Harness:
         self.actuators = self.peer.create_publisher(JointState, '/follower/actuators', DATA_QOS)
         self.start = self.peer.create_publisher(String, '/sim/start', LATCHED_QOS)
         self.spin_until(lambda: self.actuators.get_subscription_count() == 1
-                        and self.node._odom_pub.get_subscription_count() >= 1)
+                        and self.node._outputs['/follower/odom'].get_subscription_count() >= 1)
 
     def spin_until(self, condition, timeout=20.0):
         end = self.peer.get_clock().now().nanoseconds + timeout * 1e9
@@ -90,7 +90,7 @@ def test_point_mass_plant_steps_once_per_command_and_holds_rejected_ones(harness
 @pytest.mark.parametrize('harness', ['helicopter'], indirect=True)
 def test_helicopter_plant_hovers_on_its_trim_controls_and_reports_the_rotor(harness):
     harness.start.publish(String(data='start'))
-    trim = harness.node.backend.hold_command()
+    trim = harness.node.tick.backend.hold_command()
     for k in range(101):  # 1 s, then 'finished'
         harness.spin_until(lambda k=k: len(harness.odom) == k + 1)
         harness.actuators.publish(joint_state_from_channels(k * STEP, trim))
