@@ -46,7 +46,7 @@ def harness():
             executor.spin_once(timeout_sec=0.05)
 
     spin_until(lambda: nav.get_subscription_count() == cmd.get_subscription_count() == 1
-               and node._pub.get_subscription_count() == 1)
+               and node._outputs['/follower/actuators'].get_subscription_count() == 1)
     yield node, nav, cmd, got, spin_until
     executor.shutdown()
     node.destroy_node()
@@ -83,7 +83,7 @@ def test_stale_commands_are_held_then_the_vehicle_hovers_and_recovers(harness):
     # from tick 21 the fresh command of tick 20 again
     for k in range(21, 30):
         assert v_north[k] == pytest.approx(tracking[k]), k
-    assert node.fallback_ticks == 13 and node.rejected == {}
+    assert node.tick.fallback_ticks == 13 and node.rejected == {}
 
 
 def test_a_commanded_heading_rate_leads_the_point_mass_heading(harness):
