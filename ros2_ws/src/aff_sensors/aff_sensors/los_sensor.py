@@ -21,6 +21,7 @@ import numpy as np
 from aff_common.config import ConfigError, dataclass_from_config
 from aff_common.frames import quat_to_dcm, wrap_angle
 from aff_common.los import height_from_elevation, range_and_los_angle
+from aff_common.tick import Held
 
 
 @dataclasses.dataclass(frozen=True)
@@ -291,3 +292,49 @@ class CameraLosSensor:
 def make_los_sensor(params, seed):
     """Return the sensor ``params`` describe: :class:`CameraLosSensor` or :class:`LosSensor`."""
     return CameraLosSensor(params, seed) if params.camera else LosSensor(params, seed)
+
+
+class LosSensorTick:
+    """
+    The LOS sensor node's tick: the leader measured from the follower.
+
+    ``tick(t_ns, leader, follower, nav)``: ``leader`` and ``follower`` are the two truths
+    (:class:`aff_common.state.VehicleState`, NED/FRD; None if rejected), ``nav`` the
+    follower's navigation state over the downlink (None, or NO_SAMPLE for a link gap: the
+    last valid one is held). Returns ``{'los': relative}`` at every tick: the measured
+    ``p_L - p_F`` [m; NED], or None when there is no measurement (a dropout, out of view, a
+    truth rejected, or, for the camera, no navigation attitude yet), which the node
+    publishes as NaN.
+
+    The world-frame presets measure from the truths alone; the camera
+    (:class:`CameraLosSensor`) also takes the follower's true attitude and rotates the
+    bearing back with the held navigation attitude. A camera tick without a truth or an
+    attitude takes no image: it draws nothing and its latency queue does not move.
+    """
+
+    def __init__(self, params, seed):
+        self.sensor = make_los_sensor(params, seed)
+        self.camera = params.camera
+        self.no_attitude = 0  # camera ticks without a navigation attitude yet
+        self._nav = Held()
+
+    def tick(self, t_ns, leader, follower, nav):
+        """Return the measurement of tick ``t_ns`` [ns] (see the class)."""
+        nav = self._nav.update(nav)
+        if leader is None or follower is None:
+            return {'los': None}
+        if not self.camera:
+            m = self.sensor.measure(leader.position_ned, follower.position_ned)
+        elif nav is None:  # no attitude to rotate the image bearing with: nothing
+            self.no_attitude += 1
+            return {'los': None}
+        else:
+            m = self.sensor.measure(leader.position_ned, follower.position_ned,
+                                    follower.quaternion, nav.quaternion)
+        return {'los': relative_position_ned(m) if m.valid else None}
+
+    def counters(self):
+        """Return the camera's out-of-view and no-attitude counts (none for the others)."""
+        if not self.camera:
+            return {}
+        return {'out_of_view': self.sensor.out_of_view, 'no_attitude': self.no_attitude}

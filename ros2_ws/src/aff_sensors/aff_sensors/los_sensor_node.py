@@ -21,7 +21,8 @@ attitude; the world-frame presets ignore it.
 
 Parameters: ``seed``, ``preset`` (a name of :data:`aff_sensors.los_sensor.LOS_PRESETS`,
 default ``ideal`` = the paper's ideal measurement; ``camera``) and the fields of
-:class:`aff_sensors.los_sensor.LosSensorParams` (override the preset).
+:class:`aff_sensors.los_sensor.LosSensorParams` (override the preset). The tick is
+:class:`aff_sensors.los_sensor.LosSensorTick`.
 """
 
 from geometry_msgs.msg import PointStamped
@@ -29,10 +30,11 @@ from nav_msgs.msg import Odometry
 
 from aff_common.config import check_choice
 from aff_common.ros.conversions import gap_aware, point_writer, state_from_odometry_cdr
-from aff_common.ros.simnode import SimNode, run_node
+from aff_common.ros.simnode import run_node
+from aff_common.ros.ticknode import Binding, In, Out, TickNode
 from aff_common.schema import NodeSchema
 
-from .los_sensor import LOS_PRESETS, LosSensorParams, make_los_sensor, relative_position_ned
+from .los_sensor import LOS_PRESETS, LosSensorParams, LosSensorTick
 
 
 SCHEMA = NodeSchema('los_sensor', {
@@ -50,49 +52,23 @@ def build(values):
     return params, SCHEMA.scalar(values, 'seed')
 
 
-class LosSensorNode(SimNode):
+def bind(values, rate_hz, vehicle):
+    """Return the node's tick and ports (:mod:`aff_common.ros.ticknode`)."""
+    return Binding(
+        LosSensorTick(*build(values)),
+        (In('leader', 'leader/odom', Odometry, state_from_odometry_cdr),
+         In('follower', 'odom', Odometry, state_from_odometry_cdr),
+         # the navigation attitude the camera's bearing is rotated back with (over the link)
+         In('nav', 'nav/odom', Odometry, gap_aware(state_from_odometry_cdr), 'latest',
+            SCHEMA.scalar(values, 'nav_rate_hz'))),
+        (Out('los', 'los', PointStamped, point_writer()),))  # None: NaN, no measurement
+
+
+class LosSensorNode(TickNode):
     """Measures the leader from the follower at each tick."""
 
     def __init__(self, **kwargs):
-        super().__init__('los_sensor', 50.0, **kwargs)
-        values = self.declare_schema(SCHEMA)
-        params, seed = build(values)
-        self.sensor = make_los_sensor(params, seed)
-        self.camera = params.camera
-        self.no_attitude = 0  # camera ticks without a navigation attitude yet
-        self._pub = self.add_output('los', PointStamped)
-        self._cdr = point_writer()
-        self.add_input('leader/odom', Odometry, state_from_odometry_cdr, raw=True)
-        self.add_input('odom', Odometry, state_from_odometry_cdr, raw=True)
-        # the navigation attitude the camera's bearing is rotated back with (over the link)
-        self.add_input('nav/odom', Odometry, gap_aware(state_from_odometry_cdr), 'latest',
-                       SCHEMA.scalar(values, 'nav_rate_hz'), raw=True)
-        self.start_schedule()
-
-    def on_tick(self, t_ns, inputs):
-        """Publish the measurement of tick t (NaN if dropped or if a truth was rejected)."""
-        leader, follower = inputs['leader/odom'], inputs['odom']
-        nav = self.held(inputs, 'nav/odom')
-        relative = None
-        if leader is not None and follower is not None:
-            if not self.camera:
-                m = self.sensor.measure(leader.position_ned, follower.position_ned)
-            elif nav is None:  # no attitude to rotate the image bearing with: nothing
-                self.no_attitude += 1
-                m = None
-            else:
-                m = self.sensor.measure(leader.position_ned, follower.position_ned,
-                                        follower.quaternion, nav.quaternion)
-            relative = relative_position_ned(m) if m is not None and m.valid else None
-        self._pub.publish(self._cdr(t_ns, relative))
-
-
-    def report_counters(self, **extra):
-        """Add the camera's out-of-view count."""
-        if self.camera:
-            extra = dict(extra, out_of_view=self.sensor.out_of_view,
-                         no_attitude=self.no_attitude)
-        super().report_counters(**extra)
+        super().__init__('los_sensor', 50.0, SCHEMA, bind, **kwargs)
 
 
 def main(args=None):

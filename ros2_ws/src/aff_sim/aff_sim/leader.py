@@ -24,7 +24,9 @@ import numpy as np
 import yaml
 
 from aff_common.config import ConfigError, check_choice, check_keys, check_number
-from aff_common.frames import wrap_angle
+from aff_common.frames import quat_from_euler, wrap_angle
+from aff_common.lockstep import NS_PER_S
+from aff_common.state import VehicleState
 from aff_common.units import FT
 
 KINDS = ('rest', 'accelerate', 'straight', 'turn')
@@ -407,3 +409,28 @@ class LeaderTrajectory:
         """Return ``[(start [s], end [s], phase name), ...]`` for summaries."""
         return [(start, start + seg.duration, seg.phase)
                 for start, seg in zip(self._starts, self.scenario.segments)]
+
+
+class LeaderTick:
+    """
+    The leader node's tick: the leader's exact truth at the tick's time.
+
+    ``tick(t_ns, clock)``: ``clock`` is the ``/clock`` sample of tick ``t_ns`` [ns] (only its
+    stamp matters: it paces the tick). Returns ``{'odom': VehicleState}``: the state of
+    :meth:`LeaderTrajectory.state` at ``t_ns / 1e9`` s (NED, level, heading from North;
+    body rates FRD: the yaw rate only).
+    """
+
+    def __init__(self, trajectory):
+        self.trajectory = trajectory
+
+    def tick(self, t_ns, clock):
+        """Return the leader's state at tick ``t_ns`` [ns] (see the class)."""
+        s = self.trajectory.state(t_ns / NS_PER_S)
+        return {'odom': VehicleState(s.position_ned, s.velocity_ned,
+                                     quat_from_euler(0.0, 0.0, s.heading),
+                                     (0.0, 0.0, s.yaw_rate))}
+
+    def counters(self):
+        """Return the node's counters (none of its own)."""
+        return {}

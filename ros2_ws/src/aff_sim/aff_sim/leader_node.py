@@ -5,7 +5,7 @@ The graph starts it in ``/leader``, so it publishes ``/leader/odom``.
 
 Ticks on ``/clock`` at its own rate (default 50 Hz) and publishes the exact
 closed-form state of :class:`aff_sim.leader.LeaderTrajectory` (map ENU, twist in the
-``leader/base_link`` FLU frame).
+``leader/base_link`` FLU frame): the tick is :class:`aff_sim.leader.LeaderTick`.
 
 Parameters: ``scenario`` (a name from :data:`aff_sim.leader.SCENARIOS` or a YAML path),
 ``initial_north``/``initial_east`` [m], ``initial_heading_deg`` [deg, from North].
@@ -17,13 +17,12 @@ from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 
 from aff_common.config import check_number
-from aff_common.frames import quat_from_euler
 from aff_common.ros.conversions import odometry_writer
-from aff_common.ros.simnode import NS_PER_S, SimNode, run_node
+from aff_common.ros.simnode import run_node
+from aff_common.ros.ticknode import Binding, In, Out, TickNode
 from aff_common.schema import NodeSchema
-from aff_common.state import VehicleState
 
-from .leader import LeaderTrajectory, load_scenario, SCENARIOS
+from .leader import LeaderTick, LeaderTrajectory, load_scenario, SCENARIOS
 
 
 SCHEMA = NodeSchema('leader', {
@@ -46,24 +45,24 @@ def build(values):
     return LeaderTrajectory(scenario, (north, east, 0.0), heading)
 
 
-class LeaderNode(SimNode):
+def _clock_tick(data):
+    """Read a ``/clock`` sample's CDR bytes: only its stamp (a Clock's first field) is used."""
+    return True
+
+
+def bind(values, rate_hz, vehicle):
+    """Return the node's tick and ports (:mod:`aff_common.ros.ticknode`)."""
+    # The child frame is the leader's whatever the namespace (the node always was).
+    return Binding(LeaderTick(build(values)),
+                   (In('clock', '/clock', Clock, _clock_tick),),
+                   (Out('odom', 'odom', Odometry, odometry_writer('leader/base_link')),))
+
+
+class LeaderNode(TickNode):
     """Publishes the leader's truth at each of its ticks."""
 
     def __init__(self, **kwargs):
-        super().__init__('leader', 50.0, **kwargs)
-        self.trajectory = build(self.declare_schema(SCHEMA))
-        self._pub = self.add_output('odom', Odometry)
-        self._cdr = odometry_writer('leader/base_link')
-        # Raw: only the stamp is used (a Clock's first field), read from the bytes.
-        self.add_input('/clock', Clock, lambda data: True, 'same', raw=True)
-        self.start_schedule()
-
-    def on_tick(self, t_ns, inputs):
-        """Publish the leader state at sim time t."""
-        s = self.trajectory.state(t_ns / NS_PER_S)
-        state = VehicleState(s.position_ned, s.velocity_ned,
-                             quat_from_euler(0.0, 0.0, s.heading), (0.0, 0.0, s.yaw_rate))
-        self._pub.publish(self._cdr(t_ns, state))
+        super().__init__('leader', 50.0, SCHEMA, bind, **kwargs)
 
 
 def main(args=None):
