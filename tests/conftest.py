@@ -398,3 +398,36 @@ class WaitForTopics:
         self.executor.shutdown()
         self.node.destroy_node()
         self._rclpy.try_shutdown(context=self.context)
+
+
+# The in-process engine against a graph's bag ---------------------------------------------
+
+RUN_CONTROL = ('/sim/status',)  # the graph's own progress lines: no engine publishes them
+
+
+def engine_config(args, tmp):
+    """Return the RunConfig that ``aff-sitl ARGS`` (a run) flies, resolved as it resolves it."""
+    from aff_bringup import cli
+    parsed = cli.build_parser().parse_args([str(a) for a in args])
+    assert parsed.command == 'run', args
+    config = cli.resolve_run(parsed, parsed.scenario, parsed.guidance, str(tmp))
+    assert config is not None, f'aff-sitl {" ".join(map(str, args))} does not resolve'
+    return config
+
+
+def engine_differences(bag_dir, args, tmp):
+    """
+    Fly the run of ``args`` in process; return how its messages differ from the bag's.
+
+    Every topic the graph recorded (but its run control) and every message's CDR bytes, in
+    publication order, against the engine's; an empty list: the same bytes.
+    """
+    from aff_bringup import engine
+    sys.path.insert(0, os.path.join(os.path.dirname(__file__), '..', 'tools'))
+    from compare_bags import compare, payloads
+    flown = engine.fly(engine_config(args, tmp))
+    mine = {}
+    for topic, _, _, _, data in flown.bag.raw_messages(log_time_order=False):
+        mine.setdefault(topic, []).append(bytes(data))
+    recorded = payloads(str(bag_dir), set(RUN_CONTROL))
+    return compare(recorded, mine), flown

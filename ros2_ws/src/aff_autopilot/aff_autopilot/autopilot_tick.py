@@ -45,6 +45,8 @@ class AutopilotTick:
     * ``state`` (helicopter only): ``{signal: value}``, the pseudo-controls, hedges, NN
       outputs and weight norms (SI; ``_x/_y/_z`` = NED for accelerations, FRD for angular
       accelerations) and the desired roll and pitch [rad].
+    * not published, for a study's record: ``flown``, the command flown (after the holds and
+      the fallback), and (helicopter) ``signals``, the JK autopilot's ``signal_values``.
 
     Parameters
     ----------
@@ -93,7 +95,10 @@ class AutopilotTick:
             self._hover = None  # fresh commands: the fallback is over
         if self.fidelity == 'helicopter':
             return self._helicopter(t_ns, command, nav)
-        return {'actuators': self._point_mass(command, nav), 'rate_command': None}
+        flown = command if command is not None else TrajectoryCommand(  # the hold, recorded
+            nav.position_ned, (0.0, 0.0, 0.0), heading=nav.heading)
+        return {'actuators': self._point_mass(command, nav), 'rate_command': None,
+                'flown': flown}
 
     def counters(self):
         """Return the node's counters: the ticks flown in the fallback hover."""
@@ -126,7 +131,7 @@ class AutopilotTick:
         jk = self.jk
         jk.step(t_ns / NS_PER_S, self.dt, command, nav)
         return {'actuators': jk.command_dict(), 'rate_command': jk.signal_values['w_rm'],
-                'state': self._state()}
+                'state': self._state(), 'flown': command, 'signals': jk.signal_values}
 
     def _state(self):
         signals = {}

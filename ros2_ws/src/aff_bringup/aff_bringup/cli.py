@@ -307,12 +307,6 @@ def resolve_run(args, scenario, guidance, out_dir):
     return config
 
 
-def formation_metadata(formation):
-    """Return the bag's ``formation`` metadata record: topology, namespaces, targets."""
-    return {'topology': formation.topology, 'namespaces': json.dumps(formation.namespaces),
-            'targets': json.dumps(formation.targets)}
-
-
 def run_one(args, scenario, guidance, out_dir, label):
     """Resolve, run, summarise one graph; return (exit code, summary or None)."""
     from aff_recording import summary
@@ -324,10 +318,8 @@ def run_one(args, scenario, guidance, out_dir, label):
     metadata = {
         'aff_sitl': {'version': _version(), 'seed': str(args.seed),
                      'command': _command_line(), 'time_mode': args.mode},
-        'config': {node.key: json.dumps(values) for node, values in config.placed},
+        **config.recorded_metadata(),
     }
-    if config.formation:
-        metadata['formation'] = formation_metadata(config.formation)
     code = 0
     try:
         result = orchestrator.run_graph(config, out_dir, label=label, metadata=metadata,

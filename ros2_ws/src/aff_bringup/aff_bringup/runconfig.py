@@ -9,6 +9,7 @@ here as one line naming the key, and the run never starts.
 """
 
 import copy
+import json
 import os
 
 import yaml
@@ -168,6 +169,21 @@ class RunConfig:
         self.time_mode = time_mode
         self.seed = seed
         self.duration = params['plant'].get('duration', 200.0)
+
+    def recorded_metadata(self):
+        """
+        Return the MCAP metadata records a run's bag keeps of its configuration.
+
+        ``config``: every node's parameters (JSON, by node key); ``formation``, for several
+        followers: topology, namespaces and targets. The summary reads them back.
+        """
+        metadata = {'config': {node.key: json.dumps(values) for node, values in self.placed}}
+        if self.formation:
+            f = self.formation
+            metadata['formation'] = {'topology': f.topology,
+                                     'namespaces': json.dumps(f.namespaces),
+                                     'targets': json.dumps(f.targets)}
+        return metadata
 
 
 def resolve(config_file=None, scenario=None, plant=None, guidance=None, time_mode='lockstep',

@@ -40,6 +40,42 @@ class NodeSchema:
         self.sections = dict(sections or {})
         self.skip = tuple(skip)
 
+    def declarations(self):
+        """
+        Return ``[(name, default, description)]`` of every parameter the node declares.
+
+        The default fixes the ROS parameter's type (a tuple: a double array).
+        """
+        entries = [(name, default, doc) for name, (default, doc) in self.scalars.items()]
+        for prefix in self.sections:
+            for field in self.section_fields(prefix):
+                default = field.default
+                if default is dataclasses.MISSING:
+                    default = field.default_factory()
+                entries.append((prefix + field.name, default, field.name))
+        return entries
+
+    def declared_values(self, values):
+        """
+        Return the values a node declaring this schema gets from a parameter file of ``values``.
+
+        What rcl hands the node: only the parameters it declares (not ``rate_hz`` and the
+        other common keys), arrays as tuples, and a value of another type than its default's
+        a ConfigError (as :meth:`aff_common.ros.simnode.SimNode.declare_schema` raises).
+        """
+        declared = {}
+        for name, default, _ in self.declarations():
+            if name not in values:
+                continue
+            value = values[name]
+            if isinstance(default, tuple):
+                value = tuple(value)
+            elif type(value) is not type(default):
+                raise ConfigError(f'{self.node}.{name}: wrong type, expected '
+                                  f'{type(default).__name__} like {default!r}, got {value!r}')
+            declared[name] = value
+        return declared
+
     def section_fields(self, prefix):
         """Return the dataclass fields of section ``prefix`` that are parameters."""
         return [f for f in dataclasses.fields(self.sections[prefix]) if f.name not in self.skip]

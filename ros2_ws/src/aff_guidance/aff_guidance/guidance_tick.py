@@ -45,7 +45,8 @@ class GuidanceTick:
     (:class:`aff_common.state.VehicleState`, NED/FRD; None if rejected, :data:`NO_SAMPLE` for
     a datalink gap: the last valid one is used). Returns ``{'command': TrajectoryCommand,
     'state': {signal: value}}``: the command (NED, position/velocity/acceleration and heading)
-    and the law's signals in SI with ``los_missing``.
+    and the law's signals in SI with ``los_missing``; and, not published, ``measurement``: the
+    tick's (range [m], lambda_A [rad], elevation [rad]) of the LOS sample (NaN: none).
 
     Stale inputs (docs/datalink.md): the last valid navigation sample is used for up to
     ``nav_age_limit_s``; a dropped LOS sample is the law's own hold for up to
@@ -90,7 +91,7 @@ class GuidanceTick:
         if (nav is None  # before the first valid sample (a link's latency): nothing to guide
                 or self._nav.age > self._limits[0]
                 or self._los_age > self._limits[1]):
-            return self._fall_back()
+            return self._fall_back(los)
         if self._fell_back:  # fresh inputs again: restart the law from them, NN weights kept
             self.law.restart()
             self._fell_back = False
@@ -109,9 +110,9 @@ class GuidanceTick:
                                     [*out.accel_cmd_ne, a_down], out.heading_cmd,
                                     out.heading_rate)
         self._signals = {**out.signals, 'los_missing': float(self.los_missing)}
-        return {'command': command, 'state': self._signals}
+        return {'command': command, 'state': self._signals, 'measurement': los}
 
-    def _fall_back(self):
+    def _fall_back(self, los):
         """
         Return no command (None: a gap) and the last signals with ``hold`` = 2.
 
@@ -123,7 +124,8 @@ class GuidanceTick:
         self.fallback_ticks += 1
         self._fell_back = True
         return {'command': None, 'state': {**self._signals, 'hold': 2.0,
-                                           'los_missing': float(self.los_missing)}}
+                                           'los_missing': float(self.los_missing)},
+                'measurement': los}
 
     def counters(self):
         """Return the ticks without a LOS measurement and those without a command."""

@@ -126,7 +126,7 @@ GUIDANCE_STATE = '/follower/secondary/guidance/state'
 
 def _series_key(source, vehicle, target):
     """Return what identifies a complete bag's series (file, inode, size, mtime), or None."""
-    if not source.complete:
+    if not source.complete or not hasattr(source, 'mcap_path'):  # (an engine's, in memory)
         return None
     st = os.stat(source.mcap_path)
     return (os.path.realpath(source.mcap_path), st.st_ino, st.st_size, st.st_mtime_ns,
@@ -145,7 +145,8 @@ def load_series(bag_dir, vehicle='/follower', target='/leader'):
     measures (in a formation, :mod:`aff_recording.formation_summary`): the ``leader_*``
     series are then the target's.
 
-    ``bag_dir`` is a bag directory, a .mcap file or an open :class:`aff_recording.bag.Bag`.
+    ``bag_dir`` is a bag directory, a .mcap file, an open :class:`aff_recording.bag.Bag` or
+    what the in-process engine recorded (``aff_bringup.engine.MemoryBag``).
     Keys: ``t`` [s], ``leader_ne``, ``follower_ne`` (n, 2) [m], ``leader_speed`` [m/s],
     ``leader_heading``, ``follower_heading``, ``follower_roll``, ``follower_pitch`` [rad],
     ``R`` (truth) [m], ``lambda`` (truth) [rad, from North, clockwise],
@@ -157,7 +158,7 @@ def load_series(bag_dir, vehicle='/follower', target='/leader'):
     modification time) and handed out again, read-only, so that a summary and its figures
     read a bag once.
     """
-    source = bag_dir if isinstance(bag_dir, bag.Bag) else bag.open_bag(bag_dir)
+    source = bag_dir if hasattr(bag_dir, 'raw_messages') else bag.open_bag(bag_dir)
     key = _series_key(source, vehicle, target)
     if key in _SERIES_CACHE:
         return dict(_SERIES_CACHE[key])
@@ -388,7 +389,8 @@ def summarize_3d(series, config):
 
 def summarize(bag_dir, run_result=None):
     """Return the summary dict of a run (see :func:`format_table` for what it holds)."""
-    source = bag_dir if isinstance(bag_dir, bag.Bag) else bag.open_bag(bag_dir, in_memory=True)
+    source = (bag_dir if hasattr(bag_dir, 'raw_messages')
+              else bag.open_bag(bag_dir, in_memory=True))
     config = _recorded_config(source)
     if 'formation' in source.mcap_metadata():
         from .formation_summary import summarize_formation

@@ -138,12 +138,21 @@ def _trace(series):
             'R_com': series['sig_R_com'].tolist()}
 
 
+def _trace_of(source, config):
+    """Return the range trace of the run's (first) follower from a bag or an engine's record."""
+    from aff_recording.summary import load_series
+    target = config.formation.targets[0] if config.formation else '/leader'
+    return _trace(load_series(source, config.namespaces[0], target))
+
+
 def run_inprocess(run):
     """Return ``(summary, trace, extra)`` of a :class:`.spec.Run` flown in process."""
-    from aff_recording.summary import summarize_series
+    from aff_recording.summary import summarize
+
+    from ..engine import fly
     config = run.resolve()
-    series = loop_series(fly_inprocess(config), config.duration)
-    return summarize_series(series, config.params), _trace(series), {}
+    flight = fly(config)
+    return summarize(flight.bag), _trace_of(flight.bag, config), {}
 
 
 def parameter_file(run, path):
@@ -166,7 +175,9 @@ def graph_command(run, run_dir, processes=GRAPH_PROCESSES):
            '--seed', str(run.seed), '--duration', repr(run.duration),
            '--out', os.path.join(run_dir, 'bag'), '--no-plot', '--processes', processes]
     for flag, value in (('--plant', run.plant), ('--guidance', run.guidance),
-                        ('--scenario', run.scenario)):
+                        ('--scenario', run.scenario), ('--navigation', run.navigation),
+                        ('--sensors', run.sensors), ('--datalink', run.datalink),
+                        ('--formation', run.formation)):
         if value is not None:
             cmd += [flag, str(value)]
     return cmd
@@ -182,7 +193,6 @@ class GraphRunFailed(Exception):
 
 def run_graph(run, run_dir, processes=GRAPH_PROCESSES):
     """Return ``(summary, trace, extra)`` of a run flown as ``aff-sitl run`` in a subprocess."""
-    from aff_recording.summary import load_series
     os.makedirs(run_dir, exist_ok=True)
     bag_dir = os.path.join(run_dir, 'bag')
     if os.path.exists(bag_dir):  # a run interrupted before its row was written: again
@@ -203,7 +213,7 @@ def run_graph(run, run_dir, processes=GRAPH_PROCESSES):
                              f'aff-sitl run exited {proc.returncode}')
     with open(os.path.join(bag_dir, 'summary.json'), encoding='utf-8') as f:
         report = json.load(f)
-    return report, _trace(load_series(bag_dir)), {'domain_id': report.get('domain_id')}
+    return report, _trace_of(bag_dir, run.resolve()), {'domain_id': report.get('domain_id')}
 
 
 def execute(run, engine, run_dir, keep_bags, processes=GRAPH_PROCESSES):
@@ -260,10 +270,17 @@ def metrics(report):
 
     Feet, as the paper: per phase of the leader's manoeuvre ``phase<i>_<kind>_{mean,rms,
     max_abs}_ft`` of R - R_com; ``settled_{mean,rms,max_abs}_ft`` for t > 30 s;
-    ``max_abs_range_error_ft`` over the whole run; and the summary's scalar metrics.
+    ``max_abs_range_error_ft`` over the whole run; and the summary's scalar metrics. A
+    formation's are its first follower's, and ``min_separation_ft`` of any two vehicles.
     """
     if report is None:
         return {}
+    extra = {}
+    if 'followers' in report:  # a formation: its first follower's figures, the separation
+        separation = report['min_separation']
+        extra['min_separation_ft'] = separation['min_ft'] if separation else None
+        report = {**report['followers'][report['formation']['namespaces'][0]],
+                  'duration_s': report['duration_s']}
     settled = report['settled_range_error']
     columns = {f'settled_{k}_ft': settled['ft'][k] if settled else None
                for k in ('mean', 'rms', 'max_abs')}
@@ -278,4 +295,5 @@ def metrics(report):
                 'max_heading_error_deg_outside_turn_entries', 'final_range_ft',
                 'max_weight_norm', 'duration_s'):
         columns[key] = report.get(key)
+    columns.update(extra)
     return columns

@@ -12,12 +12,19 @@ A campaign file is YAML::
       guidance: [adaptive, proportional]
       plant: [helicopter]      # plant fidelity (default point_mass)
       scenario: [paper_box, my_leader.yaml]
+      navigation: [truth, ekf]                 # the run flags of aff-sitl run, each a factor
+      sensors: [gtmax, degraded]               # (--navigation ekf: the sensor set)
+      datalink: [ideal, default, outage]
+      formation: [string3.yaml]                # a formation file: several followers
       los_preset: [ideal, noisy]
       wind_speed: [0.0, 5.0]   # steady wind [m/s] blowing to the North (plant.wind.steady_ned)
       turbulence: [false, true]                # Dryden turbulence (plant.wind.turbulence)
       guidance.alpha: [0.2, 0.25, 0.3]         # any node parameter as node.param
+      downlink.loss_probability: [0.0, 0.05]   # of every node of the graph: the datalink,
+      sensors.gps_position_std_h: [0.5, 2.0]   # the sensors (and the EKF matched to them)
 
-Relative paths (``config``, scenario files) are taken from the campaign file's directory.
+Relative paths (``config``, scenario and formation files) are taken from the campaign file's
+directory.
 Wind and turbulence act on the helicopter plant only: the point mass has no wind model, so a
 wind or turbulence level on a point-mass run is a ConfigError (:func:`validate`). A factor
 that is not given keeps the run's default (seed 0, the paper scenario, ...).
@@ -39,14 +46,26 @@ import numpy as np
 from aff_common.config import ConfigError
 
 SHORTHANDS = {
-    # factor -> (node, parameter) it sets; seed, plant, guidance, scenario are run flags.
+    # factor -> (node, parameter) it sets; FLAGS are aff-sitl run's flags.
     'los_preset': ('los_sensor', 'preset'),
     'wind_speed': ('plant', 'wind.steady_ned'),
     'turbulence': ('plant', 'wind.turbulence'),
 }
-FLAGS = ('seed', 'plant', 'guidance', 'scenario')
+FLAGS = ('seed', 'plant', 'guidance', 'scenario', 'navigation', 'sensors', 'datalink',
+         'formation')
+FILE_FLAGS = ('scenario', 'formation')
+"""Flags whose level may be a file, relative to the campaign file."""
 TOP_KEYS = ('name', 'duration', 'config', 'sample', 'factors')
-NODES = ('plant', 'leader', 'los_sensor', 'navigation', 'guidance', 'autopilot')
+
+
+def _node_names():
+    from .. import graph
+    names = [n.name for n in graph.NODES]
+    return tuple(names + [n.name for n in graph.OPTIONAL_NODES if n.name not in names])
+
+
+NODES = _node_names()
+"""Every node of the graph: each one's parameters are ``node.param`` factors."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -63,8 +82,8 @@ class Run:
         ``{factor: level}`` of this run, in the file's factor order.
     seed : int
         Seed of every noise source (``aff-sitl run --seed``).
-    plant, guidance, scenario : str or None
-        The run flags (None: the default).
+    plant, guidance, scenario, navigation, sensors, datalink, formation : str or None
+        The run flags (None: the default); ``formation`` is a formation file's path.
     overrides : dict
         ``{node: {param: value}}``: the base config file's values and the ``node.param``
         factors, the parameter file the run starts from.
@@ -81,13 +100,20 @@ class Run:
     scenario: object
     overrides: dict
     duration: float
+    navigation: object = None
+    sensors: object = None
+    datalink: object = None
+    formation: object = None
 
     def resolve(self):
         """Return the run's :class:`aff_bringup.runconfig.RunConfig` (ConfigError if bad)."""
-        from .. import runconfig
-        return runconfig.resolve(scenario=self.scenario, plant=self.plant,
-                                 guidance=self.guidance, duration=self.duration,
-                                 seed=self.seed, overrides=self.overrides)
+        from .. import formation, runconfig
+        return runconfig.resolve(
+            scenario=self.scenario, plant=self.plant, guidance=self.guidance,
+            duration=self.duration, seed=self.seed, overrides=self.overrides,
+            navigation=self.navigation or 'truth', sensors=self.sensors,
+            datalink=self.datalink,
+            formation=formation.load_formation(self.formation) if self.formation else None)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -157,16 +183,18 @@ def _target(name, where):
                       f'{", ".join(FLAGS + tuple(SHORTHANDS))} or node.param')
 
 
-def _scenario(level, base_dir):
+def _file_level(flag, level, base_dir):
+    """Return a scenario or formation level: a named scenario, or its file's path."""
     from aff_sim.leader import SCENARIOS
-    if level in SCENARIOS or os.path.isabs(level):
+    if (flag == 'scenario' and level in SCENARIOS) or os.path.isabs(level):
         return level
     return os.path.normpath(os.path.join(base_dir, level))
 
 
 def _run(factors, targets, base, duration, base_dir):
     """Return the Run of one grid point ``factors`` ({factor: level})."""
-    flags = {'seed': 0, 'plant': None, 'guidance': None, 'scenario': None}
+    flags = dict.fromkeys(FLAGS)
+    flags['seed'] = 0
     overrides = {node: dict(values) for node, values in base.items()}
     for name, level in factors.items():
         target = targets[name]
@@ -175,8 +203,8 @@ def _run(factors, targets, base, duration, base_dir):
         if isinstance(level, list):
             level = tuple(level)
         if isinstance(target, str):
-            flags[target] = _scenario(level, base_dir) if target == 'scenario' and \
-                isinstance(level, str) else level
+            flags[target] = _file_level(target, level, base_dir) if target in FILE_FLAGS \
+                and isinstance(level, str) else level
         else:
             overrides.setdefault(target[0], {})[target[1]] = level
     # The id covers everything that makes the run: a changed duration or base file is a new run.
@@ -184,7 +212,8 @@ def _run(factors, targets, base, duration, base_dir):
                      default=list)
     run_id = 'r' + hashlib.sha1(key.encode()).hexdigest()[:10]
     return Run(run_id, dict(factors), flags['seed'], flags['plant'], flags['guidance'],
-               flags['scenario'], overrides, duration)
+               flags['scenario'], overrides, duration, flags['navigation'], flags['sensors'],
+               flags['datalink'], flags['formation'])
 
 
 def _sample(grid, sample, where):

@@ -36,7 +36,6 @@ counters and the handshake use the resolved names (``/follower/nav/odom``).
 
 from collections import Counter
 import cProfile
-import dataclasses
 import json
 import os
 import sys
@@ -199,15 +198,8 @@ class SimNode(Node):
         ``build`` function, which the orchestrator runs too: a parameter file in other
         units converts only what it gives.
         """
-        entries = [(name, default, doc) for name, (default, doc) in schema.scalars.items()]
-        for prefix in schema.sections:
-            for field in schema.section_fields(prefix):
-                default = field.default
-                if default is dataclasses.MISSING:
-                    default = field.default_factory()
-                entries.append((prefix + field.name, default, field.name))
         values = {}
-        for name, default, doc in entries:
+        for name, default, doc in schema.declarations():
             try:
                 value = self.declare_parameter(
                     name, _PARAMETER_TYPES[type(default)],
