@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from aff_common.ros.conversions import stamp_to_ns
+from aff_common.topics import GUIDANCE_STATE
 from aff_common.units import FT
 from aff_recording import bag, summary
 from conftest import flight
@@ -57,7 +58,7 @@ def status(run, link):
 @pytest.mark.graph
 def test_loss_and_latency_measured_from_the_bag_match_the_configuration(bad_link):
     fallback = np.array([dict(zip(m.name, m.position))['hold'] == 2.0  # guidance sent nothing
-                         for _, _, m in bag.read_messages(bad_link, [summary.GUIDANCE_STATE])])
+                         for _, _, m in bag.read_messages(bad_link, [GUIDANCE_STATE])])
     for link in ('downlink', 'uplink'):
         t, s = status(bad_link, link)
         assert t.size == DURATION * LINK_RATE_HZ + 1

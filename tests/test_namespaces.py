@@ -18,6 +18,7 @@ from std_msgs.msg import String
 
 from aff_bringup import graph, orchestrator, runconfig
 from aff_common.ros.qos import DATA_QOS, LATCHED_QOS
+from aff_common.topics import FOLLOWER_NS
 from aff_recording import bag
 
 pytestmark = pytest.mark.graph  # starts three graphs
@@ -142,7 +143,7 @@ def test_two_followers_in_one_domain_do_not_cross_talk(tmp_path):
     first = runconfig.resolve(duration=DURATION, seed=1)
     second = runconfig.resolve(config_file=str(config_file), duration=DURATION, seed=2)
     leader = [(graph.producer_of('/leader/odom'), first.params['leader'])]
-    follower_1 = placed_follower(graph.FOLLOWER_NS, first)
+    follower_1 = placed_follower(FOLLOWER_NS, first)
     follower_2 = placed_follower(SECOND, second)
     both_nodes = [spec for spec, _ in leader + follower_1 + follower_2]
     expected = expected_counts(both_nodes, first.rates)
@@ -170,7 +171,7 @@ def test_two_followers_in_one_domain_do_not_cross_talk(tmp_path):
         # Matching (the run is over: discovery has long settled): each namespace's topics
         # connect its own nodes (and the collector) only.
         collector = '/aff_sitl_orchestrator'
-        for namespace in (graph.FOLLOWER_NS, SECOND):
+        for namespace in (FOLLOWER_NS, SECOND):
             own = [spec.fqn for spec in graph.follower_nodes(namespace)]
             for spec in graph.follower_nodes(namespace):
                 for topic in graph.output_types(spec, 'point_mass'):
@@ -201,7 +202,7 @@ def test_two_followers_in_one_domain_do_not_cross_talk(tmp_path):
         for topic in spec.outputs:
             # (an ideal link's counters are the same on both: nothing random in them)
             if topic in expected and not topic.endswith('link/status'):
-                other = SECOND + topic[len(graph.FOLLOWER_NS):]
+                other = SECOND + topic[len(FOLLOWER_NS):]
                 if topic.endswith('autopilot/rate_command'):
                     # The point mass has no rate loop: NaN on both, only the frames differ.
                     rate_class = bag.get_message_class('geometry_msgs/msg/Vector3Stamped')
@@ -211,7 +212,7 @@ def test_two_followers_in_one_domain_do_not_cross_talk(tmp_path):
                     continue
                 assert received[topic] != received[other], topic
     start = [deserialize_message(received[ns + '/odom'][0], bag.get_message_class(
-        'nav_msgs/msg/Odometry')).pose.pose.position for ns in (graph.FOLLOWER_NS, SECOND)]
+        'nav_msgs/msg/Odometry')).pose.pose.position for ns in (FOLLOWER_NS, SECOND)]
     # ENU on the wire: x = East, y = North.
     assert (start[0].y, start[0].x) == (-60.96, 0.0)
     assert (start[1].y, start[1].x) == (-40.0, 15.0)

@@ -23,6 +23,7 @@ import dataclasses
 import math
 
 from aff_common.config import check_choice, check_keys, check_number, ConfigError
+from aff_common.topics import LEADER_NS
 from aff_common.units import FT
 
 from . import graph
@@ -135,7 +136,7 @@ class Formation:
     def check_separation(self, source='formation', minimum=1.0):
         """Refuse two vehicles that start within ``minimum`` [m] of each other or the leader."""
         points = [(0.0, 0.0)] + [(f.initial_north, f.initial_east) for f in self.followers]
-        names = [graph.LEADER_NS] + self.namespaces
+        names = [LEADER_NS] + self.namespaces
         for i, a in enumerate(points):
             for j in range(i):
                 b = points[j]

@@ -13,44 +13,15 @@ sensor, guidance), joined by a datalink node per direction in ``/follower``: not
 the secondary reads a primary topic. The leader runs in ``/leader``; the LOS sensor's
 ``leader/odom`` is the vehicle it measures, remapped to ``/leader/odom``.
 Here each node is listed with the names its code uses; the table resolves them to the
-fully-qualified names that the handshake, the recorder and the bag use.
+fully-qualified names that the handshake, the recorder and the bag use, the names of
+:mod:`aff_common.topics` (the recorded topics and their types, the namespaces).
 """
 
-TOPIC_TYPES = {
-    '/clock': 'rosgraph_msgs/msg/Clock',
-    '/leader/odom': 'nav_msgs/msg/Odometry',
-    '/follower/odom': 'nav_msgs/msg/Odometry',
-    '/follower/actuators': 'sensor_msgs/msg/JointState',
-    '/follower/rotor_state': 'sensor_msgs/msg/JointState',
-    '/follower/primary/nav/odom': 'nav_msgs/msg/Odometry',
-    '/follower/primary/guidance/command': 'trajectory_msgs/msg/MultiDOFJointTrajectory',
-    '/follower/primary/autopilot/state': 'sensor_msgs/msg/JointState',
-    '/follower/primary/autopilot/rate_command': 'geometry_msgs/msg/Vector3Stamped',
-    '/follower/secondary/autopilot/rate_command': 'geometry_msgs/msg/Vector3Stamped',
-    '/follower/secondary/nav/odom': 'nav_msgs/msg/Odometry',
-    '/follower/secondary/los': 'geometry_msgs/msg/PointStamped',
-    '/follower/secondary/guidance/command': 'trajectory_msgs/msg/MultiDOFJointTrajectory',
-    '/follower/secondary/guidance/state': 'sensor_msgs/msg/JointState',
-    '/follower/downlink/status': 'sensor_msgs/msg/JointState',
-    '/follower/uplink/status': 'sensor_msgs/msg/JointState',
-    '/sim/status': 'std_msgs/msg/String',
-    '/follower/imu': 'sensor_msgs/msg/Imu',
-    '/follower/gps/pose': 'geometry_msgs/msg/PoseWithCovarianceStamped',
-    '/follower/gps/twist': 'geometry_msgs/msg/TwistWithCovarianceStamped',
-    '/follower/mag': 'sensor_msgs/msg/MagneticField',
-    '/follower/altimeter': 'sensor_msgs/msg/Range',
-}
-"""Every topic the graph records, with its type."""
-
-HELICOPTER_ONLY = ('/follower/rotor_state', '/follower/primary/autopilot/state')
-"""Topics that only the helicopter fidelity publishes."""
-
-EKF_ONLY = ('/follower/imu', '/follower/gps/pose', '/follower/gps/twist', '/follower/mag',
-            '/follower/altimeter')
-"""Topics that only the ``ekf`` navigation publishes (its sensors)."""
+from aff_common.topics import (CLOCK, EKF_ONLY, FOLLOWER_NS, HELICOPTER_ONLY, in_namespace,
+                                LEADER_NS, odom_topic, PRIMARY, SECONDARY, TOPIC_TYPES)
 
 
-def recorded_topics(fidelity, navigation='truth', namespaces=('/follower',)):
+def recorded_topics(fidelity, navigation='truth', namespaces=(FOLLOWER_NS,)):
     """
     Return ``{topic: type}`` of what a run with this plant and navigation publishes.
 
@@ -65,19 +36,13 @@ def recorded_topics(fidelity, navigation='truth', namespaces=('/follower',)):
             continue
         if t.startswith(FOLLOWER_NS + '/'):
             for namespace in namespaces:
-                topics[namespace + t[len(FOLLOWER_NS):]] = ty
+                topics[in_namespace(t, namespace)] = ty
         else:
             topics[t] = ty
     return topics
 
 
-FOLLOWER_NS = '/follower'
-GUIDANCE_COMMAND = '/follower/secondary/guidance/command'
-"""What guidance sends over the uplink (the link nodes tick at its rate unless set)."""
 LINK_NODES = ('downlink', 'uplink')
-LEADER_NS = '/leader'
-PRIMARY, SECONDARY = 'primary', 'secondary'
-"""The follower's two flight computers: sub-namespaces of its vehicle namespace."""
 VEHICLE = '{vehicle}'
 """In a remapping target: the vehicle's namespace (``/follower``), wherever it is placed."""
 
@@ -174,9 +139,9 @@ class NodeSpec:
 
 
 NODES = [
-    NodeSpec('plant', 'aff_sim.plant_node', 100.0, ['/clock', 'odom', 'rotor_state'],
+    NodeSpec('plant', 'aff_sim.plant_node', 100.0, [CLOCK, 'odom', 'rotor_state'],
              {'actuators': 'same'}, FOLLOWER_NS),
-    NodeSpec('leader', 'aff_sim.leader_node', 50.0, ['odom'], {'/clock': 'same'}, LEADER_NS),
+    NodeSpec('leader', 'aff_sim.leader_node', 50.0, ['odom'], {CLOCK: 'same'}, LEADER_NS),
     # The primary flight computer: navigation and the autopilot.
     NodeSpec('navigation', 'aff_sensors.navigation_node', 100.0, ['nav/odom'],
              {'odom': 'same'}, FOLLOWER_NS, {'odom': VEHICLE + '/odom'}, PRIMARY),
@@ -189,7 +154,7 @@ NODES = [
     # everything else, the navigation attitude included, comes over the downlink.
     NodeSpec('los_sensor', 'aff_sensors.los_sensor_node', 50.0, ['los'],
              {'leader/odom': 'same', 'odom': 'same', 'nav/odom': 'latest'}, FOLLOWER_NS,
-             {'leader/odom': '/leader/odom', 'odom': VEHICLE + '/odom'}, SECONDARY),
+             {'leader/odom': odom_topic(LEADER_NS), 'odom': VEHICLE + '/odom'}, SECONDARY),
     NodeSpec('guidance', 'aff_guidance.guidance_node', 50.0,
              ['guidance/command', 'guidance/state'],
              {'los': 'latest', 'nav/odom': 'same'}, FOLLOWER_NS, computer=SECONDARY),
@@ -285,7 +250,7 @@ def formation_nodes(count, topology='string', navigation='truth'):
     """
     if count == 1 and topology in TOPOLOGIES:
         return navigation_nodes(navigation)
-    nodes = [producer_of('/leader/odom').in_namespace(LEADER_NS, key='/leader/leader')]
+    nodes = [producer_of(odom_topic(LEADER_NS)).in_namespace(LEADER_NS, key='/leader/leader')]
     for k, (namespace, target) in enumerate(zip(follower_namespaces(count),
                                                 formation_targets(count, topology))):
         for spec in navigation_nodes(navigation):
@@ -295,9 +260,9 @@ def formation_nodes(count, topology='string', navigation='truth'):
                                if spec.computer else namespace)
             outputs = remaps = None
             if spec.name == 'plant' and k > 0:
-                outputs = [t for t in spec.local_outputs if t != '/clock']
+                outputs = [t for t in spec.local_outputs if t != CLOCK]
             if spec.name == 'los_sensor':
-                remaps = {'leader/odom': target + '/odom'}
+                remaps = {'leader/odom': odom_topic(target)}
             nodes.append(spec.placed(namespace, key, outputs, remaps))
     return nodes
 

@@ -26,6 +26,7 @@ import time
 import yaml
 
 from aff_common.config import ConfigError
+from aff_common.topics import TOPIC_TYPES
 
 from aff_recording import bag, baginput
 
@@ -453,7 +454,7 @@ def resim(path, node_names, overrides=(), out_dir=None, command='', stream=sys.s
     types = opened.topics()
     for topic in plan.outputs + plan.played:
         if topic not in types:  # an output never recorded: the graph table's type
-            types[topic] = graph.TOPIC_TYPES[next(
+            types[topic] = TOPIC_TYPES[next(
                 n for n in plan.nodes if topic in n.outputs).default_topic(topic)]
 
     log_dir = os.path.join(out_dir, 'logs') if out_dir else tempfile.mkdtemp(

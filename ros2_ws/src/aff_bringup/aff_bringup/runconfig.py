@@ -18,6 +18,7 @@ from aff_autopilot.jk_autopilot import PAPER_LOOP as JK_PAPER_LOOP
 from aff_common.choices import GUIDANCE_MODES, PLANT_FIDELITIES, TIME_MODES
 from aff_common.config import check_choice, ConfigError
 from aff_common.ros.simnode import period_ns
+from aff_common.topics import FOLLOWER_NS, GUIDANCE_COMMAND, LEADER_NS
 from aff_guidance.params import HELICOPTER_LOOP as GUIDANCE_HELICOPTER_LOOP
 from aff_sim.datalink import PRESETS as LINK_PRESETS
 
@@ -162,7 +163,7 @@ class RunConfig:
         self.nodes = list(graph.NODES if nodes is None else nodes)
         self.placed = placed or [(node, params[node.name]) for node in self.nodes]
         self.formation = formation
-        self.namespaces = formation.namespaces if formation else [graph.FOLLOWER_NS]
+        self.namespaces = formation.namespaces if formation else [FOLLOWER_NS]
         self.navigation = navigation
         self.fidelity = params['plant'].get('fidelity', 'point_mass')
         self.rates = rates
@@ -231,7 +232,7 @@ def resolve(config_file=None, scenario=None, plant=None, guidance=None, time_mod
             params[link].setdefault('preset', datalink)
     for link in LINKS:  # a link's rate is the guidance rate unless set (ideal: today's timing)
         params[link].setdefault('rate_hz', params['guidance'].get(
-            'rate_hz', graph.producer_of(graph.GUIDANCE_COMMAND).default_rate_hz))
+            'rate_hz', graph.producer_of(GUIDANCE_COMMAND).default_rate_hz))
     if duration is not None:
         params['plant']['duration'] = float(duration)
     if realtime_factor is not None:
@@ -311,7 +312,7 @@ def _formation_config(params, rates, time_mode, seed, nodes, navigation, formati
     units_ft = params['guidance'].get('units') == 'ft'
     placed = []
     for spec in specs:
-        if spec.vehicle == graph.LEADER_NS:
+        if spec.vehicle == LEADER_NS:
             index, values = None, dict(params[spec.name])
         else:
             index = formation.namespaces.index(spec.vehicle)
@@ -327,5 +328,5 @@ def _formation_config(params, rates, time_mode, seed, nodes, navigation, formati
                 raise ConfigError(f'--formation {spec.vehicle}: {exc}') from None
         placed.append((spec, values))
     first = {spec.name: values for spec, values in placed
-             if spec.vehicle in (graph.LEADER_NS, formation.namespaces[0])}
+             if spec.vehicle in (LEADER_NS, formation.namespaces[0])}
     return RunConfig(first, rates, time_mode, seed, nodes, navigation, placed, formation)

@@ -13,6 +13,7 @@ import rclpy
 from aff_bringup import graph, orchestrator, runconfig
 from aff_common.ros.domain import DomainLease
 from aff_common.ros.simnode import SimNode
+from aff_common.topics import TOPIC_TYPES
 
 # Not the graph's data: the run control, the logs, and rclpy's own.
 CONTROL = {'/sim/ready', '/sim/status', '/sim/start', '/rosout', '/parameter_events'}
@@ -32,7 +33,7 @@ def plain(value):
 
 def test_the_table_resolves_to_the_recorded_names():
     produced = {t for n in graph.NODES + graph.OPTIONAL_NODES for t in n.outputs}
-    assert sorted(produced) == sorted(t for t in graph.TOPIC_TYPES if t != '/sim/status')
+    assert sorted(produced) == sorted(t for t in TOPIC_TYPES if t != '/sim/status')
     for navigation in graph.NAVIGATIONS:  # each graph reads only what it produces
         nodes = graph.navigation_nodes(navigation)
         assert all(t in {t for n in nodes for t in n.outputs} for n in nodes for t in n.inputs)

@@ -23,19 +23,13 @@ import numpy as np
 
 from aff_common.ros.conversions import (joint_state_reader, relative_position_from_point_cdr,
                                         stamp_ns_from_cdr, state_from_odometry_cdr)
-
-VEHICLE = '/follower'
-LINKS = ('downlink', 'uplink')
+from aff_common.topics import FOLLOWER_NS, in_namespace, LINK_STATUS, LOS, NAV, odom_topic
 
 
-def topics(vehicle=VEHICLE):
+def topics(vehicle=FOLLOWER_NS):
     """Return the chain's topics of a follower: link status by link, LOS, navigation, truth."""
-    return ({link: f'{vehicle}/{link}/status' for link in LINKS}, f'{vehicle}/secondary/los',
-            f'{vehicle}/primary/nav/odom', f'{vehicle}/odom')
-
-
-LINK_STATUS, LOS, NAV, TRUTH = topics()
-"""The one-follower graph's chain topics (``/follower``)."""
+    return ({link: in_namespace(topic, vehicle) for link, topic in LINK_STATUS.items()},
+            in_namespace(LOS, vehicle), in_namespace(NAV, vehicle), odom_topic(vehicle))
 
 
 def _rms_max(x):
@@ -55,7 +49,7 @@ def _configured(values):
             'expected_latency_s': (params.latency_ticks + params.jitter_ticks / 2) / rate}
 
 
-def link_statistics(source, config, vehicle=VEHICLE):
+def link_statistics(source, config, vehicle=FOLLOWER_NS):
     """
     Return ``{link: statistics}`` of a follower's links in the bag (see the module doc).
 
@@ -84,7 +78,7 @@ def link_statistics(source, config, vehicle=VEHICLE):
     return out
 
 
-def los_availability(source, vehicle=VEHICLE):
+def los_availability(source, vehicle=FOLLOWER_NS):
     """Return the fraction of LOS sensor ticks with a measurement (None: no LOS topic)."""
     valid = total = 0
     for _, _, _, _, data in source.raw_messages([topics(vehicle)[1]], log_time_order=False):
@@ -95,7 +89,7 @@ def los_availability(source, vehicle=VEHICLE):
             'fraction': valid / total} if total else None
 
 
-def navigation_errors(source, vehicle=VEHICLE):
+def navigation_errors(source, vehicle=FOLLOWER_NS):
     """
     Return the navigation error against truth at the same stamps (None without both topics).
 

@@ -22,13 +22,13 @@ import numpy as np
 from aff_common.frames import wrap_angle
 from aff_common.lockstep import NS_PER_S
 from aff_common.ros.conversions import odometry_values_cdr, stamp_ns_from_cdr
+from aff_common.topics import LEADER_NS, odom_topic
 from aff_common.units import FT
 
 from . import chain_stats, summary
 
 AFTER_S = (30.0, 60.0)
 """The worst range and bearing errors are reported after these times [s]."""
-LEADER_NS = '/leader'
 
 
 def formation_info(source):
@@ -62,7 +62,7 @@ def vehicle_positions(source, namespaces):
     ``namespaces`` includes the leader's (``/leader``).
     """
     tracks = {ns: {} for ns in namespaces}
-    topics = {ns + '/odom': ns for ns in namespaces}
+    topics = {odom_topic(ns): ns for ns in namespaces}
     for topic, _, _, _, data in source.raw_messages(list(topics)):
         east, north = odometry_values_cdr(data)[:2]
         tracks[topics[topic]][stamp_ns_from_cdr(data)] = (north, east)  # ENU -> N, E

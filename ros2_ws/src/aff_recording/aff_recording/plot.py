@@ -33,12 +33,14 @@ matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402 -- the backend must be chosen first
 import numpy as np  # noqa: E402
 
+from aff_common.topics import (FOLLOWER_NS, GUIDANCE_STATE, in_namespace, LEADER_NS,  # noqa: E402
+                               odom_topic, SECONDARY)
 from aff_common.units import FT  # noqa: E402
 from aff_guidance.params import GuidanceParams  # noqa: E402
 
 from . import baginput, summary  # noqa: E402
 
-NEEDED_TOPICS = ('/leader/odom', '/follower/odom', summary.GUIDANCE_STATE)
+NEEDED_TOPICS = (odom_topic(LEADER_NS), odom_topic(FOLLOWER_NS), GUIDANCE_STATE)
 """Topics every figure needs (truth of both vehicles and the guidance's signals)."""
 UNITS = {'ft': (FT, 'ft', 'ft/s'), 'si': (1.0, 'm', 'm/s')}
 """``units`` -> (metres per length unit, length label, speed label)."""
@@ -60,7 +62,7 @@ class Run:
     (docs/guidance-3d.md §2).
     """
 
-    def __init__(self, path, label, mode, series, slant_cmd=None, target='/leader',
+    def __init__(self, path, label, mode, series, slant_cmd=None, target=LEADER_NS,
                  formation=None):
         self.path = path
         self.label = label
@@ -92,9 +94,9 @@ def _formation_runs(opened, path, label, several):
     from .formation_summary import formation_info
     info = formation_info(opened)
     config = opened.mcap_metadata().get('config', {})
-    topics = ['/leader/odom']
+    topics = [odom_topic(LEADER_NS)]
     for ns in info['namespaces']:
-        topics += [ns + '/odom', ns + summary.GUIDANCE_STATE[len('/follower'):]]
+        topics += [odom_topic(ns), in_namespace(GUIDANCE_STATE, ns)]
     baginput.require_topics(opened, topics, path, 'plot')
     runs = []
     for ns, target in zip(info['namespaces'], info['targets']):
@@ -102,7 +104,7 @@ def _formation_runs(opened, path, label, several):
             series = summary.load_series(opened, ns, target)
         except ValueError as exc:
             raise baginput.BadInput(str(exc)) from None
-        name, key = ns.strip('/'), ns + '/secondary/guidance'
+        name, key = ns.strip('/'), f'{ns}/{SECONDARY}/guidance'
         runs.append(Run(str(path), f'{label}{name}' if several else name,
                         _guidance_mode(config, key), series, _slant_command(series, config, key),
                         target=target, formation=str(path)))
@@ -206,7 +208,7 @@ def fig_formation(runs, units):
     scale, length, _ = UNITS[units]
     fig, (ax, ax_err) = plt.subplots(1, 2, figsize=(13.0, 6.5), layout='constrained',
                                      gridspec_kw={'width_ratios': [1.1, 1.0]})
-    leader = next((r.series['leader_ne'] for r in runs if r.target == '/leader'), None)
+    leader = next((r.series['leader_ne'] for r in runs if r.target == LEADER_NS), None)
     if leader is not None:
         ax.plot(leader[:, 1] / scale, leader[:, 0] / scale, color='black', lw=2.2,
                 label='leader')

@@ -15,6 +15,7 @@ import numpy as np
 from aff_common.frames import quat_enu_flu_to_ned_frd, quat_to_euler, wrap_angle
 from aff_common.lockstep import NS_PER_S
 from aff_common.ros.conversions import joint_state_reader, odometry_values_cdr, stamp_ns_from_cdr
+from aff_common.topics import FOLLOWER_NS, GUIDANCE_STATE, in_namespace, LEADER_NS, odom_topic
 from aff_common.units import FT
 
 from . import bag, chain_stats
@@ -120,10 +121,6 @@ def attitude_oscillation(t, roll, pitch, leader_speed, settle=SETTLE_S,
     return report
 
 
-GUIDANCE_STATE = '/follower/secondary/guidance/state'
-"""The guidance's signals (on the secondary flight computer, aff_bringup.graph)."""
-
-
 def _series_key(source, vehicle, target):
     """Return what identifies a complete bag's series (file, inode, size, mtime), or None."""
     if not source.complete or not hasattr(source, 'mcap_path'):  # (an engine's, in memory)
@@ -137,7 +134,7 @@ _SERIES_CACHE = {}  # the last few bags' series: a run's summary and figures rea
 _SERIES_CACHE_SIZE = 4
 
 
-def load_series(bag_dir, vehicle='/follower', target='/leader'):
+def load_series(bag_dir, vehicle=FOLLOWER_NS, target=LEADER_NS):
     """
     Return the run's time series on the guidance ticks, SI, NED.
 
@@ -174,8 +171,8 @@ def load_series(bag_dir, vehicle='/follower', target='/leader'):
 
 def _read_series(source, vehicle, target, label):
     leader, follower, signals = {}, {}, {}
-    state = vehicle + GUIDANCE_STATE[len('/follower'):]
-    topics = [target + '/odom', vehicle + '/odom', state]
+    state = in_namespace(GUIDANCE_STATE, vehicle)
+    topics = [odom_topic(target), odom_topic(vehicle), state]
     read_signals = joint_state_reader(finite_only=False)
     # The numbers straight from the CDR bytes: the same doubles as the deserialised messages.
     for topic, _, _, _, data in source.raw_messages(topics):

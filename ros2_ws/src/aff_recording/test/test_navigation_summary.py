@@ -9,8 +9,9 @@ from rclpy.serialization import serialize_message
 from aff_common.frames import quat_from_euler
 from aff_common.ros.conversions import odometry_from_state
 from aff_common.state import VehicleState
+from aff_common.topics import NAV
 from aff_recording import bag
-from aff_recording.chain_stats import NAV, navigation_errors
+from aff_recording.chain_stats import navigation_errors
 
 TICK = 10_000_000
 
