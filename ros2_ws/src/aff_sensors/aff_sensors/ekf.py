@@ -17,6 +17,7 @@ with the attitude error a small rotation in the body frame, ``q_true = q (x) exp
   and replays the IMU and the other updates to now (the same result as fusing on time).
 
 The equations, the tuning and what the tests show are in docs/navigation.md. Units SI.
+:class:`EkfTick` is the EKF node's tick.
 """
 
 import collections
@@ -28,8 +29,11 @@ import numpy as np
 from aff_common.config import dataclass_from_config
 from aff_common.frames import (quat_from_rotvec, quat_multiply, quat_normalize, quat_to_dcm,
                                rotvec_from_quat, skew)
+from aff_common.lockstep import NS_PER_S
+from aff_common.state import VehicleState
+from aff_common.tick import Held
 
-from .nav_sensors import GRAVITY_NED
+from .nav_sensors import GpsFix, GRAVITY_NED, ImuSample
 
 N_STATES = 15
 P, V, TH, BA, BG = (slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12), slice(12, 15))
@@ -316,3 +320,87 @@ class NavFilter:
         h[0, 6:9] = -height / (c33 * c33) * np.array([-c[2, 1], c[2, 0], 0.0])
         self._update('altimeter', np.array([measured - height / c33]), h,
                      np.array([[self._r_alt]]))
+
+
+class EkfTick:
+    """
+    The EKF node's tick: align once, then propagate with each IMU sample and fuse what is new.
+
+    Parameters
+    ----------
+    sensors : aff_sensors.nav_sensors.SensorParams
+    params : EkfParams
+    seed : int
+        The alignment error's seed.
+    dt : float
+        IMU tick [s] (the node's period).
+
+    ``tick(t_ns, imu, gps_pose, gps_twist, mag, altimeter, truth)``: each sensor input is
+    ``(stamp [ns], value)`` of the newest sample its rule picks, or None (rejected, or none
+    yet): ``imu`` (specific force [m/s^2; FRD], rate [rad/s; FRD]), ``gps_pose`` position
+    [m; NED], ``gps_twist`` velocity [m/s; NED], ``mag`` field [T; FRD], ``altimeter`` range
+    [m]. A rejected IMU sample is replaced by the last valid one; the others are fused once
+    per stamp, a GPS fix only when its pose and twist have one stamp (its measurement time).
+    ``truth`` (a VehicleState, or None) is read at the first tick with an IMU sample and a
+    truth only: the filter starts there, with an error drawn (``seed``) from its initial
+    covariance (the pre-flight alignment). Returns ``{'nav': (state, pose_covariance,
+    twist_covariance)}``: the estimate (a VehicleState, NED/FRD), the 6x6 covariance of the
+    position [m^2; NED] and the attitude error as a rotation about the NED axes [rad^2], and
+    of the body velocity [(m/s)^2; FRD] and rates [(rad/s)^2; FRD]; nothing before alignment.
+    """
+
+    def __init__(self, sensors, params, seed, dt):
+        self.sensors, self.params, self.dt = sensors, params, dt
+        self._rng = np.random.default_rng(seed)
+        self.filter = None
+        self._imu = Held()
+        self._last = {}  # input -> stamp of the sample fused last
+
+    def _align(self, truth):
+        """Start the filter from the truth with an error drawn from its covariance."""
+        self.filter = NavFilter(self.sensors, self.params, self.dt, truth.position_ned,
+                                truth.velocity_ned, truth.quaternion)
+        self.filter.draw_alignment_error(self._rng)
+
+    def _new(self, name, item):
+        """Return ``item`` if its sample was not fused yet, else None."""
+        if item is None or self._last.get(name) == item[0]:
+            return None
+        self._last[name] = item[0]
+        return item
+
+    def tick(self, t_ns, imu, gps_pose, gps_twist, mag, altimeter, truth):
+        """Propagate to tick ``t_ns`` [ns], fuse what is new; return the estimate (class)."""
+        imu = self._imu.update(imu)
+        if self.filter is None:
+            if imu is None or truth is None:  # only if the very first samples were rejected
+                return {}
+            self._align(truth)
+        t = t_ns / NS_PER_S
+        fix = None
+        pose, twist = self._new('gps_pose', gps_pose), self._new('gps_twist', gps_twist)
+        if pose is not None and twist is not None and pose[0] == twist[0]:
+            fix = GpsFix(pose[0] / NS_PER_S, pose[1], twist[1])
+        mag, alt = self._new('mag', mag), self._new('altimeter', altimeter)
+        f = self.filter
+        f.step(ImuSample(t, *imu[1]), fix, None if mag is None else mag[1],
+               None if alt is None else alt[1])
+        return {'nav': self._estimate(f)}
+
+    @staticmethod
+    def _estimate(f):
+        """Return the filter's (state, pose covariance, twist covariance) (see the class)."""
+        c = quat_to_dcm(f.quaternion)
+        cov = f.covariance
+        rot = np.eye(6)
+        rot[3:, 3:] = c  # the attitude error: body axes -> NED axes
+        pose_cov = rot @ cov[np.r_[P, TH]][:, np.r_[P, TH]] @ rot.T
+        twist_cov = np.zeros((6, 6))
+        twist_cov[:3, :3] = c.T @ cov[V, V] @ c  # the velocity error in the body axes
+        twist_cov[3:, 3:] = cov[BG, BG] + f.gyro_noise_var * np.eye(3)
+        state = VehicleState(f.position_ned, f.velocity_ned, f.quaternion, f.rates_frd)
+        return state, pose_cov, twist_cov
+
+    def counters(self):
+        """Return the GPS fixes too late for the filter's history."""
+        return {'late_gps_fixes_dropped': self.filter.late_fixes_dropped if self.filter else 0}

@@ -14,25 +14,28 @@ with an error drawn (``seed``) from its initial covariance, standing in for the 
 alignment (a surveyed position, a levelled and compass-aligned attitude); after that tick
 the truth is not used. Parameters: ``seed``, ``sensors.preset`` and ``sensors.<field>``
 (the same sensor set as the sensors node: the filter's noise model and the rates and
-latency it waits for) and the fields of :class:`aff_sensors.ekf.EkfParams`.
+latency it waits for) and the fields of :class:`aff_sensors.ekf.EkfParams`. The tick is
+:class:`aff_sensors.ekf.EkfTick`.
 """
 
 from geometry_msgs.msg import PoseWithCovarianceStamped, TwistWithCovarianceStamped
 from nav_msgs.msg import Odometry
 import numpy as np
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Imu, MagneticField, Range
 
-from aff_common.frames import quat_to_dcm
-from aff_common.ros.conversions import (altimeter_from_range, gps_position_from_pose,
-                                        gps_velocity_from_twist, odometry_from_state,
-                                        sample_from_imu, stamp_to_ns, state_from_odometry_cdr,
-                                        vector_from_magnetic_field)
-from aff_common.ros.simnode import NS_PER_S, run_node, SimNode
+from aff_common.lockstep import NS_PER_S, period_ns
+from aff_common.ros.conversions import (altimeter_from_range, CdrWriter,
+                                        gps_position_from_pose, gps_velocity_from_twist,
+                                        odometry_from_state, sample_from_imu, stamp_to_ns,
+                                        state_from_odometry_cdr, vector_from_magnetic_field)
+from aff_common.ros.simnode import run_node
+from aff_common.ros.ticknode import Binding, In, Out, TickNode
 from aff_common.schema import NodeSchema
 from aff_common.state import VehicleState
 
-from .ekf import BG, EkfParams, NavFilter, P, TH, V
-from .nav_sensors import GpsFix, ImuSample, SENSOR_PRESETS, sensor_params, SensorParams
+from .ekf import EkfParams, EkfTick
+from .nav_sensors import SENSOR_PRESETS, sensor_params, SensorParams
 
 SCHEMA = NodeSchema('ekf', {
     'seed': (4, 'initial alignment error seed'),
@@ -48,91 +51,71 @@ def build(values):
             SCHEMA.scalar(values, 'seed'))
 
 
-def _stamped(convert):
-    """Return a converter giving (stamp [ns], value), or None where ``convert`` rejects."""
-    def wrapped(msg):
+def _stamped(msg_type, convert):
+    """Return ``read(data) -> (stamp [ns], value)`` of CDR bytes, None if ``convert`` rejects."""
+    def read(data):
+        msg = deserialize_message(data, msg_type)
         value = convert(msg)
         return None if value is None else (stamp_to_ns(msg.header.stamp), value)
-    return wrapped
+    return read
 
 
-class EkfNode(SimNode):
+def _odometry_fields(msg):
+    """Return the 85 float64 of an Odometry that vary: pose, twist, then both covariances."""
+    p, o = msg.pose.pose.position, msg.pose.pose.orientation
+    v, w = msg.twist.twist.linear, msg.twist.twist.angular
+    return (p.x, p.y, p.z, o.x, o.y, o.z, o.w, v.x, v.y, v.z, w.x, w.y, w.z,
+            *msg.pose.covariance, *msg.twist.covariance)
+
+
+def _fill_odometry_fields(msg, numbers):
+    """Set the fields of :func:`_odometry_fields` (the inverse)."""
+    p, o = msg.pose.pose.position, msg.pose.pose.orientation
+    v, w = msg.twist.twist.linear, msg.twist.twist.angular
+    (p.x, p.y, p.z, o.x, o.y, o.z, o.w, v.x, v.y, v.z, w.x, w.y, w.z) = numbers[:13]
+    msg.pose.covariance, msg.twist.covariance = numbers[13:49], numbers[49:]
+
+
+def _odometry_writer(child_frame):
+    """Return ``write(t_ns, (state, pose_cov, twist_cov))``: odometry_from_state's bytes."""
+    # The message object gives the numbers in the message's frames; a CdrWriter serializes
+    # them (serialized_as_sent of each message would cost twice as much).
+    zero = VehicleState(np.zeros(3), np.zeros(3), (1.0, 0.0, 0.0, 0.0), np.zeros(3))
+    write = CdrWriter(odometry_from_state(0, child_frame, zero, np.zeros((6, 6)),
+                                          np.zeros((6, 6))), _fill_odometry_fields, 85)
+    return lambda t_ns, estimate: write(t_ns, _odometry_fields(
+        odometry_from_state(t_ns, child_frame, *estimate)))
+
+
+def bind(values, rate_hz, vehicle):
+    """Return the node's tick and ports (:mod:`aff_common.ros.ticknode`)."""
+    sensors, params, seed = build(values)
+    sensors.ticks_per_sample(rate_hz, 'ekf.sensors')  # ConfigError if not
+    period = period_ns(rate_hz)
+    latency = sensors.gps_latency_ticks * period  # a fix is stamped with its measurement
+    return Binding(EkfTick(sensors, params, seed, period / NS_PER_S), (
+        In('imu', 'imu', Imu, _stamped(Imu, sample_from_imu)),
+        In('gps_pose', 'gps/pose', PoseWithCovarianceStamped,
+           _stamped(PoseWithCovarianceStamped, gps_position_from_pose), 'latest',
+           sensors.gps_rate_hz, latency),
+        In('gps_twist', 'gps/twist', TwistWithCovarianceStamped,
+           _stamped(TwistWithCovarianceStamped, gps_velocity_from_twist), 'latest',
+           sensors.gps_rate_hz, latency),
+        In('mag', 'mag', MagneticField, _stamped(MagneticField, vector_from_magnetic_field),
+           'latest', sensors.mag_rate_hz),
+        In('altimeter', 'altimeter', Range, _stamped(Range, altimeter_from_range), 'latest',
+           sensors.altimeter_rate_hz),
+        In('truth', 'odom', Odometry, state_from_odometry_cdr),
+    ), (
+        Out('nav', 'nav/odom', Odometry, _odometry_writer(f'{vehicle}/base_link')),
+    ))
+
+
+class EkfNode(TickNode):
     """Runs the filter at each IMU tick and publishes its estimate."""
 
     def __init__(self, **kwargs):
-        super().__init__('ekf', 100.0, **kwargs)
-        self.sensors, self.params, seed = build(self.declare_schema(SCHEMA))
-        self.sensors.ticks_per_sample(self.rate_hz, 'ekf.sensors')  # ConfigError if not
-        self._rng = np.random.default_rng(seed)
-        self.filter = None
-        self._last = {}  # topic -> stamp of the sample fused last
-        self._pub = self.add_output('nav/odom', Odometry)
-        s = self.sensors
-        latency = s.gps_latency_ticks * self.period_ns
-        self.add_input('imu', Imu, _stamped(sample_from_imu))
-        for topic, kind, convert in (('gps/pose', PoseWithCovarianceStamped,
-                                      gps_position_from_pose),
-                                     ('gps/twist', TwistWithCovarianceStamped,
-                                      gps_velocity_from_twist)):
-            self.add_input(topic, kind, _stamped(convert), 'latest', s.gps_rate_hz,
-                           latency_ns=latency)
-        self.add_input('mag', MagneticField, _stamped(vector_from_magnetic_field), 'latest',
-                       s.mag_rate_hz)
-        self.add_input('altimeter', Range, _stamped(altimeter_from_range), 'latest',
-                       s.altimeter_rate_hz)
-        self.add_input('odom', Odometry, state_from_odometry_cdr, raw=True)
-        self.start_schedule()
-
-    def _align(self, truth):
-        """Start the filter from the truth with an error drawn from its covariance."""
-        self.filter = NavFilter(self.sensors, self.params, self.period_ns / NS_PER_S,
-                                truth.position_ned, truth.velocity_ned, truth.quaternion)
-        self.filter.draw_alignment_error(self._rng)
-
-    def _new(self, inputs, topic):
-        """Return the value of ``topic`` if its sample was not fused yet, else None."""
-        item = inputs[topic]
-        if item is None or self._last.get(topic) == item[0]:
-            return None
-        self._last[topic] = item[0]
-        return item
-
-    def on_tick(self, t_ns, inputs):
-        """Propagate to tick t with its IMU sample, fuse what is new, publish."""
-        imu = self.held(inputs, 'imu')
-        if self.filter is None:
-            truth = inputs['odom']
-            if imu is None or truth is None:  # only if the very first samples were rejected
-                return
-            self._align(truth)
-        t = t_ns / NS_PER_S
-        fix = None
-        pose, twist = self._new(inputs, 'gps/pose'), self._new(inputs, 'gps/twist')
-        if pose is not None and twist is not None and pose[0] == twist[0]:
-            fix = GpsFix(pose[0] / NS_PER_S, pose[1], twist[1])
-        mag, alt = self._new(inputs, 'mag'), self._new(inputs, 'altimeter')
-        f = self.filter
-        f.step(ImuSample(t, *imu[1]), fix, None if mag is None else mag[1],
-               None if alt is None else alt[1])
-        self._pub.publish(self._odometry(t_ns, f))
-
-    def _odometry(self, t_ns, f):
-        c = quat_to_dcm(f.quaternion)
-        cov = f.covariance
-        rot = np.eye(6)
-        rot[3:, 3:] = c  # the attitude error: body axes -> NED axes
-        pose_cov = rot @ cov[np.r_[P, TH]][:, np.r_[P, TH]] @ rot.T
-        twist_cov = np.zeros((6, 6))
-        twist_cov[:3, :3] = c.T @ cov[V, V] @ c  # the velocity error in the body axes
-        twist_cov[3:, 3:] = cov[BG, BG] + f.gyro_noise_var * np.eye(3)
-        state = VehicleState(f.position_ned, f.velocity_ned, f.quaternion, f.rates_frd)
-        return odometry_from_state(t_ns, self.vehicle_frame('base_link'), state, pose_cov,
-                                   twist_cov)
-
-    def report_counters(self, **extra):
-        """Add the GPS fixes too late for the filter's history."""
-        dropped = self.filter.late_fixes_dropped if self.filter else 0
-        super().report_counters(late_gps_fixes_dropped=dropped, **extra)
+        super().__init__('ekf', 100.0, SCHEMA, bind, **kwargs)
 
 
 def main(args=None):

@@ -18,7 +18,7 @@ of the truth and no acceleration (the plant starts trimmed).
 Determinism: each sensor draws from its own generator (spawned from the one seed), a fixed
 number of normals per sample whatever the parameters, so a changed noise figure of one
 sensor never shifts another's stream. Frames and units: NED [m], [m/s], body FRD, [rad/s],
-[m/s^2], magnetic field [T], times [s].
+[m/s^2], magnetic field [T], times [s]. :class:`SensorsTick` is the sensors node's tick.
 """
 
 import collections
@@ -29,6 +29,8 @@ import numpy as np
 
 from aff_common.config import ConfigError, dataclass_from_config
 from aff_common.frames import quat_multiply, quat_from_rotvec, quat_to_dcm, rotvec_from_quat
+from aff_common.lockstep import NS_PER_S
+from aff_common.tick import Held
 from aff_common.units import G0
 
 GRAVITY_NED = np.array([0.0, 0.0, G0])
@@ -343,3 +345,39 @@ class SensorSuite:
             elif rng > prm.altimeter_max_range:
                 alt = math.inf
         return SensorReadings(imu, gps, mag, alt)
+
+
+class SensorsTick:
+    """
+    The sensors node's tick: the samples of the sensors due at this tick, from the truth.
+
+    ``tick(t_ns, truth)``: ``truth`` the plant's state (:class:`aff_common.state.VehicleState`;
+    None if rejected, then the last valid one is used). Returns ``'imu'``: (specific force
+    [m/s^2; FRD], rate [rad/s; FRD]) at every tick and, when the sensor has a sample this
+    tick, ``'gps_pose'`` (position [m; NED]) and ``'gps_twist'`` (velocity [m/s; NED]) of the
+    fix measured ``gps_latency_ticks`` ago, ``'mag'`` (field [T; FRD]) and ``'altimeter'``
+    (slant range [m], +-inf: no return); nothing before a first valid truth.
+    """
+
+    def __init__(self, params, seed, dt):
+        self.suite = SensorSuite(params, seed, dt)  # ConfigError if the rates do not divide
+        self._truth = Held()
+
+    def tick(self, t_ns, truth):
+        """Return the samples of tick ``t_ns`` [ns] (see the class)."""
+        truth = self._truth.update(truth)
+        if truth is None:  # only if the very first sample was rejected
+            return {}
+        r = self.suite.step(t_ns / NS_PER_S, truth)
+        out = {'imu': (r.imu.specific_force_frd, r.imu.rate_frd)}
+        if r.gps is not None:
+            out['gps_pose'], out['gps_twist'] = r.gps.position_ned, r.gps.velocity_ned
+        if r.mag_frd is not None:
+            out['mag'] = r.mag_frd
+        if r.altimeter_range is not None:
+            out['altimeter'] = r.altimeter_range
+        return out
+
+    def counters(self):
+        """Return the node's counters (none of its own)."""
+        return {}

@@ -13,7 +13,9 @@ truth, ``/follower/odom`` in the graph) and publishes, from :mod:`aff_sensors.na
 - ``altimeter`` (sensor_msgs/Range, slant range along body down; +-inf: no return) at the
   altimeter rate.
 
-Every message but the GPS fix is stamped with its tick. Parameters: ``seed``, ``preset``
+Every message but the GPS fix is stamped with its tick. The tick is
+:class:`aff_sensors.nav_sensors.SensorsTick`; the writers hold the messages' fixed fields
+(frames, covariances, the altimeter's limits). Parameters: ``seed``, ``preset``
 (a name of :data:`aff_sensors.nav_sensors.SENSOR_PRESETS`) and the fields of
 :class:`aff_sensors.nav_sensors.SensorParams` (they override the preset).
 """
@@ -22,13 +24,17 @@ from geometry_msgs.msg import PoseWithCovarianceStamped, TwistWithCovarianceStam
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Imu, MagneticField, Range
 
-from aff_common.ros.conversions import (imu_from_sample, magnetic_field_from_vector,
+from aff_common.frames import frd_to_flu, ned_to_enu
+from aff_common.lockstep import NS_PER_S, period_ns
+from aff_common.ros.conversions import (CdrWriter, imu_from_sample, magnetic_field_from_vector,
                                         pose_from_gps_position, range_from_altimeter,
-                                        state_from_odometry_cdr, twist_from_gps_velocity)
-from aff_common.ros.simnode import NS_PER_S, run_node, SimNode
+                                        serialized_as_sent, state_from_odometry_cdr,
+                                        twist_from_gps_velocity)
+from aff_common.ros.simnode import run_node
+from aff_common.ros.ticknode import Binding, In, Out, TickNode
 from aff_common.schema import NodeSchema
 
-from .nav_sensors import SENSOR_PRESETS, sensor_params, SensorParams, SensorSuite
+from .nav_sensors import SENSOR_PRESETS, sensor_params, SensorParams, SensorsTick
 
 
 SCHEMA = NodeSchema('sensors', {
@@ -44,54 +50,86 @@ def build(values):
             SCHEMA.scalar(values, 'seed'))
 
 
-class SensorsNode(SimNode):
+# The writers: a template of each message (its frame and covariances) whose vector fields
+# each sample sets (aff_common.ros.conversions.CdrWriter): the bytes of the message that
+# the builder of conversions makes, serialized.
+
+def _fill_xyz(*path):
+    """Return ``fill(msg, numbers)`` setting x, y, z of the vectors at ``path`` (in turn)."""
+    def fill(msg, numbers):
+        for i, name in enumerate(path):
+            vector = msg
+            for part in name.split('.'):
+                vector = getattr(vector, part)
+            vector.x, vector.y, vector.z = numbers[3 * i:3 * i + 3]
+    return fill
+
+
+def _imu_writer(frame_id, accel_variance, gyro_variance):
+    """Return ``write(t_ns, (specific force, rate) [FRD])``: :func:`imu_from_sample`'s bytes."""
+    write = CdrWriter(imu_from_sample(0, frame_id, (0.0,) * 3, (0.0,) * 3, accel_variance,
+                                      gyro_variance),
+                      _fill_xyz('linear_acceleration', 'angular_velocity'), 6)
+    return lambda t_ns, sample: write(t_ns, (*frd_to_flu(sample[0]), *frd_to_flu(sample[1])))
+
+
+def _gps_pose_writer(variances_ned):
+    """Return ``write(t_ns, position [m; NED])``: :func:`pose_from_gps_position`'s bytes."""
+    write = CdrWriter(pose_from_gps_position(0, (0.0,) * 3, variances_ned),
+                      _fill_xyz('pose.pose.position'), 3)
+    return lambda t_ns, position_ned: write(t_ns, ned_to_enu(position_ned))
+
+
+def _gps_twist_writer(variance):
+    """Return ``write(t_ns, velocity [m/s; NED])``: :func:`twist_from_gps_velocity`'s bytes."""
+    write = CdrWriter(twist_from_gps_velocity(0, (0.0,) * 3, variance),
+                      _fill_xyz('twist.twist.linear'), 3)
+    return lambda t_ns, velocity_ned: write(t_ns, ned_to_enu(velocity_ned))
+
+
+def _mag_writer(frame_id, variance):
+    """Return ``write(t_ns, field [T; FRD])``: :func:`magnetic_field_from_vector`'s bytes."""
+    write = CdrWriter(magnetic_field_from_vector(0, frame_id, (0.0,) * 3, variance),
+                      _fill_xyz('magnetic_field'), 3)
+    return lambda t_ns, field_frd: write(t_ns, frd_to_flu(field_frd))
+
+
+def _altimeter_writer(frame_id, variance, min_range, max_range):
+    """Return ``write(t_ns, range [m])``: :func:`range_from_altimeter`'s bytes."""
+    # (Range's fields are float32, which CdrWriter does not set; the altimeter is slow.)
+    return lambda t_ns, measured: serialized_as_sent(range_from_altimeter(
+        t_ns, frame_id, measured, variance, min_range, max_range))
+
+
+def bind(values, rate_hz, vehicle):
+    """Return the node's tick and ports (:mod:`aff_common.ros.ticknode`)."""
+    params, seed = build(values)
+    period = period_ns(rate_hz)
+    dt = period / NS_PER_S
+    body = f'{vehicle}/base_link'
+    sh, sv = params.gps_position_std_h ** 2, params.gps_position_std_v ** 2
+    measured = -params.gps_latency_ticks * period  # a fix is stamped with its measurement
+    return Binding(SensorsTick(params, seed, dt), (
+        In('truth', 'odom', Odometry, state_from_odometry_cdr),
+    ), (
+        Out('imu', 'imu', Imu, _imu_writer(body, params.accel_noise_density ** 2 / dt,
+                                           params.gyro_noise_density ** 2 / dt)),
+        Out('gps_pose', 'gps/pose', PoseWithCovarianceStamped, _gps_pose_writer((sh, sh, sv)),
+            offset_ns=measured),
+        Out('gps_twist', 'gps/twist', TwistWithCovarianceStamped,
+            _gps_twist_writer(params.gps_velocity_std ** 2), offset_ns=measured),
+        Out('mag', 'mag', MagneticField, _mag_writer(body, params.mag_noise_std ** 2)),
+        Out('altimeter', 'altimeter', Range, _altimeter_writer(
+            body, params.altimeter_noise_std ** 2, params.altimeter_min_range,
+            params.altimeter_max_range)),
+    ))
+
+
+class SensorsNode(TickNode):
     """Samples the sensors from the truth at each tick."""
 
     def __init__(self, **kwargs):
-        super().__init__('sensors', 100.0, **kwargs)
-        params, seed = build(self.declare_schema(SCHEMA))
-        dt = self.period_ns / NS_PER_S
-        self.suite = SensorSuite(params, seed, dt)  # ConfigError if the rates do not divide
-        self.params = params
-        self._body = self.vehicle_frame('base_link')
-        self._accel_var = params.accel_noise_density ** 2 / dt
-        self._gyro_var = params.gyro_noise_density ** 2 / dt
-        self._pubs = {name: self.add_output(name, kind) for name, kind in (
-            ('imu', Imu), ('gps/pose', PoseWithCovarianceStamped),
-            ('gps/twist', TwistWithCovarianceStamped), ('mag', MagneticField),
-            ('altimeter', Range))}
-        self._msgs = {}  # one reused message per output (publish sends it at once)
-        self.add_input('odom', Odometry, state_from_odometry_cdr, raw=True)
-        self.start_schedule()
-
-    def _publish(self, name, message):
-        self._msgs[name] = message
-        self._pubs[name].publish(message)
-
-    def on_tick(self, t_ns, inputs):
-        """Publish the samples of tick t (from the last valid truth if this one was rejected)."""
-        truth = self.held(inputs, 'odom')
-        if truth is None:  # only if the very first sample was rejected
-            return
-        prm, msgs = self.params, self._msgs
-        r = self.suite.step(t_ns / NS_PER_S, truth)
-        self._publish('imu', imu_from_sample(
-            t_ns, self._body, r.imu.specific_force_frd, r.imu.rate_frd, self._accel_var,
-            self._gyro_var, msgs.get('imu')))
-        if r.gps is not None:
-            stamp = t_ns - prm.gps_latency_ticks * self.period_ns  # the measurement's time
-            sh, sv = prm.gps_position_std_h ** 2, prm.gps_position_std_v ** 2
-            self._publish('gps/pose', pose_from_gps_position(
-                stamp, r.gps.position_ned, (sh, sh, sv), msgs.get('gps/pose')))
-            self._publish('gps/twist', twist_from_gps_velocity(
-                stamp, r.gps.velocity_ned, prm.gps_velocity_std ** 2, msgs.get('gps/twist')))
-        if r.mag_frd is not None:
-            self._publish('mag', magnetic_field_from_vector(
-                t_ns, self._body, r.mag_frd, prm.mag_noise_std ** 2, msgs.get('mag')))
-        if r.altimeter_range is not None:
-            self._publish('altimeter', range_from_altimeter(
-                t_ns, self._body, r.altimeter_range, prm.altimeter_noise_std ** 2,
-                prm.altimeter_min_range, prm.altimeter_max_range, msg=msgs.get('altimeter')))
+        super().__init__('sensors', 100.0, SCHEMA, bind, **kwargs)
 
 
 def main(args=None):

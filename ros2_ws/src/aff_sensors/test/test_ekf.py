@@ -21,8 +21,8 @@ from aff_common.config import ConfigError
 from aff_common.frames import quat_from_euler
 from aff_common.state import VehicleState
 from aff_common.units import G0
-from aff_sensors.ekf import EkfParams, NavFilter
-from aff_sensors.nav_sensors import ImuSample, sensor_params, SensorSuite
+from aff_sensors.ekf import EkfParams, EkfTick, NavFilter
+from aff_sensors.nav_sensors import GpsFix, ImuSample, sensor_params, SensorsTick, SensorSuite
 
 DT = 0.01
 RADIUS, OMEGA = 50.0, 0.1  # [m], [rad/s]
@@ -220,3 +220,37 @@ def test_a_long_step_integrates_over_its_length_and_a_step_back_is_refused():
     assert f.covariance[3, 3] == pytest.approx(3 * 1e-4 ** 2 * DT, rel=1e-9)
     with pytest.raises(ValueError, match='does not follow'):
         f.step(ImuSample(0.03, level, np.zeros(3)))
+
+
+def test_the_node_ticks_align_once_and_fuse_each_stamped_sample_once():
+    # The sensors tick's samples, held as the EKF's 'latest' inputs would hold them: the
+    # EKF tick fuses each stamp once and a fix only when pose and twist have one stamp.
+    sensors = sensor_params('gtmax')
+    source = SensorsTick(sensors, 3, DT)
+    tick = EkfTick(sensors, EkfParams(), 4, DT)
+    assert source.tick(0, None) == {} and tick.counters() == {'late_gps_fixes_dropped': 0}
+    core = None
+    held = {}
+    for k in range(60):
+        t_ns = k * 10_000_000
+        out = source.tick(t_ns, truth_at(k * DT))
+        latency = sensors.gps_latency_ticks * 10_000_000
+        for name, stamp in (('gps_pose', t_ns - latency), ('gps_twist', t_ns - latency),
+                            ('mag', t_ns), ('altimeter', t_ns)):
+            if name in out:
+                held[name] = (stamp, out[name])
+        if k == 25:  # a pose and a twist of different stamps: no fix
+            held['gps_twist'] = (held['gps_twist'][0] + 1, held['gps_twist'][1])
+        nav = tick.tick(t_ns, (t_ns, out['imu']), held.get('gps_pose'), held.get('gps_twist'),
+                        held.get('mag'), held.get('altimeter'), truth_at(k * DT))['nav']
+        if core is None:
+            x0 = truth_at(0.0)
+            core = NavFilter(sensors, EkfParams(), DT, x0.position_ned, x0.velocity_ned,
+                             x0.quaternion)
+            core.draw_alignment_error(np.random.default_rng(4))
+        fix = None
+        if 'gps_pose' in out and k != 25:
+            fix = GpsFix((t_ns - latency) / 1e9, out['gps_pose'], out['gps_twist'])
+        core.step(ImuSample(k * DT, *out['imu']), fix, out.get('mag'), out.get('altimeter'))
+        np.testing.assert_array_equal(nav[0].position_ned, core.position_ned)
+        assert nav[1].shape == nav[2].shape == (6, 6)

@@ -189,7 +189,7 @@ def test_ekf_node_publishes_the_core_filter_estimate(ekf_node):
         assert msg.pose.covariance[7] == pytest.approx(sigma_n ** 2, rel=1e-12)  # ENU y = N
         assert msg.twist.covariance[35] > 0.0
     assert sum(h.node.rejected.values()) == 1
-    assert h.node.filter.late_fixes_dropped == 0
+    assert h.node.tick.filter.late_fixes_dropped == 0
     # The estimate followed the truth from its alignment error (the fixes pulled it in).
     assert np.linalg.norm(estimates[-1][1] - truth(N - 1).position_ned) < 1.0
 

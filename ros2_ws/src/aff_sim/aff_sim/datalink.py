@@ -12,14 +12,19 @@ Determinism: every tick draws exactly two numbers from ``numpy.random.default_rn
 (the loss uniform, then the jitter integer), whatever the parameters and the outcome, so
 the stream layout is fixed and two runs with one seed drop and delay the same samples.
 Times are integer ticks and nanoseconds; the caller passes the tick's time ``t_ns``.
+
+:class:`DatalinkTick` is the tick of a link node (one direction, one frame of channels per
+tick).
 """
 
 import dataclasses
 import heapq
+import math
 
 import numpy as np
 
 from aff_common.config import ConfigError, check_choice, check_number, dataclass_from_config
+from aff_common.lockstep import NS_PER_S
 
 
 @dataclasses.dataclass(frozen=True)
@@ -151,3 +156,61 @@ class Datalink:
         self.delivered += 1
         self.last_age_ticks = tick - newest[1]
         return newest
+
+
+class DatalinkTick:
+    """
+    A link node's tick: this tick's frame into the link, what arrives, and the link's status.
+
+    Parameters
+    ----------
+    params : LinkParams
+    seed : int or numpy.random.SeedSequence
+        The link's seed (:class:`Datalink`).
+    period_ns : int
+        The link's tick [ns] (the node's period).
+    channels : sequence of (str, str)
+        Per channel of the frame, the names of its input (sent) and its output (received);
+        the first channel's stamp is the status's ``source_time``.
+
+    ``tick(t_ns, **samples)``: one keyword per input, ``(stamp [ns], payload)`` (the payload
+    is opaque: the node's CDR bytes), or None if nothing valid was sent. Returns, per output,
+    the payload delivered at this tick, or None (a gap: no delivery, or the delivered frame
+    lacks that channel), and ``'status'``: ``{'sent', 'dropped', 'delivered', 'stale'}``
+    [count], ``'age'`` (the delivered frame's delay [s]) and ``'source_time'`` (its first
+    channel's stamp [s]), both NaN without one.
+    """
+
+    def __init__(self, params, seed, period_ns, channels):
+        self.link = Datalink(params, seed)
+        self.channels = tuple(channels)
+        self.period_ns = period_ns
+        self._period_s = period_ns / NS_PER_S
+
+    def tick(self, t_ns, **samples):
+        """Offer tick ``t_ns``'s [ns] frame to the link; return what arrives (see the class)."""
+        frame = tuple(samples[sent] for sent, _ in self.channels)
+        out = self.link.step(t_ns // self.period_ns, t_ns,
+                             None if all(x is None for x in frame) else frame)
+        outputs = {received: None for _, received in self.channels}  # gaps unless delivered
+        age = source = math.nan
+        if out is not None:
+            frame, _ = out
+            age = self.link.last_age_ticks * self._period_s
+            for sample, (_, received) in zip(frame, self.channels):
+                if sample is not None:
+                    outputs[received] = sample[1]
+            if frame[0] is not None:
+                source = frame[0][0] / NS_PER_S
+        link = self.link
+        outputs['status'] = {
+            'sent': float(link.sent), 'dropped': float(link.dropped),
+            'delivered': float(link.delivered), 'stale': float(link.stale),
+            'age': age, 'source_time': source}
+        return outputs
+
+    def counters(self):
+        """Return the link's counters: samples sent, dropped, delivered and stale."""
+        link = self.link
+        return {'sent': link.sent, 'dropped': link.dropped, 'delivered': link.delivered,
+                'stale': link.stale}

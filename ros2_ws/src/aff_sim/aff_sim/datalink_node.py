@@ -28,24 +28,24 @@ Two directions, each its own module and node (:mod:`aff_sim.downlink_node`,
 What one tick offers is one frame of the link: every channel of the direction, lost or
 delayed together (one radio packet); a lost frame publishes a gap on each channel.
 
-Parameters: ``preset`` (:data:`aff_sim.datalink.PRESETS`), ``seed``, ``tx_rate_hz``,
-``rate_command_rate_hz`` (the downlink's second channel) and the fields of
+The tick is :class:`aff_sim.datalink.DatalinkTick`, with each direction's ports
+(:func:`bind`). Parameters: ``preset`` (:data:`aff_sim.datalink.PRESETS`), ``seed``,
+``tx_rate_hz``, ``rate_command_rate_hz`` (the downlink's second channel) and the fields of
 :class:`aff_sim.datalink.LinkParams`, which override the preset's.
 """
-
-import math
 
 from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
+from aff_common.lockstep import period_ns
 from aff_common.ros.conversions import (is_link_gap, joint_state_writer, link_gap_cdr,
                                         restamp_cdr, stamp_ns_from_cdr)
-from aff_common.ros.simnode import NS_PER_S, SimNode
+from aff_common.ros.ticknode import Binding, In, Out
 from aff_common.schema import NodeSchema
 
-from .datalink import Datalink, LinkParams, preset_params, PRESETS
+from .datalink import DatalinkTick, LinkParams, preset_params, PRESETS
 
 DIRECTIONS = {
     'down': (('', Odometry, 'same', 'tx_rate_hz'),
@@ -76,56 +76,32 @@ def build(values, schema):
 
 
 def _sample(data):
-    return None if is_link_gap(data) else bytes(data)
+    """Return ``(stamp [ns], bytes)`` of a sent message, or None for a gap (nothing sent)."""
+    return None if is_link_gap(data) else (stamp_ns_from_cdr(data), bytes(data))
 
 
-class DatalinkNode(SimNode):
-    """Relays one direction of the link (base of the downlink and uplink nodes)."""
+def _relay_writer(msg_type):
+    """Return ``write(t_ns, data)``: the bytes restamped with the tick, a gap for None."""
+    gap = link_gap_cdr(msg_type)
 
-    def __init__(self, name, direction, **kwargs):
-        super().__init__(name, 50.0, **kwargs)
-        schema = SCHEMAS[direction]
-        values = self.declare_schema(schema)
-        params, seed = build(values, schema)
-        self.link = Datalink(params, seed)
-        self._channels = []  # (tx name, rx publisher, gap bytes) per channel
-        self._period_s = self.period_ns / NS_PER_S
-        for i, (suffix, msg_type, rule, rate_key) in enumerate(DIRECTIONS[direction]):
-            self._channels.append(('tx' + suffix, self.add_output('rx' + suffix, msg_type),
-                                   link_gap_cdr(msg_type)))
-            # Realtime: only the first channel holds the link's ticks back. The autopilot
-            # sends its rate command once guidance has spoken, and guidance waits for the
-            # navigation state this link carries.
-            self.add_input('tx' + suffix, msg_type, _sample, rule,
-                           schema.scalar(values, rate_key), raw=True, gates_realtime=i == 0)
-        self._status = self.add_output('status', JointState)
-        self._status_cdr = joint_state_writer()
-        self.start_schedule()
+    def write(t_ns, data):
+        return restamp_cdr(gap if data is None else data, t_ns)
+    return write
 
-    def on_tick(self, t_ns, inputs):
-        """Offer this tick's frame to the link; publish what arrives (or gaps) and counters."""
-        tick = t_ns // self.period_ns
-        frame = tuple(inputs[tx] for tx, _, _ in self._channels)
-        out = self.link.step(tick, t_ns, None if all(x is None for x in frame) else frame)
-        age = source = math.nan
-        if out is None:
-            for _, rx, gap in self._channels:
-                rx.publish(restamp_cdr(gap, t_ns))
-        else:
-            frame, _ = out
-            age = self.link.last_age_ticks * self._period_s
-            for data, (_, rx, gap) in zip(frame, self._channels):
-                rx.publish(restamp_cdr(gap if data is None else data, t_ns))
-            if frame[0] is not None:
-                source = stamp_ns_from_cdr(frame[0]) / NS_PER_S
-        link = self.link
-        self._status.publish(self._status_cdr(t_ns, {
-            'sent': float(link.sent), 'dropped': float(link.dropped),
-            'delivered': float(link.delivered), 'stale': float(link.stale),
-            'age': age, 'source_time': source}))
 
-    def report_counters(self, **extra):
-        """Add the link's counters."""
-        link = self.link
-        super().report_counters(sent=link.sent, dropped=link.dropped,
-                                delivered=link.delivered, stale=link.stale, **extra)
+def bind(values, rate_hz, direction):
+    """Return the tick and ports of one ``direction`` (:mod:`aff_common.ros.ticknode`)."""
+    schema = SCHEMAS[direction]
+    channels = DIRECTIONS[direction]
+    tick = DatalinkTick(*build(values, schema), period_ns(rate_hz),
+                        [('tx' + suffix, 'rx' + suffix) for suffix, *_ in channels])
+    # Realtime: only the first channel holds the link's ticks back. The autopilot sends its
+    # rate command once guidance has spoken, and guidance waits for the navigation state
+    # this link carries.
+    inputs = tuple(In('tx' + suffix, 'tx' + suffix, msg_type, _sample, rule,
+                      schema.scalar(values, rate_key), gates_realtime=i == 0)
+                   for i, (suffix, msg_type, rule, rate_key) in enumerate(channels))
+    outputs = tuple(Out('rx' + suffix, 'rx' + suffix, msg_type, _relay_writer(msg_type))
+                    for suffix, msg_type, *_ in channels)
+    return Binding(tick, inputs, outputs + (Out('status', 'status', JointState,
+                                                joint_state_writer()),))

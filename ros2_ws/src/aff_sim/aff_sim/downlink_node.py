@@ -9,8 +9,9 @@ angular-rate command (geometry_msgs/Vector3Stamped, ``tx_rate_command``) to the 
 """
 
 from aff_common.ros.simnode import run_node
+from aff_common.ros.ticknode import TickNode
 
-from .datalink_node import build as build_link, DatalinkNode, SCHEMAS
+from .datalink_node import bind as bind_link, build as build_link, SCHEMAS
 
 SCHEMA = SCHEMAS['down']
 """This direction's parameters (the graph validates a run against it)."""
@@ -21,11 +22,16 @@ def build(values):
     return build_link(values, SCHEMA)
 
 
-class DownlinkNode(DatalinkNode):
+def bind(values, rate_hz, vehicle):
+    """Return the node's tick and ports (:mod:`aff_common.ros.ticknode`)."""
+    return bind_link(values, rate_hz, 'down')
+
+
+class DownlinkNode(TickNode):
     """The primary-to-secondary direction."""
 
     def __init__(self, **kwargs):
-        super().__init__('downlink', 'down', **kwargs)
+        super().__init__('downlink', 50.0, SCHEMA, bind, **kwargs)
 
 
 def main(args=None):

@@ -7,8 +7,9 @@ at or before the tick) to the primary (``rx``); the graph places ``tx`` on
 """
 
 from aff_common.ros.simnode import run_node
+from aff_common.ros.ticknode import TickNode
 
-from .datalink_node import build as build_link, DatalinkNode, SCHEMAS
+from .datalink_node import bind as bind_link, build as build_link, SCHEMAS
 
 SCHEMA = SCHEMAS['up']
 """This direction's parameters (the graph validates a run against it)."""
@@ -19,11 +20,16 @@ def build(values):
     return build_link(values, SCHEMA)
 
 
-class UplinkNode(DatalinkNode):
+def bind(values, rate_hz, vehicle):
+    """Return the node's tick and ports (:mod:`aff_common.ros.ticknode`)."""
+    return bind_link(values, rate_hz, 'up')
+
+
+class UplinkNode(TickNode):
     """The secondary-to-primary direction."""
 
     def __init__(self, **kwargs):
-        super().__init__('uplink', 'up', **kwargs)
+        super().__init__('uplink', 50.0, SCHEMA, bind, **kwargs)
 
 
 def main(args=None):

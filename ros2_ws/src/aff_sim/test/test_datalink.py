@@ -1,9 +1,11 @@
 """The datalink core: latency, jitter, loss, outages and counters, against their definitions."""
 
+import math
+
 import pytest
 
 from aff_common.config import ConfigError
-from aff_sim.datalink import Datalink, LinkParams, PRESETS, preset_params
+from aff_sim.datalink import Datalink, DatalinkTick, LinkParams, PRESETS, preset_params
 
 PERIOD_NS = 20_000_000  # 50 Hz
 
@@ -99,3 +101,26 @@ def test_presets():
     assert preset_params('default', {'loss_probability': 0.5}).loss_probability == 0.5
     with pytest.raises(ConfigError, match='preset'):
         preset_params('perfect')
+
+
+def test_the_tick_relays_frames_and_reports_gaps_and_status():
+    # Two channels, one tick of latency, an outage over ticks 3 and 4; the second channel
+    # sends nothing at tick 1, and nothing at all is sent at tick 6.
+    params = LinkParams(latency_ticks=1, outages=(3 * PERIOD_NS * 1e-9, 5 * PERIOD_NS * 1e-9))
+    tick = DatalinkTick(params, 7, PERIOD_NS, [('tx', 'rx'), ('tx_b', 'rx_b')])
+    got = []
+    for k in range(8):
+        stamp = k * PERIOD_NS - 5  # the sender's stamp, not the link's tick
+        sent = None if k == 6 else (stamp, f'a{k}')
+        got.append(tick.tick(k * PERIOD_NS, tx=sent,
+                             tx_b=None if k in (1, 6) else (stamp, f'b{k}')))
+    assert [(out['rx'], out['rx_b']) for out in got] == [
+        (None, None), ('a0', 'b0'), ('a1', None), ('a2', 'b2'), (None, None), (None, None),
+        ('a5', 'b5'), (None, None)]
+    status = got[-1]['status']
+    assert (status['sent'], status['dropped'], status['delivered'], status['stale']) == (
+        7.0, 2.0, 4.0, 0.0)
+    assert got[6]['status']['age'] == pytest.approx(PERIOD_NS * 1e-9)
+    assert got[6]['status']['source_time'] == (5 * PERIOD_NS - 5) / 1e9
+    assert math.isnan(status['age']) and math.isnan(status['source_time'])
+    assert tick.counters() == {'sent': 7, 'dropped': 2, 'delivered': 4, 'stale': 0}

@@ -70,8 +70,7 @@ def link():
             executor.spin_once(timeout_sec=0.05)
 
     spin_until(lambda: tx.get_subscription_count() == tx_rates.get_subscription_count() == 1
-               and all(rx.get_subscription_count() == 1 for _, rx, _ in node._channels)
-               and node._status.get_subscription_count() == 1)
+               and all(pub.get_subscription_count() == 1 for _, pub in node._out_ports))
 
     def send(k, odom=None, rates=None):
         tx.publish(odometry(k) if odom is None else odom)
