@@ -1,13 +1,14 @@
 """
 Bit-identity check of the in-process loop (not a test): save every output series, compare.
 
-Flies a fixed set of in-process runs (``aff_bringup.loop``: both fidelities, 60 s and the
-paper's 200 s, adaptive guidance; seeded noisy sensors and navigation; proportional and
-acceleration guidance; turbulence; ``fly_autopilot`` on a step command; the noise options
-and the NN's bounds and LOS inputs) and stores every LoopResult series of each in one
-``.npz`` per run. ``--check`` compares a new set with a saved one bit for bit (the bytes of
-every array), so a speed change that moves a last bit anywhere is seen; a run the saved set
-does not have is named and skipped. Wall times per run are printed as a rough timer.
+Flies a fixed set of in-process runs (``aff_bringup.loop`` over :mod:`aff_bringup.engine`:
+both fidelities, 60 s and the paper's 200 s, adaptive guidance; seeded noisy sensors and
+navigation; proportional and acceleration guidance; turbulence; ``fly_autopilot`` on a step
+command; the noise options and the NN's bounds and LOS inputs) and stores every LoopResult
+series of each in one ``.npz`` per run. ``--check`` compares a new set with a saved one bit
+for bit (the bytes of every array), so a speed change that moves a last bit anywhere is
+seen; a run the saved set does not have is named and skipped. Wall times per run are
+printed as a rough timer.
 
 Usage: ``.venv/bin/python bench/loop_reference.py --save DIR`` before a change,
 ``.venv/bin/python bench/loop_reference.py --check DIR`` after it
@@ -36,8 +37,9 @@ import numpy as np
 
 def _runs():
     """Return {name: callable returning a LoopResult}."""
-    from aff_autopilot.jk_autopilot import TrajectoryCommand
-    from aff_bringup.loop import _jk_autopilot, fly_autopilot, fly_formation
+    from aff_autopilot.jk_autopilot import (JkAutopilot, JkParams, JkPlantModel, PAPER_LOOP,
+                                            TrajectoryCommand)
+    from aff_bringup.loop import fly_autopilot, fly_formation
     from aff_guidance.params import GuidanceParams
     from aff_sensors.los_sensor import LosSensorParams
     from aff_sensors.navigation import NavigationParams
@@ -50,7 +52,9 @@ def _runs():
         model = HelicopterModel(load_params('rmax'))
         x0 = trim(model).state
         command = TrajectoryCommand((5.0, -3.0, -2.0), (0.0, 0.0, 0.0), heading=0.8)
-        return fly_autopilot(_jk_autopilot(None, 'rmax'), model, lambda t: command, 30.0, x0)
+        autopilot = JkAutopilot(dataclasses.replace(JkParams(), **PAPER_LOOP),
+                                JkPlantModel.from_helicopter(model))
+        return fly_autopilot(autopilot, model, lambda t: command, 30.0, x0)
 
     return {
         'pm_60': lambda: fly_formation('point_mass', 60.0),

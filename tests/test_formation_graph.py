@@ -3,13 +3,12 @@ A string of three helicopters as one graph (issue 14): every number read back fr
 
 One composed (``--processes one``) lockstep run of ``docs/examples/formation_string3.yaml``
 on the paper box, ideal sensors, 110 s (the three turns and the leg after them); the
-recorder, the summary, the plots, resim and the in-process loop are checked against it.
+recorder, the summary, the plots, resim and the in-process engine are checked against it.
 The leader topology's acceptance flies in process (ros2_ws/src/aff_bringup/test/
-test_formation.py); the last test here shows the loop is this graph to the last digits.
+test_formation.py); the last test here shows the engine is this graph, bit for bit.
 """
 
 import json
-import math
 import os
 import re
 
@@ -18,8 +17,7 @@ import pytest
 
 from conftest import aff_sitl, flight
 
-from aff_bringup import formation, graph, runconfig
-from aff_bringup.campaign.engines import fly_inprocess_formation, loop_series
+from aff_bringup import engine, formation, graph, runconfig
 from aff_common.ros.conversions import stamp_to_ns
 from aff_recording import bag, plot, summary
 
@@ -147,21 +145,18 @@ def test_resim_of_a_followers_nodes_is_bit_identical(string3):
                      done.stdout), done.stdout   # recorded, re-run, identical
 
 
-def test_the_in_process_loop_is_this_graph(string3):
-    """The first 20 s in process: the same ticks, the bag's values to the last digits."""
+def test_the_in_process_engine_is_this_graph(string3):
+    """The first 20 s in process (aff_bringup.engine.fly): the same ticks, the bag's bits."""
     path, _, _ = string3
     config = runconfig.resolve(plant='helicopter', duration=20.0,
                                formation=formation.load_formation(STRING3))
-    results = fly_inprocess_formation(config)
+    flown = engine.fly(config).bag
     targets = ['/leader'] + NAMESPACES[:2]
-    for ns, target, result in zip(NAMESPACES, targets, results):
-        loop = loop_series(result, 20.0)
+    for ns, target in zip(NAMESPACES, targets):
+        loop = summary.load_series(flown, ns, target)
         recorded = summary.load_series(path, ns, target)
         n = loop['t'].size
-        assert n == 1001 and np.array_equal(np.round(loop['t'] * 1e9),
-                                            np.round(recorded['t'][:n] * 1e9)), ns
+        assert n == 1001 and np.array_equal(loop['t'], recorded['t'][:n]), ns
         for key in ('R', 'sig_V_ad', 'sig_V_com_sat', 'follower_heading'):
-            # The helicopter's navigation node rebuilds the attitude from Euler angles
-            # (aff_bringup.loop): last digits only.
-            assert np.max(np.abs(loop[key] - recorded[key][:n])) < 1e-9, (ns, key)
-        assert math.isclose(loop['R'][-1], recorded['R'][n - 1], rel_tol=1e-12)
+            # The engine runs the nodes' own ticks on the same bytes (tests/test_engines.py).
+            assert np.array_equal(loop[key], recorded[key][:n]), (ns, key)

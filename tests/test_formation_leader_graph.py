@@ -6,7 +6,7 @@ One composed (``--processes one``) lockstep run of ``docs/examples/formation_lea
 the second and third turns come after 60 s. From its bag and summary: range within 6 ft and
 the bearing off the nose within 5 deg of the offset everywhere after 60 s, the formation
 angle at the offset at the legs' ends, the separation, each follower's chain statistics, the
-heading-rate feed-forward on the wire and the in-process loop equal to the bag; then
+heading-rate feed-forward on the wire and the in-process engine equal to the bag; then
 ``aff-sitl replay`` of a window of it gives back every follower's topics, payload for
 payload.
 """
@@ -20,8 +20,7 @@ from conftest import flight
 from test_formation_graph import formation_flown, formation_run
 from test_replay_resim import _recorded_payloads, replay_until_received
 
-from aff_bringup import formation, runconfig
-from aff_bringup.campaign.engines import fly_inprocess_formation, loop_series
+from aff_bringup import engine, formation, runconfig
 from aff_common.ros.conversions import stamp_to_ns
 from aff_guidance.params import GuidanceParams
 from aff_recording import bag, summary
@@ -111,17 +110,18 @@ def test_the_heading_rate_feed_forward_is_on_the_wire(leader2):
         assert np.degrees(got.max()) > 8.0, ns
 
 
-def test_the_in_process_loop_is_this_graph(leader2):
-    """The whole run in process: the same ticks, the bag's values to the last digits."""
+def test_the_in_process_engine_is_this_graph(leader2):
+    """The whole run in process (aff_bringup.engine.fly): the same ticks, the bag's bits."""
     path, _, _ = leader2
     config = runconfig.resolve(plant='helicopter', duration=DURATION,
                                formation=formation.load_formation(LEADER2))
-    for ns, result in zip(NAMESPACES, fly_inprocess_formation(config)):
-        loop = loop_series(result, DURATION)
+    flown = engine.fly(config).bag
+    for ns in NAMESPACES:
+        loop = summary.load_series(flown, ns, '/leader')
         recorded = summary.load_series(path, ns, '/leader')
-        assert np.array_equal(np.round(loop['t'] * 1e9), np.round(recorded['t'] * 1e9)), ns
+        assert np.array_equal(loop['t'], recorded['t']), ns
         for key in ('R', 'sig_V_com_sat', 'follower_heading', 'lambda'):
-            assert np.max(np.abs(loop[key] - recorded[key])) < 1e-9, (ns, key)
+            assert np.array_equal(loop[key], recorded[key]), (ns, key)
 
 
 def test_replay_gives_back_every_namespace(leader2):

@@ -114,17 +114,14 @@ def test_bags_are_read_by_independent_readers(demo):
 @pytest.mark.parametrize('mode', ['adaptive', 'acceleration'])
 def test_the_in_process_loop_flies_what_the_graph_recorded(demo, mode):
     """
-    aff_bringup.loop runs the graph's own schedule: the same follower truth.
+    aff_bringup.loop flies the graph's own ticks on its schedule: the same follower truth.
 
-    To the bit until the leader's first turn (t = 40 s). From there the graph's nodes see the
-    velocity through the wire's body-frame twist and the heading through its quaternion, which
-    round in the last digit once the heading is not 0; the loop passes the states as they are.
+    Bit for bit, the whole 200 s: the in-process engine runs every node's tick on the bytes
+    the graph's nodes exchange (tests/test_engines.py), from t = 0 to 200 s inclusive.
     """
     recorded = np.array([
         state_from_odometry(msg).position_ned for _, _, msg in
         read_messages(os.path.join(demo[0], mode), ['/follower/odom'])])
     flown = fly_formation('point_mass', 200.0, guidance=GuidanceParams(mode=mode))
-    assert len(recorded) == len(flown.t) + 1  # the bag also holds the state at t = 200 s
-    straight = flown.t < 40.0
-    assert np.array_equal(recorded[:-1][straight], flown.follower_position[straight])
-    assert np.abs(recorded[:-1] - flown.follower_position).max() < 1e-9  # [m]
+    assert len(recorded) == len(flown.t) == 20001
+    assert np.array_equal(recorded, flown.follower_position)

@@ -1,78 +1,39 @@
 """
-The graph's closed loop in one process, from the ROS-free cores alone (no nodes, no messages).
+The study API over the in-process engine: the graph's closed loop, flown, as time histories.
 
-Used by the closed-loop tests, the autopilot studies and as the speed floor of the benchmark.
-The schedule is derived from the graph table (:data:`aff_bringup.graph.NODES`) and the nodes'
-rates, so it cannot drift from the ROS lockstep graph:
+:func:`fly_formation` and :func:`fly_followers` turn the cores' parameter objects (a
+:class:`~aff_guidance.params.GuidanceParams`, a :class:`~aff_sensors.los_sensor.LosSensorParams`,
+...) into the run configuration ``aff-sitl run`` would resolve (every node's parameters, as its
+``SCHEMA`` declares them), fly it with :func:`aff_bringup.engine.fly` (every node's own tick on
+the lockstep schedule, the same CDR bytes as the graph) and read the flight back as a
+:class:`LoopResult`. So nothing of a node's behaviour is written here: the in-process loop flies
+what the graph flies, bit for bit (the wire conversions, the camera's field of view, the holds
+and fall-backs), and a run of ``duration`` D holds the ticks up to t = D inclusive, as a graph
+run's bag does.
 
-* every node ticks at ``t = k * period`` (integer nanoseconds; the cores see ``t_ns / 1e9``, as
-  the nodes do) and reads each input at the stamp its rule in the table names: ``'same'``
-  (exactly t), ``'latest'`` (the producer's newest tick at or before t) or ``'previous'``
-  (strictly before t: the autopilot flies the guidance command of an earlier tick and holds
-  before the first one);
-* the plant (the node that publishes ``/clock``) integrates from t to t + period with the
-  actuator command of tick t, so its outputs are stamped one period later; within one instant
-  the other nodes run in the order of their same-tick inputs.
+The translation of a parameter object is checked: the node's own ``build`` of the values must
+give the object back, field by field (ValueError naming the field otherwise), so a study never
+flies other values than it passed.
 
-The cores are the nodes' own: leader trajectory, LOS sensor, navigation, guidance law, the
-datalink (ideal only: every sample handed on in its own tick), autopilot (point-mass tracker
-or Johnson-Kannan) and the plant backends of :mod:`aff_sim.plant_backends`. What the graph
-adds on top is the message conversion (ENU/FLU,
-a LOS sample as a relative position), which can change the last digits (checked: 20 s of the
-point-mass graph and of this loop agree bit for bit; the helicopter's navigation node rebuilds
-the attitude from Euler angles).
+:func:`fly_autopilot` is a study harness outside the graph: a Johnson-Kannan autopilot flying
+the helicopter plant on a command source, with the navigation node's tick in between.
 
-Two entry points: :func:`fly_formation`, the paper's loop (leader, LOS sensor, navigation,
-guidance, autopilot, plant) for both fidelities, and :func:`fly_autopilot`, an autopilot flying
-the helicopter on a command source in place of the guidance chain. Both return a
-:class:`LoopResult`. Frames and units: NED [m], [m/s], headings [rad, from North, clockwise].
+Frames and units: NED [m], [m/s], headings [rad, from North, clockwise].
 """
 
+import bisect
 import dataclasses
+import importlib
 import math
-import types
 
 import numpy as np
 
-from aff_common.command import TrajectoryCommand
-from aff_common.frames import quat_from_euler, quat_multiply, wrap_angle
-from aff_common.lockstep import needed_stamp, NS_PER_S, period_ns
+from aff_common.frames import quat_to_euler
+from aff_common.lockstep import NS_PER_S, period_ns
 from aff_common.los import leader_los_velocity
-from aff_common.state import VehicleState
 from aff_common.units import FT
 
-from . import graph
-
-CLOCK, LEADER, ODOM = '/clock', '/leader/odom', '/follower/odom'
-LOS, ACTUATORS = '/follower/secondary/los', '/follower/actuators'
-NAV, NAV_LINKED = '/follower/primary/nav/odom', '/follower/secondary/nav/odom'
-COMMAND_SENT = '/follower/secondary/guidance/command'
-COMMAND = '/follower/primary/guidance/command'
-# The datalink is ideal here: each direction hands its sample on in its own tick.
-
-
-@dataclasses.dataclass(frozen=True)
-class _Topics:
-    """A follower's topics in the graph (its namespace's), and its target's odometry."""
-
-    odom: str
-    los: str
-    actuators: str
-    nav: str
-    nav_linked: str
-    command_sent: str
-    command: str
-    target: str
-
-    @classmethod
-    def of(cls, namespace, target=graph.LEADER_NS):
-        """Return the topics of the follower in ``namespace`` that tracks ``target``."""
-        return cls(*(namespace + t[len(graph.FOLLOWER_NS):]
-                     for t in (ODOM, LOS, ACTUATORS, NAV, NAV_LINKED, COMMAND_SENT, COMMAND)),
-                   target + '/odom')
-
-
-_TOPICS = _Topics.of(graph.FOLLOWER_NS)
+from . import engine, graph
 
 
 @dataclasses.dataclass
@@ -99,7 +60,8 @@ class LoopResult:
         Autopilot output applied over [t, t + period) (point mass: [m/s], [m/s], [rad];
         helicopter: collective [rad], cyclics [-1..1], pedal [rad]).
     position_cmd, velocity_cmd : numpy.ndarray, shape (N, 3)
-        The trajectory command the autopilot flew at t [m], [m/s; NED].
+        The trajectory command the autopilot flew at t [m], [m/s; NED] (after its holds and
+        fall-back; as it arrived over the wire).
     heading_cmd : numpy.ndarray, shape (N,)
         Its heading [rad].
     autopilot : dict of str to numpy.ndarray
@@ -110,7 +72,7 @@ class LoopResult:
     leader_position, leader_velocity : numpy.ndarray, shape (M, 3)
         Leader truth [m], [m/s; NED].
     leader_speed, leader_heading : numpy.ndarray, shape (M,)
-        Leader speed [m/s] and heading [rad].
+        Leader horizontal speed [m/s] and heading [rad].
     range : numpy.ndarray, shape (M,)
         True horizontal range follower to leader [m].
     true_los_velocity : numpy.ndarray, shape (M,)
@@ -123,11 +85,11 @@ class LoopResult:
     V_ad : numpy.ndarray, shape (M,)
         The guidance NN's output (velocity laws [m/s], acceleration law [m/s^2]).
     guidance_position_cmd, guidance_velocity_cmd, guidance_accel_cmd : numpy.ndarray, (M, 2)
-        Guidance output [m], [m/s], [m/s^2; North, East].
+        Guidance output [m], [m/s], [m/s^2; North, East] (NaN where it fell back).
     guidance_heading_cmd : numpy.ndarray, shape (M,)
         Guidance heading command (unwrapped lambda_A) [rad].
     guidance : dict of str to numpy.ndarray, shape (M,)
-        Every signal of the guidance law (NaN where a tick did not report it), SI.
+        Every signal of the guidance node's state (NaN where a tick did not report it), SI.
 
     """
 
@@ -168,233 +130,196 @@ class LoopResult:
         return series[np.searchsorted(self.t, self.t_guidance)]
 
 
-class _Stage:
-    """One node of the schedule: its period, its inputs and the core step it runs."""
-
-    def __init__(self, spec, period, step, shift=0):
-        self.name = spec.key
-        self.period = period
-        self.step = step             # step(t_ns, {topic: value}) -> {topic: value}; the
-        # inputs dict is the stage's own, refilled at every tick: read it during the call only
-        self.shift = shift           # output stamp = tick + shift [ns]
-        self.inputs = []             # (topic, rule, producer period [ns])
-        self.spec = spec
-
-
-def _schedule(stages):
-    """Return the stages in the order they run within one instant (same-tick inputs first)."""
-    producer = {topic: s for s in stages.values() for topic in s.spec.outputs}
-    for s in stages.values():
-        s.inputs = [(topic, rule, producer[topic].period)
-                    for topic, rule in s.spec.inputs.items() if topic in producer]
-    order, placed = [], set()
-    while len(order) < len(stages):
-        ready = [s for s in stages.values() if s.name not in placed and all(
-            rule == 'previous' or producer[topic].shift or producer[topic].name in placed
-            for topic, rule, _ in s.inputs)]
-        if not ready:
-            raise ValueError('the graph has a same-tick cycle')
-        order.append(ready[0])
-        placed.add(ready[0].name)
-    return order
-
-
-def _run(stages, initial, end_ns):
+@dataclasses.dataclass(frozen=True)
+class LoopFollower:
     """
-    Tick ``stages`` (name -> _Stage) from 0 to ``end_ns`` (exclusive).
+    One follower of :func:`fly_followers`: its start, its guidance and its seeds.
 
-    ``initial`` maps topic to the value stamped 0 that exists before the first tick (the
-    plant's state at the start). Every topic keeps its two newest samples, enough for any rule.
+    Attributes
+    ----------
+    position_ne : tuple of float
+        Start [m; North, East].
+    heading : float
+        Start heading [rad, from North, clockwise].
+    guidance : aff_guidance.params.GuidanceParams or None
+        Its guidance law (range command, bearing offset); default the paper's adaptive law
+        (with the helicopter's speed pre-filter, aff_guidance.params.HELICOPTER_LOOP).
+    los_seed, nav_seed : int
+        Seeds of its LOS sensor and navigation noise.
+    altitude : float or None
+        Helicopter: its start height [m] (None: the run's ``altitude``).
+
     """
-    order = _schedule(stages)
-    base = math.gcd(*(s.period for s in order))
-    cycle = math.lcm(*(s.period for s in order))
-    # The schedule repeats every ``cycle``: per phase of it, the stages that tick and, per
-    # input, how far back its stamp lies (needed_stamp's answer is t minus a phase constant;
-    # a 'previous' input at t = 0 has none). Worked out once here, not at every tick.
-    # Every topic's samples (stamp -> value) exist from the start, so that each input can hold
-    # its topic's dict itself (no look-up by name per tick).
-    store = {topic: {} for s in order for topic in s.spec.outputs}   # topic -> {stamp: value}
-    store.update((topic, {0: value}) for topic, value in initial.items())
-    # A stage's inputs dict is one dict, refilled at each of its ticks (a step reads it
-    # during its call only).
-    inputs = {s.name: {} for s in order}
-    phases = []
-    for phase in range(0, cycle, base):
-        ticking = []
-        for s in order:
-            if phase % s.period:
-                continue
-            back = [(topic, phase - needed_stamp(rule, phase + cycle, period) + cycle,
-                     store[topic]) for topic, rule, period in s.inputs]
-            ticking.append((s.step, s.shift, back, inputs[s.name]))
-        phases.append(ticking)
-    cycle_ticks = cycle // base
-    for k, t in enumerate(range(0, end_ns, base)):
-        for step, shift, back, given in phases[k % cycle_ticks]:
-            for topic, delta, samples in back:
-                given[topic] = samples.get(t - delta)
-            stamp = t + shift
-            for topic, value in step(t, given).items():
-                try:
-                    samples = store[topic]
-                except KeyError:   # an output the table does not list (no stage reads it)
-                    samples = store[topic] = {}
-                samples[stamp] = value
-                if len(samples) > 2:
-                    del samples[next(iter(samples))]   # the oldest (dicts keep insertion order)
+
+    position_ne: tuple = (-200.0 * FT, 0.0)
+    heading: float = 0.0
+    guidance: object = None
+    los_seed: int = 1
+    nav_seed: int = 2
+    altitude: float = None
 
 
-def _rates(rates):
-    """Return {node: period [ns]} from the graph's default rates and ``rates`` (node -> Hz)."""
-    merged = {n.name: float(n.default_rate_hz) for n in graph.NODES}
-    merged.update(rates or {})
-    for link in graph.LINK_NODES:  # at the guidance rate unless given, as in a run
-        merged[link] = float((rates or {}).get(link, merged['guidance']))
-    problems = graph.rate_conflicts(merged)
-    if problems:
-        raise ValueError(problems[0])
-    return {name: period_ns(rate) for name, rate in merged.items()}
+# --- parameter objects -> node parameters -------------------------------------------------
 
-
-def _navigation_state(truth, estimate):
+def dataclass_values(obj, prefix='', skip=()):
     """
-    Return what navigation reports: the estimate's position, velocity and heading.
+    Return ``{prefix + field: value}`` of the dataclass ``obj``, as a parameter file holds them.
 
-    Roll, pitch and rates are the truth's; a heading error turns the attitude about Down
-    (none leaves it exactly the truth's).
+    Fields in ``skip`` and fields that are None are left out; a whole number (or a numpy
+    scalar) in a field whose default is a float becomes a float, as the node declares it;
+    tuples are kept.
     """
-    roll, pitch, heading = truth.euler
-    q = truth.quaternion
-    if estimate.heading != heading:
-        q = quat_multiply(quat_from_euler(0.0, 0.0, float(wrap_angle(estimate.heading
-                                                                       - heading))), q)
-    return VehicleState(estimate.position_ned, estimate.velocity_ned, q, truth.rates_frd,
-                        (roll, pitch, estimate.heading))
+    values = {}
+    for field in dataclasses.fields(obj):
+        value = getattr(obj, field.name)
+        if field.name in skip or value is None:
+            continue
+        if isinstance(value, np.generic):
+            value = value.item()
+        if (isinstance(field.default, float) and isinstance(value, (int, float))
+                and not isinstance(value, bool)):
+            value = float(value)
+        values[prefix + field.name] = value
+    return values
 
 
-class _Recorder:
-    """Collects the exchange-tick series."""
-
-    def __init__(self):
-        self.rows = {k: [] for k in ('t', 'p', 'v', 'e', 'w', 'u', 'pc', 'vc', 'hc')}
-        self.signals = []
-        self.truth = None     # the follower truth of the current instant
-
-    def follower(self, t, truth):
-        self.truth = truth
-        rows = self.rows
-        rows['t'].append(t)
-        rows['p'].append(truth.position_ned)
-        rows['v'].append(truth.velocity_ned)
-        rows['e'].append(truth.euler)
-        rows['w'].append(truth.rates_frd)
-
-    def autopilot(self, actuators, command, signals):
-        rows = self.rows
-        rows['u'].append(actuators)
-        rows['pc'].append(command.position_ned)
-        rows['vc'].append(command.velocity_ned)
-        rows['hc'].append(command.heading)
-        if signals is not None:
-            self.signals.append(signals)
-
-    def series(self):
-        """Return the LoopResult fields of the exchange ticks."""
-        a = {k: np.array(v, dtype=float) for k, v in self.rows.items()}
-        sig = self.signals
-        return dict(
-            t=a['t'], follower_position=a['p'], follower_velocity=a['v'],
-            follower_euler=a['e'], follower_rates=a['w'], actuators=a['u'],
-            position_cmd=a['pc'], velocity_cmd=a['vc'], heading_cmd=a['hc'],
-            autopilot={key: np.array([s[key] for s in sig]) for key in (sig[0] if sig else {})})
+# Which part of each node's build() answer is the object of a parameter section.
+_BUILT = {
+    ('plant', 'point_mass.'): lambda m, v, rate: m.build(v, rate).point_mass,
+    ('plant', 'wind.'): lambda m, v, rate: m.build(v, rate).wind,
+    ('autopilot', ''): lambda m, v, rate: m.build(v)[1],
+    ('autopilot', 'jk.'): lambda m, v, rate: m.build(v)[2],
+    ('guidance', ''): lambda m, v, rate: m.build(v, rate),
+    ('los_sensor', ''): lambda m, v, rate: m.build(v)[0],
+    ('navigation', ''): lambda m, v, rate: m.build(v)[0],
+}
 
 
-_NO_GUIDANCE = dict(
-    t_guidance=np.zeros(0), leader_position=np.zeros((0, 3)), leader_velocity=np.zeros((0, 3)),
-    leader_speed=np.zeros(0), leader_heading=np.zeros(0), range=np.zeros(0),
-    true_los_velocity=np.zeros(0), los_range=np.zeros(0), los_azimuth=np.zeros(0),
-    range_cmd=np.zeros(0), V_ad=np.zeros(0), guidance_position_cmd=np.zeros((0, 2)),
-    guidance_velocity_cmd=np.zeros((0, 2)), guidance_accel_cmd=np.zeros((0, 2)),
-    guidance_heading_cmd=np.zeros(0), guidance={})
+def _module(node):
+    """Return the module of the graph's node ``node`` (its SCHEMA, build and bind)."""
+    return importlib.import_module(next(n.module for n in graph.NODES if n.name == node))
 
 
-def _plant_stage(spec, period, backend, topics=None):
-    """Return the plant stage: it integrates from t to t + period with the command of tick t."""
-    dt = period / NS_PER_S
-    actuators, odom = (topics or _TOPICS).actuators, (topics or _TOPICS).odom
-    clock = CLOCK in spec.outputs
-
-    def step(t, inputs):
-        backend.step(inputs[actuators] or backend.hold_command(), dt)
-        if clock:
-            return {CLOCK: True, odom: backend.vehicle_state()}
-        return {odom: backend.vehicle_state()}
-
-    return _Stage(spec, period, step, shift=period)
-
-
-def _navigation_stage(spec, period, navigation, recorder, nav_fn=None, topics=None):
-    """Navigation: records the truth of tick t and reports the estimate (or ``nav_fn``'s)."""
-    odom, nav = (topics or _TOPICS).odom, (topics or _TOPICS).nav
-
-    def step(t, inputs):
-        truth = inputs[odom]
-        recorder.follower(t / NS_PER_S, truth)
-        est = navigation.estimate(truth.position_ned, truth.velocity_ned, truth.heading)
-        seen = _navigation_state(truth, est)
-        return {nav: seen if nav_fn is None else nav_fn(t / NS_PER_S, seen)}
-
-    return _Stage(spec, period, step)
-
-
-def _autopilot_stage(spec, period, fidelity, autopilot, recorder, source=None, topics=None):
+def _check_flown_as_given(spec, values, rate_hz, prefix, given):
     """
-    Return the autopilot stage: the command of an earlier tick (or ``source(t)``) -> actuators.
+    Raise ValueError if the node's build of ``values`` does not give back ``given``.
 
-    Before the first command it holds as the node does (point mass: zero velocity and the
-    current heading; helicopter: the position and heading of its first tick).
+    ``given`` is the parameter object of section ``prefix`` of the node ``spec``; ``values``
+    its parameters in the run (as the engine hands them to the node). The fields the schema
+    skips (the guidance's ``rate_hz``: the node's own rate) are not compared.
     """
-    dt = period / NS_PER_S
-    hold = []
-    names = topics or _TOPICS
-
-    def step(t, inputs):
-        nav = inputs[names.nav]
-        command = source(t / NS_PER_S) if source is not None else inputs.get(names.command)
-        if fidelity == 'helicopter':
-            if command is None:
-                if not hold:
-                    hold.append(TrajectoryCommand(nav.position_ned.copy(), (0.0, 0.0, 0.0),
-                                                  heading=nav.heading))
-                command = hold[0]
-            autopilot.step(t / NS_PER_S, dt, command, nav)
-            channels = autopilot.command_dict()
-            recorder.autopilot(list(channels.values()), command, autopilot.signal_values)
-        else:
-            if command is None:
-                velocity, heading = (0.0, 0.0), nav.heading
-                command = TrajectoryCommand(nav.position_ned, (0.0, 0.0, 0.0), heading=heading)
-            else:
-                velocity, heading = autopilot.step(
-                    command.position_ned[:2], command.velocity_ned[:2], command.heading,
-                    nav.position_ned[:2], nav.velocity_ned[:2], nav.heading,
-                    getattr(command, 'heading_rate', 0.0))
-            channels = {'velocity_north': velocity[0], 'velocity_east': velocity[1],
-                        'heading': heading}
-            recorder.autopilot(list(channels.values()), command, None)
-        return {names.actuators: channels}
-
-    return _Stage(spec, period, step)
+    module = importlib.import_module(spec.module)
+    schema = module.SCHEMA
+    built = _BUILT[spec.name, prefix](module, schema.declared_values(values), rate_hz)
+    for field in schema.section_fields(prefix):
+        want, got = getattr(given, field.name), getattr(built, field.name)
+        if want is not None and not _same(want, got):
+            raise ValueError(f'{spec.key}.{prefix}{field.name}: {want!r} would be flown as '
+                             f'{got!r} (the node builds its parameters otherwise)')
 
 
-def _jk_autopilot(jk, helicopter_params):
-    from aff_autopilot.jk_autopilot import JkAutopilot, JkParams, JkPlantModel, PAPER_LOOP
-    from aff_sim.helicopter import HelicopterModel, load_params
-    jk = jk or dataclasses.replace(JkParams(), **PAPER_LOOP)
-    return JkAutopilot(jk, JkPlantModel.from_helicopter(
-        HelicopterModel(load_params(helicopter_params))))
+def _same(a, b):
+    """Return whether two parameter values are equal (sequences element-wise, NaN equal)."""
+    if isinstance(a, (tuple, list, np.ndarray)) or isinstance(b, (tuple, list, np.ndarray)):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+    return a == b or (a != a and b != b)
 
+
+def _leader_values(scenario, position_ned, heading):
+    """
+    Return the leader node's parameters: scenario, start [m; NED] and heading [rad].
+
+    ``scenario`` is a name or a path (the node's own value), an aff_sim.leader.Scenario equal
+    to a built-in one (its name is given), or None (the paper box).
+    """
+    from aff_sim.leader import SCENARIOS
+    if scenario is not None and not isinstance(scenario, str):
+        name = next((name for name, make in SCENARIOS.items() if make() == scenario), None)
+        if name is None:
+            raise ValueError(f'scenario: {scenario!r} is none of the built-in scenarios '
+                             f'({", ".join(SCENARIOS)}); the leader node takes a name or the '
+                             f'path of a scenario file: pass that')
+        scenario = name
+    north, east, down = (float(x) for x in position_ned)
+    if down != 0.0:
+        raise ValueError(f'leader_position_ned: Down {down!r} m: the leader node starts at '
+                         f"Down 0 (a scenario's altitude sets its height)")
+    return {'scenario': scenario or 'paper_box', 'initial_north': north, 'initial_east': east,
+            'initial_heading_deg': math.degrees(heading)}
+
+
+def _shared_sections(los, navigation, point_mass, tracker, wind, jk):
+    """Return ``[(node, prefix, object)]`` of the parameter objects every follower shares."""
+    return [(node, prefix, obj) for node, prefix, obj in (
+        ('plant', 'point_mass.', point_mass), ('plant', 'wind.', wind),
+        ('autopilot', '', tracker), ('autopilot', 'jk.', jk), ('los_sensor', '', los),
+        ('navigation', '', navigation)) if obj is not None]
+
+
+def _section_values(node, prefix, obj):
+    """Return the parameters of ``obj`` as section ``prefix`` of ``node``'s schema has them."""
+    return dataclass_values(obj, prefix, _module(node).SCHEMA.skip)
+
+
+def _own_values(follower, altitude):
+    """Return ``{node: {param: value}}`` of one follower's start, seeds and guidance."""
+    north, east = follower.position_ne
+    own = {'plant': {'initial_north': float(north), 'initial_east': float(east),
+                     'initial_heading_deg': math.degrees(follower.heading),
+                     'initial_altitude': float(altitude if follower.altitude is None
+                                               else follower.altitude)},
+           'los_sensor': {'seed': follower.los_seed},
+           'navigation': {'seed': follower.nav_seed},
+           'guidance': {'units': 'si'}}
+    if follower.guidance is not None:
+        own['guidance'].update(_section_values('guidance', '', follower.guidance))
+    return own
+
+
+def _merged(*layers):
+    """Return ``{node: {param: value}}`` of the layers, later ones winning."""
+    merged = {}
+    for layer in layers:
+        for node, values in layer.items():
+            merged.setdefault(node, {}).update(values)
+    return merged
+
+
+def _formation_config(base, followers, own, topology):
+    """
+    Return the RunConfig of several followers: ``base`` (resolved) with each one's own values.
+
+    As the graph places a formation (:func:`aff_bringup.runconfig.resolve` with a formation
+    file): each follower's chain in its namespace, one clock source, the datalinks' seeds
+    spaced by :data:`aff_bringup.formation.SEED_STRIDE`; its start, guidance and sensor seeds
+    are its own.
+    """
+    from . import formation, runconfig
+    specs = graph.formation_nodes(len(followers), topology)
+    namespaces = graph.follower_namespaces(len(followers))
+    placed = []
+    for spec in specs:
+        values = dict(base.params[spec.name])
+        if spec.vehicle != graph.LEADER_NS:
+            k = namespaces.index(spec.vehicle)
+            values.update(own[k].get(spec.name, {}))
+            if spec.name == 'plant' and k:
+                values['publish_clock'] = False
+            if spec.name in graph.LINK_NODES:
+                values['seed'] += formation.SEED_STRIDE * k
+        values['expected_subscribers'] = graph.expected_subscribers(spec, specs)
+        placed.append((spec, values))
+    entries = tuple(formation.FollowerEntry(float(f.position_ne[0]), float(f.position_ne[1]),
+                                            math.degrees(f.heading), f.altitude)
+                    for f in followers)
+    first = {spec.name: values for spec, values in placed
+             if spec.vehicle in (graph.LEADER_NS, namespaces[0])}
+    return runconfig.RunConfig(first, base.rates, base.time_mode, base.seed, base.nodes,
+                               base.navigation, placed,
+                               formation.Formation(topology, entries))
+
+
+# --- the flight, read back ------------------------------------------------------------------
 
 def fly_formation(fidelity='point_mass', duration=200.0, *, rates=None, guidance=None,
                   los=None, navigation=None, los_seed=1, nav_seed=2, scenario=None,
@@ -411,9 +336,10 @@ def fly_formation(fidelity='point_mass', duration=200.0, *, rates=None, guidance
         Plant and autopilot: the point mass with its tracker, or the 6-DOF helicopter with the
         Johnson-Kannan autopilot (hover trim at the start).
     duration : float
-        Simulated time [s]: the plant's ticks before ``duration``.
+        Simulated time [s]: the ticks from 0 to ``duration`` inclusive (as a graph run's bag).
     rates : dict of str to float, optional
-        Node rates [Hz] by node name (a RunConfig's ``rates``); the graph's defaults otherwise.
+        Node rates [Hz] by node name (a RunConfig's ``rates``); the graph's defaults otherwise
+        (the datalinks at the guidance rate unless given).
     guidance : aff_guidance.params.GuidanceParams, optional
         Guidance law and mode (default: the paper's adaptive law, with the helicopter's
         speed pre-filter, aff_guidance.params.HELICOPTER_LOOP). Its ``rate_hz`` is replaced
@@ -423,14 +349,16 @@ def fly_formation(fidelity='point_mass', duration=200.0, *, rates=None, guidance
         Sensor noise (default ideal).
     los_seed, nav_seed : int
         Seeds of the sensor streams (the nodes' defaults).
-    scenario : aff_sim.leader.Scenario, optional
-        Leader scenario (default :func:`aff_sim.leader.paper_box`).
+    scenario : str or aff_sim.leader.Scenario, optional
+        Leader scenario: a name of :data:`aff_sim.leader.SCENARIOS`, a scenario file's path or
+        a built-in scenario (default :func:`aff_sim.leader.paper_box`).
     leader_position_ned : array_like, shape (3,)
-        Leader start [m; NED].
+        Leader start [m; NED] (Down 0: the scenario's altitude sets the height).
     follower_position_ne : array_like, shape (2,)
         Follower start [m; North, East].
     leader_heading, follower_heading : float
-        Initial headings [rad, from North, clockwise].
+        Initial headings [rad, from North, clockwise] (the nodes take degrees: the heading
+        flown is ``radians(degrees(heading))``, equal to the last digit).
     point_mass, tracker : PointMassParams, TrackerParams, optional
         Point-mass plant (its altitude sets the height) and autopilot.
     helicopter_params : str
@@ -449,47 +377,20 @@ def fly_formation(fidelity='point_mass', duration=200.0, *, rates=None, guidance
     Raises
     ------
     ValueError
-        If the rates do not fit the lockstep schedule (:func:`aff_bringup.graph.rate_conflicts`).
-    aff_sim.helicopter.DivergenceError
+        A parameter the graph refuses (aff_common.config.ConfigError: rates that do not fit
+        the lockstep schedule, :func:`aff_bringup.graph.rate_conflicts`; wind on the point
+        mass), a scenario the leader node cannot be given, or a parameter object the node
+        would build otherwise (naming the field).
+    aff_sim.plant_backends.PlantModelDiverged
         If the helicopter diverges.
 
     """
-    from aff_sim.leader import LeaderTrajectory, paper_box
-    leader = LeaderTrajectory(scenario or paper_box(), leader_position_ned, leader_heading)
     follower = LoopFollower(follower_position_ne, follower_heading, guidance, los_seed,
                             nav_seed)
-    return fly_followers([follower], fidelity, duration, rates=rates, los=los,
-                         navigation=navigation, leader=leader, point_mass=point_mass,
-                         tracker=tracker, helicopter_params=helicopter_params, wind=wind,
-                         altitude=altitude, jk=jk)[0]
-
-
-@dataclasses.dataclass(frozen=True)
-class LoopFollower:
-    """
-    One follower of :func:`fly_followers`: its start, its guidance and its seeds.
-
-    Attributes
-    ----------
-    position_ne : tuple of float
-        Start [m; North, East].
-    heading : float
-        Start heading [rad, from North, clockwise].
-    guidance : aff_guidance.params.GuidanceParams or None
-        Its guidance law (range command, bearing offset); default the paper's adaptive law.
-    los_seed, nav_seed : int
-        Seeds of its LOS sensor and navigation noise.
-    altitude : float or None
-        Helicopter: its start height [m] (None: the run's ``altitude``).
-
-    """
-
-    position_ne: tuple = (-200.0 * FT, 0.0)
-    heading: float = 0.0
-    guidance: object = None
-    los_seed: int = 1
-    nav_seed: int = 2
-    altitude: float = None
+    return _fly([follower], fidelity, duration, 'string',
+                _leader_values(scenario, leader_position_ned, leader_heading), rates=rates,
+                los=los, navigation=navigation, point_mass=point_mass, tracker=tracker,
+                helicopter_params=helicopter_params, wind=wind, altitude=altitude, jk=jk)[0]
 
 
 def fly_followers(followers, fidelity='point_mass', duration=200.0, *, topology='string',
@@ -502,7 +403,7 @@ def fly_followers(followers, fidelity='point_mass', duration=200.0, *, topology=
     (``string`` | ``leader``) says whom each LOS sensor measures; ``leader`` is the
     :class:`aff_sim.leader.LeaderTrajectory` (default: the paper box from the origin). The
     other arguments are those of :func:`fly_formation`, shared by every follower. One
-    follower is :func:`fly_formation` itself (the same schedule, the same bits).
+    follower is :func:`fly_formation` itself (the run ``aff-sitl run`` resolves).
 
     Returns
     -------
@@ -512,166 +413,150 @@ def fly_followers(followers, fidelity='point_mass', duration=200.0, *, topology=
         string the follower ahead; a follower's ``leader_speed`` is its horizontal speed).
 
     """
-    from aff_sim.leader import LeaderTrajectory, paper_box
-
-    periods = _rates(rates)
-    count = len(followers)
-    specs = graph.formation_nodes(count, topology)
-    namespaces = graph.follower_namespaces(count)
-    targets = graph.formation_targets(count, topology)
-    leader = leader or LeaderTrajectory(paper_box(), (0.0, 0.0, 0.0), 0.0)
-    last_leader = [None, None]
-
-    def leader_at(t):
-        # The guidance record usually wants the leader state of the same instant: compute once.
-        if last_leader[0] != t:
-            last_leader[:] = t, leader.state(t / NS_PER_S)
-        return last_leader[1]
-
-    leader_spec = next(n for n in specs if n.vehicle == graph.LEADER_NS)
-    stages = {leader_spec.key: _Stage(leader_spec, periods['leader'],
-                                      lambda t, inputs: {LEADER: leader_at(t)})}
-    initial = {CLOCK: True}
-    finish = []
-    shared = dict(los=los, navigation=navigation, point_mass=point_mass, tracker=tracker,
-                  helicopter_params=helicopter_params, wind=wind, altitude=altitude, jk=jk)
-    for follower, namespace, target in zip(followers, namespaces, targets):
-        own = {n.name: n for n in specs if n.vehicle == namespace}
-        topics = _Topics.of(namespace, target)
-        follower_stages, start, result = _follower(
-            follower, own, topics, fidelity, periods, leader_at, **shared)
-        stages.update(follower_stages)
-        initial[topics.odom] = start
-        finish.append(result)
-    _run(stages, initial, round(duration * NS_PER_S))
-    return [result() for result in finish]
+    leader = (_leader_values(None, (0.0, 0.0, 0.0), 0.0) if leader is None else
+              _leader_values(leader.scenario, leader.position_ned, leader.heading))
+    return _fly(followers, fidelity, duration, topology, leader, rates=rates, los=los,
+                navigation=navigation, point_mass=point_mass, tracker=tracker,
+                helicopter_params=helicopter_params, wind=wind, altitude=altitude, jk=jk)
 
 
-def _follower(follower, specs, topics, fidelity, periods, leader_at, *, los, navigation,
-              point_mass, tracker, helicopter_params, wind, altitude, jk):
-    """Return one follower's stages, its start state and the function making its result."""
-    from aff_autopilot.point_mass_tracker import PointMassTracker, TrackerParams
-    from aff_guidance.guidance import GuidanceMeasurement, GuidanceParams, make_guidance
-    from aff_sensors.los_sensor import LosSensor, LosSensorParams
-    from aff_sensors.navigation import Navigation, NavigationParams
-    from aff_sim.helicopter import WindParams
-    from aff_sim.plant_backends import HelicopterBackend, PointMassBackend
-    from aff_sim.point_mass import PointMassParams
-
-    from aff_guidance.params import HELICOPTER_LOOP
-    default = HELICOPTER_LOOP if fidelity == 'helicopter' else {}
-    guidance = dataclasses.replace(follower.guidance or GuidanceParams(**default),
-                                   rate_hz=NS_PER_S / periods['guidance'])
-    law = make_guidance(guidance)
-    sensor = LosSensor(los or LosSensorParams(), follower.los_seed)
-    nav = Navigation(navigation or NavigationParams(), follower.nav_seed)
-    north, east = follower.position_ne
-    if fidelity == 'helicopter':
-        backend = HelicopterBackend(helicopter_params, wind or WindParams(), north, east,
-                                    altitude if follower.altitude is None
-                                    else follower.altitude, follower.heading)
-        autopilot = _jk_autopilot(jk, helicopter_params)
-    elif fidelity == 'point_mass':
-        backend = PointMassBackend(point_mass or PointMassParams(), north, east,
-                                   follower.heading)
-        autopilot = PointMassTracker(tracker or TrackerParams())
+def _fly(followers, fidelity, duration, topology, leader, *, rates, los, navigation,
+         point_mass, tracker, helicopter_params, wind, altitude, jk):
+    """Fly ``followers`` behind the leader node's parameters ``leader``; a LoopResult each."""
+    from . import runconfig
+    shared = _shared_sections(los, navigation, point_mass, tracker, wind, jk)
+    overrides = _merged(
+        {'leader': leader, 'plant': {'helicopter_params': helicopter_params}},
+        *({node: _section_values(node, prefix, obj)} for node, prefix, obj in shared),
+        {node: {'rate_hz': float(rate)} for node, rate in (rates or {}).items()})
+    own = [_own_values(f, altitude) for f in followers]
+    if len(followers) == 1:
+        config = runconfig.resolve(plant=fidelity, duration=duration,
+                                   overrides=_merged(overrides, own[0]))
     else:
-        raise ValueError(f'fidelity: {fidelity!r} is not one of point_mass, helicopter')
+        config = _formation_config(runconfig.resolve(plant=fidelity, duration=duration,
+                                                     overrides=overrides),
+                                   followers, own, topology)
+    placed = {(spec.vehicle, spec.name): (spec, values) for spec, values in config.placed}
+    for namespace, follower in zip(config.namespaces, followers):
+        given = shared + ([('guidance', '', follower.guidance)] if follower.guidance else [])
+        for node, prefix, obj in given:
+            spec, values = placed[namespace, node]
+            _check_flown_as_given(spec, values, config.rates[node], prefix, obj)
 
-    recorder = _Recorder()
-    rows, signals = [], []
-    seen = [None]   # the target's state the LOS sensor saw at the current instant
-    names = topics
+    records = {namespace: _Record() for namespace in config.namespaces}
+    observe = {}
+    for namespace, record in records.items():
+        observe[placed[namespace, 'autopilot'][0].key] = record.autopilot
+        observe[placed[namespace, 'guidance'][0].key] = record.guidance
+    flight = engine.fly(config, observe=observe)
+    targets = graph.formation_targets(len(followers), topology)
+    states = _odometry(flight.bag, {f'{v}/odom' for v in config.namespaces + targets})
+    return [records[namespace].result(states[namespace + '/odom'], states[target + '/odom'],
+                                      fidelity)
+            for namespace, target in zip(config.namespaces, targets)]
 
-    def los_step(t, inputs):
-        seen[0] = inputs[names.target]
-        m = sensor.measure(seen[0].position_ned, inputs[names.odom].position_ned)
-        return {names.los: m}
 
-    dt_g = periods['guidance'] / NS_PER_S
-    down = []
+def _odometry(bag, topics):
+    """Return ``{topic: {stamp [ns]: VehicleState}}`` of the odometry ``topics`` in ``bag``."""
+    from aff_common.ros.conversions import state_from_odometry_cdr
+    states = {topic: {} for topic in topics}
+    for topic, stamp, data in bag.messages:
+        if topic in states:
+            states[topic][stamp] = state_from_odometry_cdr(data)
+    return states
 
-    def guidance_step(t, inputs):
-        nav_state, m = inputs[names.nav_linked], inputs[names.los]
-        t_s = t / NS_PER_S
-        p, v = nav_state.position_ned, nav_state.velocity_ned
-        out = law.step(t_s, dt_g, GuidanceMeasurement(
-            m.range, m.azimuth, p[:2], v[:2], nav_state.heading, m.elevation, float(p[2]),
-            float(v[2])))
-        if not down:  # hold the initial altitude (docs/paper-notes.md §4.8), as the node does
-            down.append(float(p[2]))
-        # The three-dimensional law (docs/guidance-3d.md) commands the vertical channel.
-        p_down, w_down, a_down = out.vertical or (down[0], 0.0, 0.0)
-        # Truth for the record, at the guidance tick: the target's (the leader's, or the
-        # follower ahead's) and this follower's. Python floats: the same values as numpy's.
-        s = leader_at(t) if names.target == LEADER else _as_target(seen[0])
-        target = s.position_ned.tolist()
-        own = recorder.truth.position_ned
-        dn, de = target[0] - float(own[0]), target[1] - float(own[1])
-        position, velocity, accel = (_floats(out.position_cmd_ne), _floats(out.velocity_cmd_ne),
-                                     _floats(out.accel_cmd_ne))
-        rows.append((t_s, *target, *s.velocity_ned.tolist(), s.speed, s.heading,
-                     math.hypot(dn, de),
-                     leader_los_velocity(s.speed, s.heading, math.atan2(de, dn)),
-                     m.range, m.azimuth, *position, *velocity, *accel, out.heading_cmd))
-        signals.append(out.signals)
-        # Lists of Python floats (the autopilots take them without a conversion).
-        return {names.command_sent: TrajectoryCommand(
-            position + [p_down], velocity + [w_down], accel + [a_down], out.heading_cmd,
-            out.heading_rate)}
 
-    stages = {
-        'plant': _plant_stage(specs['plant'], periods['plant'], backend, topics),
-        'los_sensor': _Stage(specs['los_sensor'], periods['los_sensor'], los_step),
-        'downlink': _Stage(specs['downlink'], periods['downlink'],
-                           lambda t, inputs: {names.nav_linked: inputs[names.nav]}),
-        'uplink': _Stage(specs['uplink'], periods['uplink'],
-                         lambda t, inputs: {names.command: inputs[names.command_sent]}),
-        'navigation': _navigation_stage(specs['navigation'], periods['navigation'], nav,
-                                        recorder, topics=topics),
-        'guidance': _Stage(specs['guidance'], periods['guidance'], guidance_step),
-        'autopilot': _autopilot_stage(specs['autopilot'], periods['autopilot'], fidelity,
-                                      autopilot, recorder, topics=topics),
-    }
+class _Record:
+    """One follower's observed ticks: its autopilot's and its guidance's outputs."""
 
-    def result():
+    def __init__(self):
+        self.exchange = []   # (t [ns], actuators, flown command, JK signals or None)
+        self.ticks = []      # (t [ns], state signals, command or None, measurement)
+
+    def autopilot(self, t_ns, outputs):
+        if 'actuators' in outputs:
+            self.exchange.append((t_ns, outputs['actuators'], outputs['flown'],
+                                  outputs.get('signals')))
+
+    def guidance(self, t_ns, outputs):
+        self.ticks.append((t_ns, outputs['state'], outputs['command'],
+                           outputs['measurement']))
+
+    def result(self, own, target, fidelity):
+        """Return the LoopResult of the ticks from the follower's and its target's truths."""
+        from aff_sim.plant_backends import HelicopterBackend, PointMassBackend
+        channels = (HelicopterBackend if fidelity == 'helicopter' else PointMassBackend).channels
+        truth = [own[t] for t, _, _, _ in self.exchange]
+        flown = [c for _, _, c, _ in self.exchange]
+        signals = [s for _, _, _, s in self.exchange if s is not None]
+        series = dict(
+            t=np.array([t for t, _, _, _ in self.exchange]) / NS_PER_S,
+            follower_position=np.array([s.position_ned for s in truth], dtype=float),
+            follower_velocity=np.array([s.velocity_ned for s in truth], dtype=float),
+            follower_euler=np.array([quat_to_euler(s.quaternion) for s in truth], dtype=float),
+            follower_rates=np.array([s.rates_frd for s in truth], dtype=float),
+            channels=channels,
+            actuators=np.array([[a[c] for c in channels] for _, a, _, _ in self.exchange],
+                               dtype=float).reshape(-1, len(channels)),
+            position_cmd=np.array([c.position_ned for c in flown], dtype=float),
+            velocity_cmd=np.array([c.velocity_ned for c in flown], dtype=float),
+            heading_cmd=np.array([c.heading for c in flown], dtype=float),
+            autopilot={key: np.array([s[key] for s in signals])
+                       for key in (signals[0] if signals else {})})
+        return LoopResult(**series, **self._guidance_series(own, target))
+
+    def _guidance_series(self, own, target):
+        """Return the guidance-tick fields: the target's truth, the LOS, the law's output."""
+        rows = []
+        target_stamps = sorted(target)
+        for t, _, command, (los_range, los_azimuth, _) in self.ticks:
+            lead, follower = _latest(target, target_stamps, t), own[t]
+            v = lead.velocity_ned
+            speed, heading = math.hypot(v[0], v[1]), quat_to_euler(lead.quaternion)[2]
+            dn, de = (lead.position_ned[:2] - follower.position_ned[:2]).tolist()
+            rows.append((t / NS_PER_S, *lead.position_ned, *v, speed, heading, math.hypot(dn, de),
+                         leader_los_velocity(speed, heading, math.atan2(de, dn)), los_range,
+                         los_azimuth, *_command_row(command)))
         a = np.array(rows, dtype=float).reshape(-1, 20)
-        keys = sorted({key for s in signals for key in s})
-        sig = {key: np.array([s.get(key, math.nan) for s in signals]) for key in keys}
-        return LoopResult(
-            channels=backend.channels, **recorder.series(), t_guidance=a[:, 0],
-            leader_position=a[:, 1:4], leader_velocity=a[:, 4:7], leader_speed=a[:, 7],
-            leader_heading=a[:, 8], range=a[:, 9], true_los_velocity=a[:, 10],
-            los_range=a[:, 11], los_azimuth=a[:, 12],
-            range_cmd=sig.get('R_com', np.full(len(a), math.nan)),
-            V_ad=sig.get('V_ad', np.full(len(a), math.nan)),
+        keys = sorted({key for _, s, _, _ in self.ticks for key in s})
+        sig = {key: np.array([s.get(key, math.nan) for _, s, _, _ in self.ticks], dtype=float)
+               for key in keys}
+        nan = np.full(len(a), math.nan)
+        return dict(
+            t_guidance=a[:, 0], leader_position=a[:, 1:4], leader_velocity=a[:, 4:7],
+            leader_speed=a[:, 7], leader_heading=a[:, 8], range=a[:, 9],
+            true_los_velocity=a[:, 10], los_range=a[:, 11], los_azimuth=a[:, 12],
+            range_cmd=sig.get('R_com', nan), V_ad=sig.get('V_ad', nan),
             guidance_position_cmd=a[:, 13:15], guidance_velocity_cmd=a[:, 15:17],
             guidance_accel_cmd=a[:, 17:19], guidance_heading_cmd=a[:, 19], guidance=sig)
 
-    return {specs[name].key: stage for name, stage in stages.items()}, \
-        backend.vehicle_state(), result
+
+def _latest(states, stamps, t_ns):
+    """Return the state of ``{stamp [ns]: state}`` stamped last at or before ``t_ns``."""
+    if t_ns in states:
+        return states[t_ns]
+    return states[stamps[bisect.bisect_right(stamps, t_ns) - 1]]  # another rate's ticks
 
 
-def _floats(vector):
-    """Return a guidance output vector as a list of Python floats (the same values)."""
-    if type(vector) is np.ndarray:
-        return vector.tolist()
-    return [float(x) for x in vector]
+def _command_row(command):
+    """Return North, East of position, velocity, acceleration, and the heading (NaN: none)."""
+    if command is None:  # the guidance fell back: no command this tick
+        return (math.nan,) * 7
+    p, v, a = command.position_ned, command.velocity_ned, command.accel_ned
+    return p[0], p[1], v[0], v[1], a[0], a[1], command.heading
 
 
-def _as_target(state):
-    """Return a follower's VehicleState as a target record: speed over ground, heading."""
-    v = state.velocity_ned
-    return types.SimpleNamespace(position_ned=state.position_ned, velocity_ned=v,
-                                 speed=math.hypot(v[0], v[1]), heading=state.heading)
-
+# --- an autopilot on a command source (a study harness, not the graph) --------------------
 
 def fly_autopilot(autopilot, model, command, duration, x0, *, rate_hz=100.0, nav_fn=None):
     """
     Fly a Johnson-Kannan ``autopilot`` on the helicopter ``model`` with a command source.
 
-    The graph's plant, navigation (ideal) and autopilot on their schedule; ``command(t)``
-    takes the place of the guidance chain and is flown at its own tick, without delay.
+    Plant, navigation (the navigation node's tick, ideal) and autopilot at one rate, in the
+    graph's order within a tick: ``command(t)`` takes the place of the guidance chain and is
+    flown at its own tick, without delay or holds. The plant is
+    :class:`aff_sim.plant_backends.HelicopterBackend` on ``model`` from ``x0``.
 
     Parameters
     ----------
@@ -682,7 +567,7 @@ def fly_autopilot(autopilot, model, command, duration, x0, *, rate_hz=100.0, nav
     command : callable
         ``command(t) -> aff_common.command.TrajectoryCommand`` [t in s].
     duration : float
-        Simulated time [s].
+        Simulated time [s]: the ticks before ``duration``.
     x0 : array_like, shape (19,)
         Initial plant state (:mod:`aff_sim.helicopter.model` layout).
     rate_hz : float
@@ -696,24 +581,34 @@ def fly_autopilot(autopilot, model, command, duration, x0, *, rate_hz=100.0, nav
     LoopResult
         Without guidance series.
 
+    Raises
+    ------
+    aff_sim.helicopter.DivergenceError
+        If the helicopter diverges.
+
     """
-    from aff_sensors.navigation import Navigation, NavigationParams
+    from aff_sensors.navigation import NavigationParams, NavigationTick
     from aff_sim.helicopter import ACT
     from aff_sim.plant_backends import HelicopterBackend
 
     period = period_ns(rate_hz)
-    specs = {n.name: n for n in graph.NODES}
+    dt = period / NS_PER_S
     backend = HelicopterBackend.from_state(model, x0)
+    navigation = NavigationTick(NavigationParams(), 0)
     start = backend.vehicle_state()
     # The reference models start at the vehicle, the servo model at the servo positions.
     autopilot.reset(start if nav_fn is None else nav_fn(0.0, start), actuators=backend.x[ACT])
-    recorder = _Recorder()
-    stages = {
-        'plant': _plant_stage(specs['plant'], period, backend),
-        'navigation': _navigation_stage(specs['navigation'], period,
-                                        Navigation(NavigationParams(), 0), recorder, nav_fn),
-        'autopilot': _autopilot_stage(specs['autopilot'], period, 'helicopter', autopilot,
-                                      recorder, command),
-    }
-    _run(stages, {CLOCK: True, ODOM: start}, round(duration * NS_PER_S))
-    return LoopResult(channels=backend.channels, **recorder.series(), **_NO_GUIDANCE)
+    record = _Record()
+    truth = {}
+    for t in range(0, round(duration * NS_PER_S), period):
+        truth[t] = backend.vehicle_state()
+        nav = navigation.tick(t, truth[t])['nav']
+        if nav_fn is not None:
+            nav = nav_fn(t / NS_PER_S, nav)
+        flown = command(t / NS_PER_S)
+        autopilot.step(t / NS_PER_S, dt, flown, nav)
+        actuators = autopilot.command_dict()
+        record.autopilot(t, {'actuators': actuators, 'flown': flown,
+                             'signals': autopilot.signal_values})
+        backend.step(actuators, dt)
+    return record.result(truth, {}, 'helicopter')

@@ -3,7 +3,8 @@ Campaigns on Dask (aff_bringup.campaign): the in-process engine on the embedded 
 
 A small campaign (3 seeds x 2 guidance modes, 20 s, noisy LOS sensor) runs on an embedded
 LocalCluster; its table must hold exactly the metrics of the same runs flown one by one,
-outside Dask, from the cores' own parameter classes; started again it runs nothing. A
+outside Dask (resolved from the flags and parameters written out here, flown by the engine,
+summarised from its recording); started again it runs nothing. A
 campaign interrupted by SIGINT resumes: no run twice, none lost.
 """
 
@@ -16,11 +17,9 @@ import time
 
 import pytest
 
+from aff_bringup import engine, runconfig
 from aff_bringup.campaign import engines, report, runner, spec
-from aff_bringup.loop import fly_formation
-from aff_guidance.guidance import GuidanceParams
-from aff_recording.summary import summarize_series
-from aff_sensors.los_sensor import LosSensorParams
+from aff_recording.summary import summarize
 
 CAMPAIGN = """
 name: small
@@ -33,12 +32,10 @@ factors:
 
 
 def single_run(seed, mode):
-    """One run flown directly: the paper loop, noisy LOS, the seeds aff-sitl run derives."""
-    flown = fly_formation('point_mass', 20.0 + 1 / 50, guidance=GuidanceParams(mode=mode),
-                          los=LosSensorParams.from_preset('noisy'), los_seed=2 * seed + 1,
-                          nav_seed=2 * seed + 2)
-    series = engines.loop_series(flown, 20.0)
-    return engines.metrics(summarize_series(series, {'leader': {}, 'guidance': {'mode': mode}}))
+    """One run flown directly: the paper loop, noisy LOS, as ``aff-sitl run`` resolves it."""
+    config = runconfig.resolve(guidance=mode, duration=20.0, seed=seed,
+                               overrides={'los_sensor': {'preset': 'noisy'}})
+    return engines.metrics(summarize(engine.fly(config).bag))
 
 
 @pytest.fixture(scope='module')

@@ -1,9 +1,10 @@
 """
 Formations (docs/formations.md): the file, the graph's names, one clock, and the leader topology.
 
-The leader topology's acceptance flies in process (:func:`aff_bringup.loop.fly_followers`,
-the graph's schedule and cores; tests/test_formation_graph.py shows that a formation's bag
-and this loop agree to the last digits); the string of three flies as a graph there.
+The leader topology's acceptance flies in process (:func:`aff_bringup.engine.fly`, the
+graph's own ticks and schedule, read by the summary as a bag; tests/test_engines.py shows
+that a formation's bag and the engine's agree byte for byte); the string of three flies as a
+graph in tests/test_formation_graph.py.
 """
 
 import dataclasses
@@ -13,15 +14,14 @@ import os
 import numpy as np
 import pytest
 
-from aff_bringup import formation, graph, runconfig
-from aff_bringup.campaign.engines import fly_inprocess_formation, loop_series
+from aff_bringup import engine, formation, graph, runconfig
 from aff_bringup.loop import fly_formation, fly_followers, LoopFollower
 from aff_common.config import ConfigError
 from aff_common.frames import wrap_angle
 from aff_common.units import FT
 from aff_guidance.guidance import GuidanceMeasurement, make_guidance
 from aff_guidance.params import GuidanceParams
-from aff_recording import formation_summary
+from aff_recording import formation_summary, summary
 
 LEADER2 = {'topology': 'leader', 'followers': [
     {'initial_north': -52.79, 'initial_east': -30.48, 'bearing_offset_deg': 30.0},
@@ -160,18 +160,15 @@ def test_a_follower_beside_another_flies_as_alone():
 
 @pytest.fixture(scope='module')
 def leader_pair():
-    """Fly the leader topology, two helicopters at +-30 deg, the paper box: 200 s in process."""
+    """
+    Fly the leader topology, two helicopters at +-30 deg, the paper box: 200 s in process.
+
+    Returns the flight (:func:`aff_bringup.engine.fly`) and its summary (the bag's).
+    """
     config = runconfig.resolve(plant='helicopter', formation=formation.Formation.from_config(
         LEADER2))
-    results = fly_inprocess_formation(config)
-    series = {ns: loop_series(r, config.duration) for ns, r in zip(config.namespaces, results)}
-    by = {}
-    for spec, values in config.placed:
-        by.setdefault(spec.vehicle, {})[spec.name] = values
-    configs = {ns: {**by[ns], 'leader': by['/leader']['leader']} for ns in config.namespaces}
-    info = {'topology': 'leader', 'namespaces': config.namespaces,
-            'targets': config.formation.targets}
-    return results, formation_summary.summarize_followers(series, configs, info)
+    flight = engine.fly(config)
+    return flight, summary.summarize(flight.bag)
 
 
 def test_leader_topology_holds_range_and_bearing(leader_pair):
@@ -184,7 +181,7 @@ def test_leader_topology_holds_range_and_bearing(leader_pair):
     """
     _, report = leader_pair
     for ns, offset in (('/follower_1', 30.0), ('/follower_2', -30.0)):
-        r = report[ns]
+        r = report['followers'][ns]
         assert r['max_abs_range_error_ft_after']['60'] <= 6.0, ns
         b = r['bearing']
         assert b['commanded_deg'] == pytest.approx(offset)
@@ -205,10 +202,10 @@ def test_without_the_heading_rate_feed_forward_the_turns_break_the_bearing():
     cfg = runconfig.resolve(plant='helicopter', duration=110.0,
                             formation=formation.Formation.from_config(LEADER2),
                             overrides={'guidance': {'heading_rate_feedforward': False}})
-    results = fly_inprocess_formation(cfg)
+    flight = engine.fly(cfg)
     worst = []
-    for r, offset in zip(results, (30.0, -30.0)):
-        s = loop_series(r, cfg.duration)
+    for ns, offset in zip(cfg.namespaces, (30.0, -30.0)):
+        s = summary.load_series(flight.bag, ns, '/leader')
         late = s['t'] > 60.0
         worst.append(np.max(np.abs(np.degrees(wrap_angle(
             s['lambda'] - s['follower_heading'])) - offset)[late]))
@@ -252,18 +249,17 @@ def test_the_heading_rate_travels_on_the_wire():
     assert write(7, still) == cv.serialized_as_sent(plain)
 
 
-def _positions(results):
-    """Return (t, {vehicle: (n, 2) positions [m; North, East]}) of in-process followers."""
-    t = results[0].t_guidance
-    positions = {'/leader': results[0].leader_position[:, :2]}
-    for k, r in enumerate(results, 1):
-        positions[f'/follower_{k}'] = r.follower_position[np.searchsorted(r.t, t), :2]
-    return t, positions
+def _positions(flight, count):
+    """Return (t, {vehicle: (n, 2) positions [m; North, East]}) of a flight's vehicles."""
+    return formation_summary.vehicle_positions(
+        flight.bag, [graph.LEADER_NS] + graph.follower_namespaces(count))
 
 
 def test_leader_topology_keeps_the_vehicles_apart(leader_pair):
-    t, positions = _positions(leader_pair[0])
+    flight, report = leader_pair
+    t, positions = _positions(flight, 2)
     sep = formation_summary.min_separation(t, positions)
+    assert sep == report['min_separation']
     assert sep['min_ft'] > 50.0, sep
     # The two followers sit 2 R sin(30 deg) = R_com = 100 ft apart on the legs.
     gap = np.hypot(*(positions['/follower_1'] - positions['/follower_2']).T) / FT
@@ -297,7 +293,7 @@ def test_the_point_masss_outside_follower_needs_the_heading_lead(lead, worst_ft)
     """Without the lead the +30 deg point mass's range oscillation grows from turn to turn."""
     cfg = runconfig.resolve(plant='point_mass', formation=formation.Formation.from_config(
         LEADER2), overrides={'autopilot': {'heading_lead': lead}})
-    outside = loop_series(fly_inprocess_formation(cfg)[0], cfg.duration)
+    outside = summary.load_series(engine.fly(cfg).bag, '/follower_1', '/leader')
     late = outside['t'] > 60.0
     worst = np.max(np.abs(outside['R'] - outside['sig_R_com'])[late]) / FT
     assert worst_ft[0] < worst < worst_ft[1], worst   # measured: 22.2 ft / 197.7 ft
@@ -315,9 +311,9 @@ def test_a_slower_range_filter_for_each_later_follower_lets_the_string_join_up()
         dataclasses.replace(f, tau=None) for f in join.followers))
     closest = {}
     for name, flown in (('join', join), ('one filter', one_filter)):
-        results = fly_inprocess_formation(runconfig.resolve(formation=flown, plant='helicopter',
-                                                            duration=30.0))
-        closest[name] = formation_summary.min_separation(*_positions(results))
+        flight = engine.fly(runconfig.resolve(formation=flown, plant='helicopter',
+                                              duration=30.0))
+        closest[name] = formation_summary.min_separation(*_positions(flight, 3))
     assert closest['one filter']['pair'] == ['/follower_2', '/follower_3']
     assert closest['one filter']['min_ft'] == pytest.approx(5.5, abs=0.1)  # follower 3 overruns
     assert closest['join']['min_ft'] > 98.0, closest  # nobody closer than the spacing

@@ -126,6 +126,21 @@ def test_acceleration_mode_is_bounded_and_reports_turn_peaks(runs, capsys):
     assert all(p < 30.0 for p, _ in peaks)
 
 
+def _assert_flies_guidance_tick(res, tracker, k, j):
+    """Assert that the autopilot at exchange tick k flew guidance's command of tick j."""
+    # The command flown is guidance's of t_j as it crossed the wire (the heading as a
+    # quaternion: wrapped, to rounding).
+    np.testing.assert_array_equal(res.position_cmd[k, :2], res.guidance_position_cmd[j])
+    np.testing.assert_array_equal(res.velocity_cmd[k, :2], res.guidance_velocity_cmd[j])
+    assert wrap_angle(res.heading_cmd[k] - res.guidance_heading_cmd[j]) == pytest.approx(
+        0.0, abs=1e-12)
+    v, h = tracker.step(res.position_cmd[k, :2], res.velocity_cmd[k, :2], res.heading_cmd[k],
+                        res.follower_position[k], res.follower_velocity[k],
+                        res.follower_euler[k, 2])
+    np.testing.assert_array_equal(res.actuators[k, :2], v)
+    assert res.actuators[k, 2] == h
+
+
 def test_schedule_one_sample_command_delay(runs):
     """Autopilot at t_k uses the command stamped strictly before t_k; k = 0 holds position."""
     res = runs['adaptive']
@@ -137,16 +152,12 @@ def test_schedule_one_sample_command_delay(runs):
     for k in (1, 2, 3, 4, 777, 778, 19999):
         j = (k - 1) // 2                         # latest guidance tick t_j < t_k
         assert res.t_guidance[j] < res.t[k] <= res.t_guidance[j] + 0.02 + 1e-12
-        v, h = tracker.step(res.guidance_position_cmd[j], res.guidance_velocity_cmd[j],
-                            res.guidance_heading_cmd[j], res.follower_position[k],
-                            res.follower_velocity[k], heading[k])
-        np.testing.assert_array_equal(res.actuators[k, :2], v)
-        assert res.actuators[k, 2] == h
+        _assert_flies_guidance_tick(res, tracker, k, j)
 
 
 def test_ticks_are_integer_multiples(runs):
     res = runs['adaptive']
-    assert res.t.size == 20000 and res.t_guidance.size == 10000
+    assert res.t.size == 20001 and res.t_guidance.size == 10001  # 0 to 200 s inclusive
     assert res.t[12345] == 12345 / 100
     np.testing.assert_array_equal(res.t_guidance, res.t[::2])
 
@@ -183,22 +194,17 @@ def test_schedule_follows_the_graph_table_at_other_rates():
     res = fly_formation(duration=4.0, rates={'guidance': 20.0})
     np.testing.assert_array_equal(res.t_guidance, res.t[::5])
     tracker = PointMassTracker(TrackerParams())
-    heading = res.follower_euler[:, 2]
     for k in (1, 5, 6, 10, 399):
         j = (k - 1) // 5
-        v, h = tracker.step(res.guidance_position_cmd[j], res.guidance_velocity_cmd[j],
-                            res.guidance_heading_cmd[j], res.follower_position[k],
-                            res.follower_velocity[k], heading[k])
-        np.testing.assert_array_equal(res.actuators[k, :2], v)
-        assert res.actuators[k, 2] == h
+        _assert_flies_guidance_tick(res, tracker, k, j)
 
 
 def test_guidance_reads_the_latest_los_sample():
     """LOS sensor at 25 Hz, guidance at 50 Hz: every other guidance tick reuses the sample."""
     res = fly_formation(duration=20.0, rates={'los_sensor': 25.0})
-    np.testing.assert_array_equal(res.los_range[1::2], res.los_range[0::2])
+    np.testing.assert_array_equal(res.los_range[1::2], res.los_range[:-1:2])
     moving = res.t_guidance[1::2] > 10.0
-    assert np.all(res.range[1::2][moving] != res.range[0::2][moving])
+    assert np.all(res.range[1::2][moving] != res.range[:-1:2][moving])
 
 
 def test_rates_that_do_not_fit_the_schedule_are_refused():

@@ -1,12 +1,12 @@
 """
 The two engines of a campaign run: the in-process loop and the real node graph.
 
-Both return the same thing, the run's summary (:func:`aff_recording.summary.summarize_series`,
-one code path for both) and its range trace, so their rows compare directly:
+Both return the same thing, the run's summary (:func:`aff_recording.summary.summarize`, one
+code path for both) and its range trace, so their rows compare directly:
 
-* ``inprocess`` resolves the run's configuration as ``aff-sitl run`` does, builds each core's
-  parameters with the node's own ``build`` function and flies
-  :func:`aff_bringup.loop.fly_formation` (the graph's schedule, no middleware);
+* ``inprocess`` resolves the run's configuration as ``aff-sitl run`` does and flies it with
+  :func:`aff_bringup.engine.fly` (every node's own tick on the graph's schedule, no
+  middleware), whose recorded messages the summary reads as it reads a bag;
 * ``graph`` starts ``aff-sitl run`` in a subprocess with the run's parameter file and its own
   out directory; the run leases a ROS domain of its own (:class:`aff_common.ros.domain.
   DomainLease`: a flock per id on the machine, so no two runs of any worker share one) and
@@ -23,113 +23,13 @@ import subprocess
 import sys
 import time
 
-import numpy as np
 import yaml
-
-from aff_common.lockstep import NS_PER_S
 
 ENGINES = ('inprocess', 'graph')
 KEEP_BAGS = ('failed', 'all', 'none')
 GRAPH_PROCESSES = 'one'
 """The graph engine's default layout: the nodes composed, at about half the CPU of a process
 per node and with the same bags (tests/test_composed.py), as ``aff-sitl demo``."""
-
-
-def fly_inprocess(config):
-    """
-    Fly a resolved run configuration in process; return its LoopResult.
-
-    The loop flies one guidance period past the run's duration: a graph run's bag holds the
-    guidance tick at t = duration too (the plant's last output is stamped there), and
-    :func:`loop_series` keeps the ticks up to it, so both engines summarise the same ticks.
-
-    Parameters
-    ----------
-    config : aff_bringup.runconfig.RunConfig
-        The run (every node's parameters, rates, seeds).
-
-    Returns
-    -------
-    aff_bringup.loop.LoopResult
-
-    """
-    from aff_autopilot import autopilot_node
-    from aff_guidance import guidance_node
-    from aff_sensors import los_sensor_node, navigation_node
-    from aff_sim import leader_node, plant_node
-
-    from ..loop import fly_formation
-    p, rates = config.params, config.rates
-    plant = plant_node.build(p['plant'], rates['plant'])
-    leader = leader_node.build(p['leader'])
-    los, los_seed = los_sensor_node.build(p['los_sensor'])
-    navigation, nav_seed = navigation_node.build(p['navigation'])
-    _, tracker, jk = autopilot_node.build(p['autopilot'])
-    return fly_formation(
-        plant.fidelity, plant.duration + 1.0 / rates['guidance'], rates=rates,
-        guidance=guidance_node.build(p['guidance'], rates['guidance']), los=los,
-        navigation=navigation, los_seed=los_seed, nav_seed=nav_seed,
-        scenario=leader.scenario, leader_position_ned=leader.position_ned,
-        leader_heading=leader.heading, follower_position_ne=(plant.north, plant.east),
-        follower_heading=plant.heading, point_mass=plant.point_mass, tracker=tracker,
-        helicopter_params=plant.helicopter_params, wind=plant.wind, altitude=plant.altitude,
-        jk=jk)
-
-
-def fly_inprocess_formation(config):
-    """
-    Fly a resolved formation (``config.formation``) in process; return a LoopResult each.
-
-    As :func:`fly_inprocess`, one guidance period past the duration; each follower's
-    start, guidance and seeds are its own parameters of ``config.placed``.
-    """
-    from aff_autopilot import autopilot_node
-    from aff_guidance import guidance_node
-    from aff_sensors import los_sensor_node, navigation_node
-    from aff_sim import leader_node, plant_node
-
-    from ..loop import fly_followers, LoopFollower
-    rates, followers = config.rates, []
-    by_vehicle = {}
-    for spec, values in config.placed:
-        by_vehicle.setdefault(spec.vehicle, {})[spec.name] = values
-    for namespace in config.namespaces:
-        p = by_vehicle[namespace]
-        plant = plant_node.build(p['plant'], rates['plant'])
-        los, los_seed = los_sensor_node.build(p['los_sensor'])
-        navigation, nav_seed = navigation_node.build(p['navigation'])
-        followers.append(LoopFollower(
-            (plant.north, plant.east), plant.heading,
-            guidance_node.build(p['guidance'], rates['guidance']), los_seed, nav_seed,
-            plant.altitude))
-    p = config.params  # the first follower's and the leader's: what they all share
-    plant = plant_node.build(p['plant'], rates['plant'])
-    _, tracker, jk = autopilot_node.build(p['autopilot'])
-    return fly_followers(
-        followers, plant.fidelity, plant.duration + 1.0 / rates['guidance'],
-        topology=config.formation.topology, rates=rates, los=los, navigation=navigation,
-        leader=leader_node.build(p['leader']), point_mass=plant.point_mass, tracker=tracker,
-        helicopter_params=plant.helicopter_params, wind=plant.wind, jk=jk)
-
-
-def loop_series(result, duration):
-    """
-    Return the summary series (:func:`aff_recording.summary.make_series`) of a LoopResult.
-
-    Only the guidance ticks at or before ``duration`` [s] are kept (those a bag holds).
-    """
-    from aff_recording.summary import make_series
-    keep = np.round(result.t_guidance * NS_PER_S) <= round(duration * NS_PER_S)
-    t = result.t_guidance[keep]
-    ticks = np.searchsorted(result.t, t)
-    euler = result.follower_euler[ticks]
-    velocity = result.follower_velocity[ticks]
-    lead = np.column_stack([result.leader_position[keep, :2], result.leader_speed[keep],
-                            result.leader_heading[keep]])
-    foll = np.column_stack([result.follower_position[ticks, :2],
-                            np.hypot(velocity[:, 0], velocity[:, 1]),
-                            euler[:, 2], euler[:, 0], euler[:, 1]])
-    return make_series(t, lead, foll, {k: v[keep] for k, v in result.guidance.items()})
 
 
 def _trace(series):
