@@ -1,12 +1,11 @@
 """
 Campaigns with the graph engine: each run the real node graph (aff-sitl run), on Dask.
 
-Two runs of 40 s (seed 1, adaptive law, ideal and noisy LOS sensor) fly as graphs on the
-embedded cluster, two at once, each in a ROS domain of its own; their rows must equal the
-in-process engine's. With the ideal sensor the two engines agree bit for bit, the settled
-window (t > 30 s) included: a bag's stamps [ns] become the loop's tick times exactly. With noise
-they agree to the last digits only: the graph carries a LOS sample as a relative position
-(PointStamped), and guidance turns it back into range and azimuth (aff_bringup/loop.py).
+A campaign of navigation x datalink x seed (truth and the EKF on its ideal sensors, the ideal
+and the lossy link, two seeds; 20 s, adaptive law, noisy LOS sensor) flies as graphs on
+the embedded cluster, two at once, each in a ROS domain of its own; every row must equal the
+in-process engine's in every column, bit for bit: both engines run the nodes' own ticks on
+the same bytes (tests/test_engines.py).
 """
 
 import pytest
@@ -15,12 +14,18 @@ from aff_bringup.campaign import runner, spec
 
 CAMPAIGN = """
 name: engines
-duration: 40
+duration: 20
+config: los.yaml
 factors:
-  seed: [1]
-  guidance: [adaptive]
-  los_preset: [ideal, noisy]
+  navigation: [truth, ekf]
+  datalink: [ideal, lossy]
+  seed: [1, 2]
 """
+NOISY = """los_sensor:
+  ros__parameters:
+    preset: noisy
+"""
+FACTORS = ('navigation', 'datalink', 'seed')
 SKIP = ('engine', 'wall_time_s', 'domain_id')
 
 
@@ -28,6 +33,7 @@ SKIP = ('engine', 'wall_time_s', 'domain_id')
 def test_graph_rows_equal_inprocess_rows(tmp_path):
     path = tmp_path / 'engines.yaml'
     path.write_text(CAMPAIGN)
+    (tmp_path / 'los.yaml').write_text(NOISY)
     c = spec.load(str(path))
     graph_rows, failed = runner.run_campaign(c, str(tmp_path / 'graph'), 'graph',
                                              keep_bags='failed', workers=2, say=print)
@@ -35,23 +41,20 @@ def test_graph_rows_equal_inprocess_rows(tmp_path):
     inproc_rows, failed = runner.run_campaign(c, str(tmp_path / 'inproc'), 'inprocess',
                                               workers=1, say=print)
     assert failed == 0
-    graph = {r['los_preset']: r for r in graph_rows}
-    inproc = {r['los_preset']: r for r in inproc_rows}
-    assert graph['ideal']['domain_id'] != graph['noisy']['domain_id']
+    graph = {tuple(r[f] for f in FACTORS): r for r in graph_rows}
+    inproc = {tuple(r[f] for f in FACTORS): r for r in inproc_rows}
+    assert len(graph) == len(inproc) == 8
+    assert len({r['domain_id'] for r in graph_rows}) > 1
     assert all(r['engine'] == 'graph' and r['status'] == 'ok' for r in graph.values())
-    columns = [k for k in graph['ideal'] if k not in SKIP]
-    assert {k: graph['ideal'][k] for k in columns} == {k: inproc['ideal'][k] for k in columns}
-    for k in columns:
-        if isinstance(graph['noisy'][k], float):
-            assert graph['noisy'][k] == pytest.approx(inproc['noisy'][k], rel=1e-9, abs=1e-9)
-        else:
-            assert graph['noisy'][k] == inproc['noisy'][k]
-    # The noise is felt: the two sensors give different errors.
-    assert graph['ideal']['phase2_accelerate_rms_ft'] != graph['noisy'][
-        'phase2_accelerate_rms_ft']
+    columns = [k for k in graph_rows[0] if k not in SKIP]
+    for key, row in graph.items():
+        assert {k: row[k] for k in columns} == {k: inproc[key][k] for k in columns}, key
+    # Each factor is felt: the rows differ with the navigation, the link and the seed.
+    final = {key: row['final_range_ft'] for key, row in graph.items()}
+    assert len(set(final.values())) == 8, final
     # --keep-bags failed: a run that succeeded keeps its trace, not its bag.
     for row in graph_rows:
         run_dir = tmp_path / 'graph' / 'engines' / 'runs' / row['run_id']
         assert (run_dir / 'trace.json').exists() and not (run_dir / 'bag').exists()
         # The graph engine's default layout: the nodes composed (the recorder apart).
-        assert '(9 nodes in 2 processes, ' in (run_dir / 'run.log').read_text()
+        assert ' nodes in 2 processes, ' in (run_dir / 'run.log').read_text()

@@ -4,11 +4,11 @@ One flight, two engines: the in-process engine gives the graph's bag, byte for b
 Each case flies composed as ``aff-sitl run`` (a lockstep graph of real nodes) and again in
 process (:func:`aff_bringup.engine.fly`, the same configuration resolved the same way): every
 recorded message's CDR bytes agree, and so do the campaign rows of the two (the summary's
-metrics). The cases cover each LOS preset, each navigation and each datalink preset on both
-plants, together with the runs other modules fly (the camera's field of view, the bad link,
-the Fig. 7 chain, the formation): every LOS sensor, navigation chain and link preset is
-flown by both engines. The durations cross the box's first turn (40 s) and, with the outage
-preset, the outage (60-63 s).
+metrics). On each plant the cases fly each LOS preset (ideal, noisy, camera), each navigation
+(truth, ekf) and the datalink presets default, lossy and outage; the ideal link is flown by
+both engines in tests/test_campaign_graph.py (point mass, navigation x datalink x seed) and
+tests/test_formation_graph.py (three helicopters). The durations cross the box's first turn
+(40 s) and, with the outage preset, the outage (60-63 s).
 """
 
 import json
@@ -42,6 +42,9 @@ CASES = {
     'heli_noisy_ekf_outage': (['--plant', 'helicopter', '--navigation', 'ekf', '--sensors',
                                'degraded', '--datalink', 'outage', '--seed', '2',
                                '--duration', '64'], NOISY),
+    'pm_camera_lossy': (['--datalink', 'lossy', '--seed', '4', '--duration', '45'], CAMERA),
+    'heli_ideal_default': (['--plant', 'helicopter', '--datalink', 'default', '--seed', '5',
+                            '--duration', '45'], None),
 }
 
 
@@ -76,5 +79,9 @@ def test_the_in_process_engine_gives_the_graphs_bag_and_row(name, tmp_path):
         assert flown.counters['guidance']['fallback_ticks'] > 100   # 3 s at 50 Hz, less
     if 'noisy' in name or 'camera' in name:
         assert flown.counters['guidance']['los_missing'] > 0
+    if 'lossy' in name:  # 30 % of the frames lost each way
+        for link in ('downlink', 'uplink'):
+            c = flown.counters[link]
+            assert 0.25 < c['dropped'] / c['sent'] < 0.35, (link, c)
     if 'ekf' in name:
         assert counts['/follower/imu'] == counts['/follower/odom']
