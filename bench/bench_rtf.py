@@ -6,10 +6,12 @@ For each plant (point mass, helicopter) and in one invocation, the paper scenari
 
 * ``graph, per-node``: ``aff-sitl run``, each node its own process (the default);
 * ``graph, composed``: ``aff-sitl run --processes one``, the same nodes in one process;
-* ``in-process loop``: the same closed loop and schedule from the ROS-free cores
-  (``aff_bringup.loop.fly_formation``), the floor that the middleware adds to; timed after an
-  untimed 1 s run, so that imports and first calls are not counted (the graph's figure does
-  not count its nodes' start either).
+* ``in-process``: the in-process engine (``aff_bringup.engine.fly``: every node's own tick on
+  the graph's schedule, the same bytes, no middleware), the floor that the middleware adds
+  to; timed after an untimed 1 s run, so that imports and first calls are not counted (the
+  graph's figure does not count its nodes' start either). The helicopter is also flown in
+  process with the paper's Fig. 7 chain (``--navigation ekf --sensors gtmax --datalink
+  default``).
 
 The real-time factor is the loop's own figure (simulated time over the wall time from the
 clock's start to the plant's last step, ``summary.json: real_time_factor``); the delivery
@@ -20,7 +22,7 @@ absolute figures depend on them, ratios measured in one run much less.
 
 Usage: ``make bench`` or ``.venv/bin/python bench/bench_rtf.py [--duration 60]
 [--plant point_mass|helicopter ...] [--inprocess-only [--repeats N]]``. ``--inprocess-only``
-flies the in-process loop alone (no graph), ``--repeats`` times, and prints the best and median
+flies the in-process engine alone (no graph), ``--repeats`` times, and prints the best and median
 real-time factor by wall and by CPU time (CPU time moves less when the machine is shared), and
 the CPU milliseconds per simulated second.
 """
@@ -83,25 +85,31 @@ def fly_graph(plant, duration, layout, tmp):
     return summary, counters(out), message_counts(out)
 
 
-def fly_loop(plant, duration):
-    """
-    Fly the in-process loop; return (real-time factor, wall [s], CPU [s]).
+FIG7_CHAIN = {'navigation': 'ekf', 'sensors': 'gtmax', 'datalink': 'default'}
+"""The paper's Fig. 7 chain: emulated sensors, the EKF, a datalink between the computers."""
 
-    A 1 s run first, untimed: the first call imports the cores (about 0.3-0.7 s, half of
-    what a 60 s point-mass run takes) and loads the compiled helicopter kernel; neither is
-    the loop's speed.
+
+def fly_loop(plant, duration, **flags):
     """
-    from aff_bringup.loop import fly_formation
-    fly_formation(plant, 1.0)
+    Fly the in-process engine; return (real-time factor, wall [s], CPU [s]).
+
+    ``flags`` are further ``aff-sitl run`` flags (:func:`aff_bringup.runconfig.resolve`). A
+    1 s run first, untimed: the first call imports the cores (about 0.3-0.7 s, half of what
+    a 60 s point-mass run takes) and loads the compiled helicopter kernel; neither is the
+    engine's speed.
+    """
+    from aff_bringup import engine, runconfig
+    engine.fly(runconfig.resolve(plant=plant, duration=1.0, **flags))
+    config = runconfig.resolve(plant=plant, duration=duration, **flags)
     wall, cpu = time.perf_counter(), time.process_time()
-    fly_formation(plant, duration)
+    engine.fly(config)
     wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
     return duration / wall, wall, cpu
 
 
 def bench(plant, duration, tmp):
     """Fly the three configurations of one plant and print its tables."""
-    print(f'[bench] {plant}: in-process loop ...', flush=True)
+    print(f'[bench] {plant}: in-process ...', flush=True)
     loop_rtf, loop_wall, loop_cpu = fly_loop(plant, duration)
     graphs = {}
     for layout in graph.PROCESS_LAYOUTS:
@@ -117,8 +125,12 @@ def bench(plant, duration, tmp):
         s = graphs[layout][0]
         print(f'{label:<36}{s["real_time_factor"]:16.2f}x{s["loop_wall_time_s"]:15.1f}'
               f'{s["drain_s"] or 0.0:11.2f}{s["real_time_factor"] / loop_rtf:9.3f}')
-    print(f'{"in-process loop (1 process, cores)":<36}{loop_rtf:16.2f}x{loop_wall:15.1f}'
+    print(f'{"in-process (1 process, ticks)":<36}{loop_rtf:16.2f}x{loop_wall:15.1f}'
           f'{"-":>11}{1.0:9.3f}')
+    if plant == 'helicopter':
+        chain_rtf, chain_wall, _ = fly_loop(plant, duration, **FIG7_CHAIN)
+        print(f'{"in-process, Fig. 7 chain":<36}{chain_rtf:16.2f}x{chain_wall:15.1f}'
+              f'{"-":>11}{chain_rtf / loop_rtf:9.3f}')
 
     # Per node: CPU in each layout (composed: one process, so one figure), messages.
     print(f'\n{"node":<12}{"CPU s / sim s, per-node":>25}{"messages / sim s":>18}')
@@ -133,16 +145,17 @@ def bench(plant, duration, tmp):
     container = max(c['cpu_after_start_s'] for c in composed.values()) / duration
     print(f'{f"all {nodes}":<12}{total:25.3f}{total_sent:18.0f}')
     print(f'composed: the container ({nodes} nodes, one process) used {container:.3f} CPU s per '
-          f'sim s; the in-process loop {loop_cpu / duration:.3f}')
+          f'sim s; in process {loop_cpu / duration:.3f}')
 
 
-def bench_loop(plant, duration, repeats):
-    """Fly the in-process loop ``repeats`` times; print its real-time factors."""
-    runs = [fly_loop(plant, duration) for _ in range(repeats)]
+def bench_loop(plant, duration, repeats, **flags):
+    """Fly the in-process engine ``repeats`` times; print its real-time factors."""
+    runs = [fly_loop(plant, duration, **flags) for _ in range(repeats)]
     wall = sorted(duration / w for _, w, _ in runs)
     cpu = sorted(duration / c for _, _, c in runs)
     per_s = sorted(1e3 * c / duration for _, _, c in runs)
-    print(f'{plant:<11} in-process, {duration:g} s x {repeats}: real-time factor by wall '
+    label = plant + (' (Fig. 7 chain)' if flags else '')
+    print(f'{label:<11} in-process, {duration:g} s x {repeats}: real-time factor by wall '
           f'best {wall[-1]:.1f}x median {statistics.median(wall):.1f}x; by CPU best '
           f'{cpu[-1]:.1f}x median {statistics.median(cpu):.1f}x; CPU per simulated s best '
           f'{per_s[0]:.2f} ms median {statistics.median(per_s):.2f} ms', flush=True)
@@ -156,7 +169,7 @@ def main():
     parser.add_argument('--plant', nargs='+', choices=PLANT_FIDELITIES,
                         default=list(PLANT_FIDELITIES), help='plants (default: all)')
     parser.add_argument('--inprocess-only', action='store_true',
-                        help='the in-process loop alone (no graph runs)')
+                        help='the in-process engine alone (no graph runs)')
     parser.add_argument('--repeats', type=int, default=3,
                         help='--inprocess-only: runs per plant (default 3)')
     args = parser.parse_args()
@@ -164,6 +177,8 @@ def main():
     if args.inprocess_only:
         for plant in args.plant:
             bench_loop(plant, args.duration, args.repeats)
+            if plant == 'helicopter':
+                bench_loop(plant, args.duration, args.repeats, **FIG7_CHAIN)
         return
     with tempfile.TemporaryDirectory() as tmp:
         for plant in args.plant:
