@@ -17,7 +17,7 @@ import time
 
 import pytest
 
-from aff_common.choices import GUIDANCE_MODES
+from aff_common.choices import PAPER_GUIDANCE_MODES
 
 AFF_SITL = [sys.executable, '-m', 'aff_bringup.cli']
 GRAPH_STARTED = 'clock started'  # the orchestrator's line once a graph flies
@@ -231,7 +231,7 @@ def aff_sitl(*args, timeout=900, **kwargs):
     return done
 
 
-DEMO_MODES = GUIDANCE_MODES
+DEMO_MODES = PAPER_GUIDANCE_MODES  # what the demo flies, whatever plug-ins are installed
 
 
 def demo_results(out, done):

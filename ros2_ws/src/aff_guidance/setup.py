@@ -24,5 +24,11 @@ setup(
         'console_scripts': [
             'guidance_node = aff_guidance.guidance_node:main',
         ],
+        # The built-in guidance laws, found as every plug-in law is (docs/plugins.md).
+        'aff_sitl.guidance_laws': [
+            'adaptive = aff_guidance.laws:ADAPTIVE',
+            'proportional = aff_guidance.laws:PROPORTIONAL',
+            'acceleration = aff_guidance.laws:ACCELERATION',
+        ],
     },
 )

@@ -21,7 +21,7 @@ import os
 import signal
 import sys
 
-from aff_common.choices import GUIDANCE_MODES, PLANT_FIDELITIES, TIME_MODES, UNIT_SYSTEMS
+from aff_common.choices import guidance_modes, PLANT_FIDELITIES, TIME_MODES, UNIT_SYSTEMS
 from aff_common.config import ConfigError
 from aff_recording.bag import DISK_FULL_EXIT as EXIT_DISK_FULL, DiskFull
 from aff_sim.datalink import PRESETS as LINK_PRESETS
@@ -65,10 +65,10 @@ def _add_run_flags(parser, demo=False):
                             help='leader scenario: paper_box (the paper, default) or a YAML '
                                  'file with a segments: list')
         parser.add_argument('--guidance', default=None,
-                            choices=GUIDANCE_MODES,
+                            choices=guidance_modes(),
                             help='guidance law: adaptive (paper, NN + PCH; default), '
                                  'proportional (no NN, Fig. 9), acceleration (Ref. [10], '
-                                 'Fig. 12)')
+                                 'Fig. 12), or an installed plug-in law (docs/plugins.md)')
         from aff_sensors.nav_sensors import SENSOR_PRESETS
         parser.add_argument('--navigation', default='truth', choices=NAVIGATIONS,
                             help='own-ship navigation: truth (the plant state plus the '

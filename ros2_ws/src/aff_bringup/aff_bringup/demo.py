@@ -22,11 +22,11 @@ import sys
 import threading
 import time
 
-from aff_common.choices import GUIDANCE_MODES
+from aff_common.choices import PAPER_GUIDANCE_MODES
 
 from .orchestrator import patience, session_child
 
-MODES = GUIDANCE_MODES
+MODES = PAPER_GUIDANCE_MODES  # the paper's three, whatever plug-in laws are installed
 CHAIN = 'fig7_chain'
 CHAIN_FLAGS = {'navigation': 'ekf', 'sensors': 'gtmax', 'datalink': 'default'}
 """The paper's whole SITL chain (its Fig. 7): emulated sensors, the EKF, a healthy datalink."""

@@ -15,7 +15,7 @@ import os
 import yaml
 
 from aff_autopilot.jk_autopilot import PAPER_LOOP as JK_PAPER_LOOP
-from aff_common.choices import GUIDANCE_MODES, PLANT_FIDELITIES, TIME_MODES
+from aff_common.choices import guidance_modes, PLANT_FIDELITIES, TIME_MODES
 from aff_common.config import check_choice, ConfigError
 from aff_common.ros.simnode import period_ns
 from aff_common.topics import FOLLOWER_NS, GUIDANCE_COMMAND, LEADER_NS
@@ -225,7 +225,7 @@ def resolve(config_file=None, scenario=None, plant=None, guidance=None, time_mod
                                                           PLANT_FIDELITIES)
     if guidance is not None:
         params['guidance']['mode'] = check_choice('--guidance', 'value', guidance,
-                                                  GUIDANCE_MODES)
+                                                  guidance_modes())
     if datalink is not None:  # both directions; a parameter file can still set either
         check_choice('--datalink', 'value', datalink, tuple(LINK_PRESETS))
         for link in LINKS:

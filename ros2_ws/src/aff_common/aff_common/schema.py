@@ -31,14 +31,32 @@ class NodeSchema:
     skip : tuple of str, optional
         Dataclass fields that are not parameters of their own (set by the node, e.g. the
         guidance ``rate_hz``, which is the node's common ``rate_hz``).
+    plugin_sections : callable, optional
+        ``plugin_sections() -> {prefix: (dataclass, field names)}``: sections that depend on
+        what is installed (the guidance node's plug-in laws, :mod:`aff_common.plugins`),
+        asked for when first needed. They are parameters like the fixed ``sections`` (not
+        in the package's ``config/`` file, which lists those only).
 
     """
 
-    def __init__(self, node, scalars, sections=None, skip=()):
+    def __init__(self, node, scalars, sections=None, skip=(), plugin_sections=None):
         self.node = node
         self.scalars = dict(scalars)
         self.sections = dict(sections or {})
         self.skip = tuple(skip)
+        self._plugin_sections = plugin_sections
+        self._plugins = None
+
+    def plugin_sections(self):
+        """Return ``{prefix: (dataclass, field names)}`` of the installed plug-in sections."""
+        if self._plugins is None:
+            self._plugins = dict(self._plugin_sections()) if self._plugin_sections else {}
+        return self._plugins
+
+    def all_prefixes(self):
+        """Return the prefixes of the fixed sections, then those of the plug-in sections."""
+        return list(self.sections) + [p for p in self.plugin_sections()
+                                      if p not in self.sections]
 
     def declarations(self):
         """
@@ -47,12 +65,13 @@ class NodeSchema:
         The default fixes the ROS parameter's type (a tuple: a double array).
         """
         entries = [(name, default, doc) for name, (default, doc) in self.scalars.items()]
-        for prefix in self.sections:
+        for prefix in self.all_prefixes():
             for field in self.section_fields(prefix):
                 default = field.default
                 if default is dataclasses.MISSING:
                     default = field.default_factory()
-                entries.append((prefix + field.name, default, field.name))
+                entries.append((prefix + field.name, default,
+                                field.metadata.get('doc', field.name)))
         return entries
 
     def declared_values(self, values):
@@ -78,12 +97,16 @@ class NodeSchema:
 
     def section_fields(self, prefix):
         """Return the dataclass fields of section ``prefix`` that are parameters."""
-        return [f for f in dataclasses.fields(self.sections[prefix]) if f.name not in self.skip]
+        if prefix in self.sections:
+            return [f for f in dataclasses.fields(self.sections[prefix])
+                    if f.name not in self.skip]
+        cls, names = self.plugin_sections()[prefix]
+        return [f for f in dataclasses.fields(cls) if f.name in names]
 
     def keys(self):
         """Return every parameter name this node accepts."""
         names = set(COMMON_KEYS) | set(self.scalars)
-        for prefix in self.sections:
+        for prefix in self.all_prefixes():
             names |= {prefix + f.name for f in self.section_fields(prefix)}
         return names
 

@@ -4,7 +4,8 @@ The guidance node (the paper's secondary flight computer).
 Ticks at its rate (default 50 Hz) on ``/follower/secondary/los`` (the latest LOS sample)
 and ``/follower/secondary/nav/odom`` (own ship, from the primary over the downlink), runs
 the guidance law of ``mode`` (adaptive, proportional or acceleration;
-:mod:`aff_guidance.velocity_law`, :mod:`aff_guidance.accel_law`) with its holds and
+:mod:`aff_guidance.velocity_law`, :mod:`aff_guidance.accel_law`; or a plug-in law,
+docs/plugins.md) with its holds and
 fall-back (:class:`aff_guidance.guidance_tick.GuidanceTick`) and publishes
 
 * ``/follower/secondary/guidance/command``: trajectory_msgs/MultiDOFJointTrajectory, one point:
@@ -27,8 +28,11 @@ inputs are fresh again it restarts the law from them, the weights kept.
 
 Parameters: the fields of :class:`aff_guidance.params.GuidanceParams`, in the units of
 ``units`` (``si`` or the paper's ``ft``; converted once, here), ``los_rate_hz``,
-``nav_age_limit_s`` and ``los_age_limit_s`` [s].
+``nav_age_limit_s`` and ``los_age_limit_s`` [s]; and each installed plug-in law's own
+parameters under ``<law>.`` (``pd_range.kp``; docs/plugins.md), ``mode`` naming the law.
 """
+
+import dataclasses
 
 from geometry_msgs.msg import PointStamped
 from nav_msgs.msg import Odometry
@@ -36,6 +40,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from aff_common.config import check_choice, check_number
+from aff_common.plugins import guidance_law, parameter_sections
 from aff_common.ros.conversions import (gap_aware, joint_state_writer, link_gap_cdr,
                                         relative_position_from_point_cdr, restamp_cdr,
                                         state_from_odometry_cdr, trajectory_writer)
@@ -44,6 +49,7 @@ from aff_common.ros.ticknode import Binding, In, Out, TickNode
 from aff_common.schema import NodeSchema
 from aff_common.tick import NO_SAMPLE
 
+from .guidance import check_vertical_mode
 from .guidance_tick import GuidanceTick
 from .params import GuidanceParams, UNITS
 
@@ -72,17 +78,37 @@ SCHEMA = NodeSchema('guidance', {
     'los_rate_hz': (50.0, 'rate of the LOS sensor [Hz]'),
     'nav_age_limit_s': (0.5, 'hold the last navigation sample this long, then fall back [s]'),
     'los_age_limit_s': (2.0, 'hold through LOS dropouts this long, then fall back [s]'),
-}, {'': GuidanceParams}, skip=('rate_hz',))
+}, {'': GuidanceParams}, skip=('rate_hz', 'law_params'), plugin_sections=parameter_sections)
+"""The node's parameters: its own, GuidanceParams', and each installed plug-in law's own
+under ``<law>.`` (:func:`aff_common.plugins.parameter_sections`, docs/plugins.md)."""
 
 
 def build(values, rate_hz):
-    """Validate the guidance parameters; return GuidanceParams in SI (raises ConfigError)."""
+    """
+    Validate the guidance parameters; return GuidanceParams in SI (raises ConfigError).
+
+    The law of ``mode`` is loaded (:func:`aff_common.plugins.guidance_law`); its own
+    parameters (section ``<mode>.``) become ``law_params``. Every plug-in section given is
+    checked by its law, flown or not (a campaign may cross a law's parameter with others).
+    """
     for key in ('nav_age_limit_s', 'los_age_limit_s'):
         check_number('guidance', key, SCHEMA.scalar(values, key), 0.0)
     units = check_choice('guidance', 'units', SCHEMA.scalar(values, 'units'), UNITS)
     given = SCHEMA.section(values, '')
     given['rate_hz'] = rate_hz  # the node's tick rate is the law's rate
-    return GuidanceParams.from_config(given, units)
+    params = GuidanceParams.from_config(given, units)
+    law = guidance_law(params.mode)
+    check_vertical_mode(law, params)
+    own = None
+    for prefix in SCHEMA.plugin_sections():
+        section = SCHEMA.section(values, prefix)
+        name = prefix[:-1]
+        if section or name == params.mode:
+            checked = guidance_law(name).params_from_config(section, units)
+            own = checked if name == params.mode else own
+    if law.params_type is not None and own is not None:
+        params = dataclasses.replace(params, law_params=own)
+    return params
 
 
 def bind(values, rate_hz, vehicle):

@@ -16,12 +16,11 @@ import math
 
 import numpy as np
 
-from aff_common.choices import GUIDANCE_MODES, UNIT_SYSTEMS
+from aff_common.choices import guidance_modes, UNIT_SYSTEMS
 from aff_common.config import check_choice, check_keys, check_number, ConfigError
 from aff_common.units import FT
 
 SECTION = 'guidance'
-MODES = GUIDANCE_MODES
 VELOCITY_DIRECTIONS = ('heading', 'los')
 VERTICAL_MODES = ('hold', 'offset')
 UNITS = UNIT_SYSTEMS
@@ -43,7 +42,8 @@ class GuidanceParams:
     ----------
     mode : str
         ``'adaptive'`` (velocity law + NN, Fig. 10), ``'proportional'`` (velocity law, NN off,
-        Fig. 9) or ``'acceleration'`` (Ref. [10] reconstruction, Fig. 12).
+        Fig. 9) or ``'acceleration'`` (Ref. [10] reconstruction, Fig. 12), or the name of
+        another installed guidance law (a plug-in, docs/plugins.md).
     rate_hz : float
         Guidance rate [Hz]; delays are counted in guidance steps of ``1 / rate_hz``.
     range_cmd : float
@@ -194,6 +194,10 @@ class GuidanceParams:
     climb_rate_max : float
         Saturation of the climb-rate command [m/s] (``'offset'`` only; its rate limit is
         ``accel_limit``).
+    law_params : object
+        The parameters of a plug-in law of ``mode`` (its own dataclass, from the node's
+        parameters ``<mode>.<field>``; docs/plugins.md), set by the node's ``build``; None:
+        none, or that law's defaults. Not a node parameter of its own.
 
     """
 
@@ -255,10 +259,11 @@ class GuidanceParams:
     vertical_mode: str = 'hold'
     height_offset_cmd: float = 0.0
     climb_rate_max: float = 10.0 * FT
+    law_params: object = None
 
     def __post_init__(self):
         """Check ranges; raise ConfigError naming the field."""
-        check_choice(SECTION, 'mode', self.mode, MODES)
+        check_choice(SECTION, 'mode', self.mode, guidance_modes())
         check_choice(SECTION, 'velocity_direction', self.velocity_direction,
                      VELOCITY_DIRECTIONS)
         check_choice(SECTION, 'vertical_mode', self.vertical_mode, VERTICAL_MODES)
