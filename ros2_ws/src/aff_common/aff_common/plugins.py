@@ -175,7 +175,8 @@ def guidance_law(name, where='guidance.mode'):
     load or does not provide the protocol (naming its distribution and the error).
     """
     if name not in _registered():
-        installed = ', '.join(law_names()) or (f'none (the entry-point group {GROUP} is '
+        from .choices import guidance_modes  # the paper's three first
+        installed = ', '.join(guidance_modes()) or (f'none (the entry-point group {GROUP} is '
                                                'empty: is aff_guidance installed? make venv)')
         raise ConfigError(f'{where}: unknown guidance law {name!r}; installed: {installed}')
     return _load(name)
