@@ -5,6 +5,8 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 PACKAGES := aff_common aff_sim aff_sensors aff_guidance aff_autopilot aff_recording aff_bringup
+# Out-of-tree packages installed after the seven: the example guidance plug-in (docs/plugins.md).
+EXAMPLES := examples/aff_pd_range
 STAMP := $(VENV)/.installed
 PYVER := import sys; print("%d.%d" % sys.version_info[:2])
 
@@ -27,7 +29,8 @@ endif
 venv: $(STAMP)
 
 # Rebuilt only when the pins or a package's metadata change (idempotent).
-$(STAMP): requirements.lock $(foreach p,$(PACKAGES),ros2_ws/src/$(p)/setup.py ros2_ws/src/$(p)/package.xml)
+$(STAMP): requirements.lock $(foreach p,$(PACKAGES),ros2_ws/src/$(p)/setup.py ros2_ws/src/$(p)/package.xml) \
+		$(foreach e,$(EXAMPLES),$(e)/setup.py)
 	@echo "[setup] creating $(VENV) with pinned dependencies (first run: about a minute)"
 ifdef REMAKE_VENV
 	@'$(VENV_PYTHON)' -c 'import sys' || { echo "[setup] PYTHON=$(PYTHON) does not run"; exit 1; }
@@ -38,6 +41,8 @@ endif
 	@$(PY) -m pip install --quiet --disable-pip-version-check -r requirements.lock
 	@$(PY) -m pip install --quiet --disable-pip-version-check --no-deps \
 		$(foreach p,$(PACKAGES),-e ros2_ws/src/$(p))
+	@$(PY) -m pip install --quiet --disable-pip-version-check --no-deps \
+		$(foreach e,$(EXAMPLES),-e $(e))
 	@$(PY) -c 'from aff_sim.helicopter import kernel; from aff_autopilot import jk_kernel;\
 		from aff_sim import point_mass; from aff_common import nn; kernel.warm_up();\
 		jk_kernel.warm_up(); point_mass.warm_up(); nn.warm_up()'  # compile once into numba's cache
