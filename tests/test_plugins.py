@@ -1,0 +1,175 @@
+"""
+Guidance laws as plug-ins (docs/plugins.md): the registry, the parameter section, a flight.
+
+The example plug-in ``pd_range`` (examples/aff_pd_range, installed by ``make venv``) flies in
+process (:func:`aff_bringup.engine.fly`, the nodes' own ticks) behind a leader on one long
+straight leg, and its range offset is the theory's: a PD law on the range with no leader
+feed-forward settles where its speed command ``k_p e`` equals the leader's speed, so
+``e_ss = V_L / k_p``. An unknown law and a plug-in that fails to load are one ConfigError each.
+"""
+
+import importlib.metadata
+
+import numpy as np
+import pytest
+
+from aff_bringup import engine, runconfig
+from aff_bringup.campaign import spec
+from aff_common import plugins
+from aff_common.choices import guidance_modes, PAPER_GUIDANCE_MODES
+from aff_common.config import ConfigError
+from aff_common.units import FT
+from aff_guidance import guidance_node
+from aff_recording.summary import load_series, summarize
+
+V_L = 30.0 * FT  # the leader's speed on the leg [m/s]
+STRAIGHT = """segments:
+  - {kind: rest, duration: 5}
+  - {kind: accelerate, duration: 15, accel: 0.6096}   # 2 ft/s^2 to 30 ft/s at 20 s
+  - {kind: straight, duration: 100}
+"""
+TOLERANCE_M = 0.01
+"""How close the settled offset is to V_L / k_p [m]: the ideal sensors and the point mass
+leave only the approach's decay, below 1 mm after 50 s on the leg at the default gains."""
+
+
+@pytest.fixture
+def straight(tmp_path):
+    path = tmp_path / 'straight.yaml'
+    path.write_text(STRAIGHT)
+    return str(path)
+
+
+def test_the_built_in_laws_and_the_example_are_registered():
+    assert guidance_modes()[:3] == PAPER_GUIDANCE_MODES
+    assert 'pd_range' in guidance_modes()
+    assert plugins.guidance_law('adaptive').params_type is None
+    law = plugins.guidance_law('pd_range')
+    assert law.name == 'pd_range' and law.schema_fields == ('kp', 'kd', 'deriv_tau')
+
+
+@pytest.mark.parametrize('kp, duration', [(None, 80.0), (0.25, 100.0)],
+                         ids=['default_kp', 'kp_0.25'])
+def test_pd_range_holds_the_theoretical_offset_on_a_straight_leg(straight, kp, duration):
+    overrides = {'guidance': {'pd_range.kp': kp}} if kp is not None else None
+    config = runconfig.resolve(guidance='pd_range', duration=duration, scenario=straight,
+                               overrides=overrides)
+    flight = engine.fly(config)
+    series = load_series(flight.bag)
+    t, err = series['t'], series['R'] - series['sig_R_com']
+    gain = kp if kp is not None else 0.5  # PdRangeParams.kp's default
+    settled = t >= duration - 10.0  # the last 10 s: 50 s and more on the leg
+    assert np.all(np.abs(series['leader_speed'][settled] - V_L) < 1e-9)
+    assert abs(float(np.mean(err[settled])) - V_L / gain) < TOLERANCE_M
+    assert float(np.ptp(err[settled])) < TOLERANCE_M
+    report = summarize(flight.bag)
+    assert report['nn_vs_leader_los_velocity_rms_ftps'] is None  # no V_ad signal
+    assert abs(report['final_range_m'] - (30.48 + V_L / gain)) < TOLERANCE_M
+
+
+def test_an_unknown_law_is_a_config_error_naming_the_installed_ones():
+    with pytest.raises(ConfigError) as raised:
+        runconfig.resolve(guidance='pd_rnage', duration=5.0)
+    message = str(raised.value)
+    assert "'pd_rnage'" in message
+    assert all(name in message for name in ('adaptive', 'proportional', 'acceleration',
+                                            'pd_range'))
+    with pytest.raises(ConfigError, match="guidance.mode: 'nope' is not allowed; choose one "
+                                          'of: adaptive, proportional, acceleration'):
+        runconfig.resolve(duration=5.0, overrides={'guidance': {'mode': 'nope'}})
+    with pytest.raises(ConfigError, match="unknown guidance law 'nope'; installed: "
+                                          'adaptive, proportional, acceleration, pd_range'):
+        plugins.guidance_law('nope')
+
+
+class _Dist:
+    """What an entry point says of its distribution (a stand-in for a broken install)."""
+
+    metadata = {'Name': 'aff-broken-law'}
+    version = '0.3'
+
+
+@pytest.fixture
+def broken_plugin(monkeypatch):
+    """Install, for this test only, a law whose module does not import."""
+    real = plugins._entry_points()
+    broken = importlib.metadata.EntryPoint('broken', 'aff_no_such_module.law:LAW',
+                                           plugins.GROUP)
+    broken = broken._for(_Dist()) if hasattr(broken, '_for') else broken
+    monkeypatch.setattr(plugins, '_entry_points', lambda: real + (broken,))
+    plugins.clear_cache()
+    yield
+    monkeypatch.undo()
+    plugins.clear_cache()
+
+
+def test_a_plugin_that_fails_to_load_is_a_config_error_naming_its_distribution(broken_plugin):
+    assert 'broken' in guidance_modes()
+    with pytest.raises(ConfigError) as raised:
+        runconfig.resolve(guidance='broken', duration=5.0)
+    message = str(raised.value)
+    assert message.startswith("guidance law 'broken' (entry point aff_no_such_module.law:LAW "
+                              'of distribution aff-broken-law 0.3): failed to load: '
+                              "ModuleNotFoundError: No module named 'aff_no_such_module'")
+    assert 'Traceback' not in message
+    # A broken law that is not flown stops nothing.
+    assert runconfig.resolve(duration=5.0).params['guidance'].get('mode') is None
+
+
+def test_the_law_parameters_are_a_section_of_the_guidance_node(tmp_path):
+    names = {name: doc for name, _, doc in guidance_node.SCHEMA.declarations()}
+    assert names['pd_range.kp'] == 'PD range keeping: gain on the range error [1/s]'
+    # A parameter file: nested under the law's name, as rcl reads it.
+    path = tmp_path / 'pd.yaml'
+    path.write_text('guidance:\n  ros__parameters:\n    mode: pd_range\n    units: ft\n'
+                    '    range_cmd: 80.0\n    pd_range:\n      kp: 0.4\n      kd: 0.2\n')
+    config = runconfig.resolve(config_file=str(path), duration=5.0)
+    params = guidance_node.build(config.params['guidance'], 50.0)
+    assert params.mode == 'pd_range' and params.range_cmd == 80.0 * FT
+    assert (params.law_params.kp, params.law_params.kd) == (0.4, 0.2)
+    with pytest.raises(ConfigError, match=r'guidance.pd_range.kp: must be > 0.0, got -1.0'):
+        runconfig.resolve(duration=5.0, overrides={'guidance': {'pd_range.kp': -1.0}})
+    with pytest.raises(ConfigError, match="guidance: unknown key 'pd_range.kq'"):
+        runconfig.resolve(duration=5.0, overrides={'guidance': {'pd_range.kq': 1.0}})
+    with pytest.raises(ConfigError, match="vertical_mode: 'offset' wraps the built-in laws"):
+        runconfig.resolve(guidance='pd_range', duration=5.0,
+                          overrides={'guidance': {'vertical_mode': 'offset'}})
+
+
+def test_a_campaign_factor_sets_the_law_parameter(tmp_path):
+    path = tmp_path / 'pd.yaml'
+    path.write_text('duration: 5\nfactors:\n  guidance: [adaptive, pd_range]\n'
+                    '  guidance.pd_range.kp: [0.5, 0.25]\n')
+    campaign = spec.load(str(path))
+    spec.validate(campaign)
+    built = {(run.guidance, run.factors['guidance.pd_range.kp']):
+             guidance_node.build(run.resolve().params['guidance'], 50.0)
+             for run in campaign.runs}
+    assert len(built) == 4
+    assert built['pd_range', 0.25].law_params.kp == 0.25
+    assert built['adaptive', 0.25].law_params is None  # checked, not flown
+
+
+def test_the_guidance_node_declares_and_flies_the_plugin_law():
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    from aff_common.ros.domain import DomainLease
+    from aff_guidance.guidance_node import GuidanceNode
+    from aff_pd_range.law import PdRangeGuidance
+
+    lease = DomainLease()
+    context = rclpy.context.Context()
+    rclpy.init(context=context, domain_id=lease.domain_id)
+    try:
+        node = GuidanceNode(context=context, namespace='/follower', parameter_overrides=[
+            Parameter('mode', value='pd_range'), Parameter('pd_range.kp', value=0.8)])
+        try:
+            assert isinstance(node.tick.law, PdRangeGuidance)
+            assert node.tick.law.pd.kp == 0.8 and node.tick.law.pd.kd == 0.5
+            assert node.has_parameter('pd_range.deriv_tau')  # declared, unset: build's default
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
+        lease.release()
