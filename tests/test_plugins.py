@@ -15,11 +15,12 @@ import pytest
 
 from aff_bringup import engine, runconfig
 from aff_bringup.campaign import spec
-from aff_common import plugins
+from aff_common import choices, plugins
 from aff_common.choices import guidance_modes, PAPER_GUIDANCE_MODES
 from aff_common.config import ConfigError
 from aff_common.units import FT
 from aff_guidance import guidance_node
+from aff_pd_range.law import PdRangeParams
 from aff_recording.summary import load_series, summarize
 
 V_L = 30.0 * FT  # the leader's speed on the leg [m/s]
@@ -42,6 +43,7 @@ def straight(tmp_path):
 
 def test_the_built_in_laws_and_the_example_are_registered():
     assert guidance_modes()[:3] == PAPER_GUIDANCE_MODES
+    assert choices.GUIDANCE_MODES == guidance_modes()
     assert 'pd_range' in guidance_modes()
     assert plugins.guidance_law('adaptive').params_type is None
     law = plugins.guidance_law('pd_range')
@@ -95,7 +97,7 @@ def broken_plugin(monkeypatch):
     real = plugins._entry_points()
     broken = importlib.metadata.EntryPoint('broken', 'aff_no_such_module.law:LAW',
                                            plugins.GROUP)
-    broken = broken._for(_Dist()) if hasattr(broken, '_for') else broken
+    broken = broken._for(_Dist())  # what importlib.metadata does for an installed one
     monkeypatch.setattr(plugins, '_entry_points', lambda: real + (broken,))
     plugins.clear_cache()
     yield
@@ -114,6 +116,62 @@ def test_a_plugin_that_fails_to_load_is_a_config_error_naming_its_distribution(b
     assert 'Traceback' not in message
     # A broken law that is not flown stops nothing.
     assert runconfig.resolve(duration=5.0).params['guidance'].get('mode') is None
+
+
+class _NoFactory:
+    """A law object without make_core (loaded by the entry points below)."""
+
+    name = 'no_factory'
+    params_type = None
+    schema_fields = ()
+
+    def params_from_config(self, mapping, units):
+        return None
+
+
+NO_FACTORY = _NoFactory()
+
+
+class _BadField(_NoFactory):
+    """A law whose schema names a field its dataclass does not have."""
+
+    name = 'bad_field'
+    params_type = PdRangeParams
+    schema_fields = ('kp', 'ki')
+
+    def make_core(self, params, guidance):
+        raise AssertionError('not reached')
+
+
+BAD_FIELD = _BadField()
+
+
+@pytest.mark.parametrize('entries, name, message', [
+    ([('no_factory', 'test_plugins:NO_FACTORY')], 'no_factory',
+     "guidance law 'no_factory' (entry point test_plugins:NO_FACTORY of distribution "
+     'aff-broken-law 0.3): does not provide make_core'),
+    ([('bad_field', 'test_plugins:BAD_FIELD')], 'bad_field',
+     "schema field 'ki' is not a field with a default of PdRangeParams"),
+    ([('twice', 'aff_guidance.laws:ADAPTIVE'), ('twice', 'aff_guidance.laws:PROPORTIONAL')],
+     'twice', "guidance law 'twice' is registered more than once (aff_guidance.laws:ADAPTIVE "
+              'by distribution aff-broken-law 0.3; aff_guidance.laws:PROPORTIONAL by'),
+    ([('other_name', 'aff_guidance.laws:ADAPTIVE')], 'other_name',
+     "its name is 'adaptive', not its entry point's"),
+], ids=['missing_member', 'unknown_schema_field', 'registered_twice', 'name_mismatch'])
+def test_a_malformed_plugin_is_a_config_error(monkeypatch, entries, name, message):
+    real = plugins._entry_points()
+    fakes = tuple(importlib.metadata.EntryPoint(n, v, plugins.GROUP)._for(_Dist())
+                  for n, v in entries)
+    monkeypatch.setattr(plugins, '_entry_points', lambda: real + fakes)
+    plugins.clear_cache()
+    try:
+        with pytest.raises(ConfigError) as raised:
+            plugins.guidance_law(name)
+        assert message in str(raised.value)
+        assert name not in {p[:-1] for p in plugins.parameter_sections()}
+    finally:
+        monkeypatch.undo()
+        plugins.clear_cache()
 
 
 def test_the_law_parameters_are_a_section_of_the_guidance_node(tmp_path):
