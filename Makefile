@@ -5,8 +5,8 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 PACKAGES := aff_common aff_sim aff_sensors aff_guidance aff_autopilot aff_recording aff_bringup
-# Out-of-tree packages installed after the seven: the example guidance plug-in (docs/plugins.md).
-EXAMPLES := examples/aff_pd_range
+# Out-of-tree packages installed after the seven: the example plug-ins (docs/plugins.md).
+EXAMPLES := examples/aff_pd_range examples/aff_radar_los
 STAMP := $(VENV)/.installed
 PYVER := import sys; print("%d.%d" % sys.version_info[:2])
 

@@ -77,7 +77,7 @@ def in_view(params, leader, follower):
 
 def test_dropouts_are_the_ticks_the_leader_is_out_of_view(out_of_view):
     values = json.loads(read_metadata(str(out_of_view))['config']['los_sensor'])
-    params, _ = los_build(values)
+    params = los_build(values)[0]
     assert params.camera and params.mount_tilt == TILT and params.dropout_probability == 0.0
     truth = {'/leader/odom': {}, '/follower/odom': {}}
     measured = {}

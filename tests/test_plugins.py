@@ -91,14 +91,20 @@ class _Dist:
     version = '0.3'
 
 
+def _add_guidance_entry_points(monkeypatch, extra):
+    """Make the guidance group hold ``extra`` entry points too (the others as installed)."""
+    real = plugins._entry_points
+    monkeypatch.setattr(plugins, '_entry_points', lambda group: real(group) + (
+        extra if group == plugins.GROUP else ()))
+
+
 @pytest.fixture
 def broken_plugin(monkeypatch):
     """Install, for this test only, a law whose module does not import."""
-    real = plugins._entry_points()
     broken = importlib.metadata.EntryPoint('broken', 'aff_no_such_module.law:LAW',
                                            plugins.GROUP)
     broken = broken._for(_Dist())  # what importlib.metadata does for an installed one
-    monkeypatch.setattr(plugins, '_entry_points', lambda: real + (broken,))
+    _add_guidance_entry_points(monkeypatch, (broken,))
     plugins.clear_cache()
     yield
     monkeypatch.undo()
@@ -159,10 +165,9 @@ BAD_FIELD = _BadField()
      "its name is 'adaptive', not its entry point's"),
 ], ids=['missing_member', 'unknown_schema_field', 'registered_twice', 'name_mismatch'])
 def test_a_malformed_plugin_is_a_config_error(monkeypatch, entries, name, message):
-    real = plugins._entry_points()
     fakes = tuple(importlib.metadata.EntryPoint(n, v, plugins.GROUP)._for(_Dist())
                   for n, v in entries)
-    monkeypatch.setattr(plugins, '_entry_points', lambda: real + fakes)
+    _add_guidance_entry_points(monkeypatch, fakes)
     plugins.clear_cache()
     try:
         with pytest.raises(ConfigError) as raised:
@@ -231,3 +236,45 @@ def test_the_guidance_node_declares_and_flies_the_plugin_law():
     finally:
         rclpy.try_shutdown(context=context)
         lease.release()
+
+
+# --- LOS sensor models (aff_sitl.los_sensors): the example radar-like model -------------------
+
+RADAR = {'model': 'radar', 'radar.range_noise_fraction': 0.02, 'radar.azimuth_noise_std': 0.01}
+
+
+def test_the_radar_models_range_error_is_the_stated_fraction_of_the_range():
+    """
+    examples/aff_radar_los: (R_m - R) / R has mean 0 and std f, the LOS angle error std sigma.
+
+    3001 guidance ticks of 60 s, each a fresh draw (no dropout): the sample std is within
+    3 % of the stated figure (its own relative std is 1 / sqrt(2 n) = 1.3 %), the mean within
+    4 standard errors of 0.
+    """
+    from aff_bringup.notebook import fly
+    run = fly(duration=60.0, overrides={'los_sensor': RADAR})
+    t = run.table
+    relative = (t['sig_R'] - t['R']) / t['R']   # guidance's range against the truth
+    angle = np.angle(np.exp(1j * (t['sig_lambda'] - t['lambda'])))
+    n = relative.size
+    assert n == 3001 and np.all(np.isfinite(relative))
+    assert np.std(relative) == pytest.approx(0.02, rel=0.03)
+    assert abs(np.mean(relative)) < 4 * 0.02 / np.sqrt(n)
+    assert np.std(angle) == pytest.approx(0.01, rel=0.03)
+    assert run.counters['los_sensor'] == {}
+    # The standard model of the same seed is another sensor: the draws differ.
+    standard = fly(duration=60.0, overrides={'los_sensor': {'preset': 'noisy'}})
+    assert not np.array_equal(standard.table['sig_R'], t['sig_R'])
+
+
+def test_los_sensor_models_come_from_the_registry_with_their_parameters():
+    assert plugins.LOS_SENSORS.names()[:1] == ('standard',)
+    assert 'radar' in plugins.LOS_SENSORS.names()
+    with pytest.raises(ConfigError, match="los_sensor.model: unknown LOS sensor model 'sonar'; "
+                                          "installed: standard, radar"):
+        runconfig.resolve(overrides={'los_sensor': {'model': 'sonar'}})
+    with pytest.raises(ConfigError, match='los_sensor.radar.range_noise_fraction'):
+        runconfig.resolve(overrides={'los_sensor': {'model': 'radar',
+                                                    'radar.range_noise_fraction': -0.1}})
+    with pytest.raises(ConfigError, match='radar.nope'):
+        runconfig.resolve(overrides={'los_sensor': {'radar.nope': 1.0}})

@@ -1,12 +1,13 @@
 """
-The example plug-in law flown every way a built-in law flies (docs/plugins.md).
+The example plug-ins flown every way the built-in ones fly (docs/plugins.md).
 
-``pd_range`` (examples/aff_pd_range, installed by ``make venv``; no edit under ros2_ws/src/)
-flies as a graph with a process per node and composed, with its own parameter section in a
+The law ``pd_range`` and the LOS sensor model ``radar`` (examples/aff_pd_range and
+examples/aff_radar_los, installed by ``make venv``; no edit under ros2_ws/src/) fly as a
+graph with a process per node and composed, with their own parameter sections in a
 ``--config`` file: the two bags are payload-identical and equal the in-process engine's byte
-for byte; ``aff-sitl resim`` of its guidance node gives the recorded outputs; the run's
-figures and ``aff-sitl plot``'s draw its range. Its offset against theory, a campaign factor
-of its parameter and the rclpy node are in tests/test_plugins.py (in process).
+for byte; ``aff-sitl resim`` of their nodes gives the recorded outputs; the run's figures and
+``aff-sitl plot``'s draw its range. Their numbers against theory, a campaign factor of the
+law's parameter and the rclpy node are in tests/test_plugins.py (in process).
 """
 
 import os
@@ -26,6 +27,10 @@ DURATION = 20.0
 PARAMS = """guidance:
   ros__parameters:
     pd_range.kp: 0.25
+los_sensor:
+  ros__parameters:
+    model: radar
+    radar.range_noise_fraction: 0.01
 """
 
 
@@ -51,20 +56,22 @@ def test_per_node_composed_and_in_process_give_the_same_bytes(tmp_path):
     differences, flown = engine_differences(per_node / 'run', _arguments(tmp_path, 'one'),
                                             tmp_path)
     assert differences == []
-    # The law flew with its own parameter: the guidance state is pd_range's (no NN).
+    # The law flew with its own parameter: the guidance state is pd_range's (no NN); the
+    # radar's range error is about its 1 % of the range.
     s = summary.load_series(flown.bag)
     assert 'sig_W_norm' not in s or np.all(s['sig_W_norm'] == 0.0)
+    assert 0.008 < np.std((s['sig_R'] - s['R']) / s['R']) < 0.012
     assert flown.counters['guidance']['fallback_ticks'] == 0
 
 
-def test_resim_of_the_plug_in_guidance_is_bit_identical():
+def test_resim_of_the_plug_in_nodes_is_bit_identical():
     tmp, _ = FLOWN['per-node']()
-    done = aff_sitl('resim', tmp / 'run', '--nodes', 'guidance', timeout=600)
+    done = aff_sitl('resim', tmp / 'run', '--nodes', 'guidance,los_sensor', timeout=600)
     assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
     assert 'outputs are bit-identical to the recording' in done.stdout
     ticks = round(DURATION * 50) + 1
-    assert re.search(rf'/follower/secondary/guidance/state +{ticks} +{ticks} +{ticks}\n',
-                     done.stdout), done.stdout
+    for topic in ('/follower/secondary/guidance/state', '/follower/secondary/los'):
+        assert re.search(rf'{topic} +{ticks} +{ticks} +{ticks}\n', done.stdout), done.stdout
 
 
 def test_the_figures_draw_the_plug_ins_range(tmp_path):

@@ -26,5 +26,9 @@ setup(
             'sensors_node = aff_sensors.sensors_node:main',
             'ekf_node = aff_sensors.ekf_node:main',
         ],
+        # The built-in LOS sensor model, found as every plug-in model is (docs/plugins.md).
+        'aff_sitl.los_sensors': [
+            'standard = aff_sensors.los_sensor:STANDARD',
+        ],
     },
 )

@@ -1,27 +1,26 @@
 """
-Guidance laws as plug-ins: the registry of the entry-point group ``aff_sitl.guidance_laws``.
+Plug-ins: guidance laws and LOS sensor models, found through entry-point groups.
 
-A guidance law is one object, found through an entry point of the installed distributions
-(``importlib.metadata``); nothing in the workspace has to change to fly a new one. The entry
-point's name is the law's name: the value of the guidance node's ``mode`` parameter, of
-``aff-sitl run --guidance`` and of a campaign's ``guidance`` factor. The object it points to
-satisfies :class:`GuidanceLawPlugin`; the built-in laws (adaptive, proportional,
-acceleration) are registered the same way, by ``aff_guidance``'s ``setup.py``
-(docs/plugins.md).
+A plug-in is one object, found through an entry point of the installed distributions
+(``importlib.metadata``); nothing in the workspace has to change to fly a new one. Each group
+is a :class:`Registry`:
 
-A law's own parameters are the guidance node's parameters under the section ``<name>.``
-(``pd_range.kp``), declared from its dataclass: settable in a ``--config`` parameter file and
-as a campaign factor ``guidance.pd_range.kp``. The node's own parameters
-(:class:`aff_guidance.params.GuidanceParams`: ``range_cmd``, ``v_min``, ``v_max``,
-``accel_limit``, ...) are handed to every law too.
+* :data:`GUIDANCE_LAWS` (group ``aff_sitl.guidance_laws``, :class:`GuidanceLawPlugin`): the
+  entry point's name is the law's name, the guidance node's ``mode`` (``aff-sitl run
+  --guidance``, a campaign's ``guidance`` factor). The built-in laws (adaptive, proportional,
+  acceleration) are registered the same way, by ``aff_guidance``'s ``setup.py``.
+* :data:`LOS_SENSORS` (group ``aff_sitl.los_sensors``, :class:`LosSensorPlugin`): the LOS
+  sensor node's ``model`` (a campaign factor ``los_sensor.model``); the built-in world-frame
+  and camera sensors are the model ``standard``, registered by ``aff_sensors``.
 
-Only entry-point metadata is read to list the names (:func:`law_names`); a law's module is
-imported when the law is asked for (:func:`guidance_law`) or its parameter section is needed
-(:func:`parameter_sections`). ROS-free.
+A plug-in's own parameters are its node's parameters under the section ``<name>.``
+(``guidance.pd_range.kp``, ``los_sensor.<model>.<field>``), declared from its dataclass:
+settable in a ``--config`` parameter file and as a campaign factor. Only entry-point
+metadata is read to list the names; a plug-in's module is imported when it is asked for or
+its parameter section is needed (docs/plugins.md). ROS-free.
 """
 
 import dataclasses
-import functools
 import importlib.metadata
 from typing import Optional, Protocol, runtime_checkable
 
@@ -29,6 +28,8 @@ from .config import ConfigError
 
 GROUP = 'aff_sitl.guidance_laws'
 """The entry-point group of the guidance laws."""
+LOS_GROUP = 'aff_sitl.los_sensors'
+"""The entry-point group of the LOS sensor models."""
 
 
 @runtime_checkable
@@ -94,9 +95,40 @@ class GuidanceLawPlugin(Protocol):
         """
 
 
-def _entry_points():
-    """Return the entry points of :data:`GROUP` (a seam for the tests)."""
-    return tuple(importlib.metadata.entry_points(group=GROUP))
+@runtime_checkable
+class LosSensorPlugin(Protocol):
+    """
+    What a LOS sensor model registered in :data:`LOS_GROUP` provides.
+
+    ``name``, ``params_type`` and ``schema_fields`` as for :class:`GuidanceLawPlugin` (the
+    parameters are the LOS sensor node's ``<name>.<field>``, SI).
+    """
+
+    name: str
+    params_type: Optional[type]
+    schema_fields: tuple
+
+    def params_from_config(self, mapping):
+        """Return ``params_type`` from ``{field: value}``; ConfigError naming a bad field."""
+
+    def make_sensor(self, params, standard, seed):
+        """
+        Return the model's sensor for one follower, drawing from ``seed`` only.
+
+        ``params`` is the model's ``params_type`` (None if it has none), ``standard`` the
+        node's own :class:`aff_sensors.los_sensor.LosSensorParams` (its preset's figures).
+
+        The sensor has ``measure(t_ns, leader, follower, nav)``: the two truths and the
+        follower's held navigation state (:class:`aff_common.state.VehicleState`, NED/FRD;
+        ``nav`` None before the first), returning the measured ``p_L - p_F`` [m; NED] as a
+        sequence of three floats, or None for no measurement this tick; and ``counters()``,
+        ``{name: count}`` for the run's summary.
+        """
+
+
+def _entry_points(group):
+    """Return the entry points of ``group`` (a seam for the tests)."""
+    return tuple(importlib.metadata.entry_points(group=group))
 
 
 def _distribution(ep):
@@ -110,91 +142,144 @@ def _distribution(ep):
         return 'an unknown distribution'
 
 
-@functools.lru_cache(maxsize=None)
-def _registered():
-    """Return ``{name: [entry point, ...]}`` of the group, in name order."""
-    found = {}
-    for ep in sorted(_entry_points(), key=lambda e: (e.name, e.value)):
-        found.setdefault(ep.name, []).append(ep)
-    return found
+class Registry:
+    """
+    The plug-ins of one entry-point group: their names, each loaded and checked once.
+
+    Parameters
+    ----------
+    group : str
+        The entry-point group.
+    kind : str
+        What a plug-in is, for messages (``'guidance law'``).
+    factory : str
+        The name of the plug-in's method that makes its core (``'make_core'``).
+    protocol : str
+        The Protocol a plug-in satisfies, for messages.
+    order : tuple of str
+        Names listed first, in this order (the built-in ones); the others follow by name.
+
+    """
+
+    def __init__(self, group, kind, factory, protocol, order=()):
+        self.group, self.kind, self.factory = group, kind, factory
+        self.protocol, self.order = protocol, tuple(order)
+        self.clear()
+
+    def clear(self):
+        """Forget the entry points and the loaded plug-ins (after installing one)."""
+        self._found = None
+        self._loaded = {}
+
+    def _registered(self):
+        """Return ``{name: [entry point, ...]}`` of the group, in name order."""
+        if self._found is None:
+            self._found = {}
+            for ep in sorted(_entry_points(self.group), key=lambda e: (e.name, e.value)):
+                self._found.setdefault(ep.name, []).append(ep)
+        return self._found
+
+    def names(self):
+        """Return the installed names, ``order`` first (no plug-in is imported)."""
+        found = self._registered()
+        return (tuple(n for n in self.order if n in found)
+                + tuple(n for n in sorted(found) if n not in self.order))
+
+    def get(self, name, where):
+        """
+        Return the loaded plug-in ``name``; ``where`` names the parameter in messages.
+
+        Raises ConfigError: an unknown name (naming the installed ones), or a plug-in that
+        fails to load or does not provide the protocol (naming its distribution and error).
+        """
+        if name not in self._registered():
+            installed = ', '.join(self.names()) or (
+                f'none (the entry-point group {self.group} is empty: make venv)')
+            raise ConfigError(f'{where}: unknown {self.kind} {name!r}; installed: {installed}')
+        if name not in self._loaded:
+            self._loaded[name] = self._load(name)
+        return self._loaded[name]
+
+    def _load(self, name):
+        """Load and check ``name``; raise ConfigError (no traceback) if it cannot be used."""
+        eps = self._registered()[name]
+        if len(eps) > 1:
+            raise ConfigError(f'{self.kind} {name!r} is registered more than once ('
+                              + '; '.join(f'{e.value} by {_distribution(e)}' for e in eps)
+                              + ')')
+        ep = eps[0]
+        where = f'{self.kind} {name!r} (entry point {ep.value} of {_distribution(ep)})'
+        try:
+            plugin = ep.load()
+        except Exception as exc:  # noqa: BLE001 - any import error is the plug-in's, reported
+            raise ConfigError(f'{where}: failed to load: {type(exc).__name__}: {exc}') from None
+        missing = [attr for attr in ('name', 'params_type', 'schema_fields',
+                                     'params_from_config', self.factory)
+                   if not hasattr(plugin, attr)]
+        if missing:
+            raise ConfigError(f'{where}: does not provide {", ".join(missing)} '
+                              f'(aff_common.plugins.{self.protocol}, docs/plugins.md)')
+        if plugin.name != name:
+            raise ConfigError(f"{where}: its name is {plugin.name!r}, not its entry point's")
+        if not name.isidentifier():
+            raise ConfigError(f'{where}: the name must be letters, digits and _ (a parameter '
+                              'prefix)')
+        if plugin.params_type is not None:
+            if not dataclasses.is_dataclass(plugin.params_type):
+                raise ConfigError(f'{where}: params_type must be a dataclass, got '
+                                  f'{plugin.params_type!r}')
+            fields = {f.name: f for f in dataclasses.fields(plugin.params_type)}
+            for field in plugin.schema_fields:
+                if field not in fields or (fields[field].default is dataclasses.MISSING
+                                           and fields[field].default_factory
+                                           is dataclasses.MISSING):
+                    raise ConfigError(f'{where}: schema field {field!r} is not a field with '
+                                      f'a default of {plugin.params_type.__name__}')
+        return plugin
+
+    def parameter_sections(self):
+        """
+        Return ``{'<name>.': (params_type, schema_fields)}`` of the plug-ins with parameters.
+
+        Plug-ins that fail to load are left out here (an unrelated broken plug-in does not
+        stop a run); :meth:`get` reports them when they are flown.
+        """
+        sections = {}
+        for name in self.names():
+            try:
+                plugin = self.get(name, self.group)
+            except ConfigError:
+                continue
+            if plugin.params_type is not None:
+                sections[name + '.'] = (plugin.params_type, tuple(plugin.schema_fields))
+        return sections
+
+
+GUIDANCE_LAWS = Registry(GROUP, 'guidance law', 'make_core', 'GuidanceLawPlugin',
+                         ('adaptive', 'proportional', 'acceleration'))
+"""The guidance laws (the paper's three first)."""
+
+LOS_SENSORS = Registry(LOS_GROUP, 'LOS sensor model', 'make_sensor', 'LosSensorPlugin',
+                       ('standard',))
+"""The LOS sensor models (the built-in world-frame and camera sensors: ``standard``)."""
 
 
 def law_names():
-    """Return the names of the installed guidance laws, sorted (no law is imported)."""
-    return tuple(_registered())
-
-
-def clear_cache():
-    """Forget the entry points and the loaded laws (after installing one in this process)."""
-    _registered.cache_clear()
-    _load.cache_clear()
-
-
-@functools.lru_cache(maxsize=None)
-def _load(name):
-    """Load and check law ``name``; raise ConfigError (no traceback) if it cannot be used."""
-    eps = _registered()[name]
-    if len(eps) > 1:
-        raise ConfigError(f'guidance law {name!r} is registered more than once ('
-                          + '; '.join(f'{e.value} by {_distribution(e)}' for e in eps) + ')')
-    ep = eps[0]
-    where = f'guidance law {name!r} (entry point {ep.value} of {_distribution(ep)})'
-    try:
-        law = ep.load()
-    except Exception as exc:  # noqa: BLE001 - any import error is the plug-in's, reported
-        raise ConfigError(f'{where}: failed to load: {type(exc).__name__}: {exc}') from None
-    missing = [attr for attr in ('name', 'params_type', 'schema_fields', 'params_from_config',
-                                 'make_core') if not hasattr(law, attr)]
-    if missing:
-        raise ConfigError(f'{where}: does not provide {", ".join(missing)} '
-                          '(aff_common.plugins.GuidanceLawPlugin, docs/plugins.md)')
-    if law.name != name:
-        raise ConfigError(f"{where}: its name is {law.name!r}, not its entry point's")
-    if not name.isidentifier():
-        raise ConfigError(f'{where}: the name must be letters, digits and _ (a parameter '
-                          'prefix)')
-    if law.params_type is not None:
-        if not dataclasses.is_dataclass(law.params_type):
-            raise ConfigError(f'{where}: params_type must be a dataclass, got '
-                              f'{law.params_type!r}')
-        fields = {f.name: f for f in dataclasses.fields(law.params_type)}
-        for field in law.schema_fields:
-            if field not in fields or (fields[field].default is dataclasses.MISSING
-                                       and fields[field].default_factory
-                                       is dataclasses.MISSING):
-                raise ConfigError(f'{where}: schema field {field!r} is not a field with a '
-                                  f'default of {law.params_type.__name__}')
-    return law
+    """Return the names of the installed guidance laws (no law is imported)."""
+    return GUIDANCE_LAWS.names()
 
 
 def guidance_law(name, where='guidance.mode'):
-    """
-    Return the loaded guidance law ``name`` (a :class:`GuidanceLawPlugin`).
-
-    Raises ConfigError: an unknown name (naming the installed laws), or a law that fails to
-    load or does not provide the protocol (naming its distribution and the error).
-    """
-    if name not in _registered():
-        from .choices import guidance_modes  # the paper's three first
-        installed = ', '.join(guidance_modes()) or (f'none (the entry-point group {GROUP} is '
-                                               'empty: is aff_guidance installed? make venv)')
-        raise ConfigError(f'{where}: unknown guidance law {name!r}; installed: {installed}')
-    return _load(name)
+    """Return the loaded guidance law ``name`` (:meth:`Registry.get`)."""
+    return GUIDANCE_LAWS.get(name, where)
 
 
 def parameter_sections():
-    """
-    Return ``{'<name>.': (params_type, schema_fields)}`` of every installed law with parameters.
+    """Return the guidance laws' parameter sections (:meth:`Registry.parameter_sections`)."""
+    return GUIDANCE_LAWS.parameter_sections()
 
-    Laws that fail to load are left out here (an unrelated broken plug-in does not stop a
-    run); :func:`guidance_law` reports them when they are flown.
-    """
-    sections = {}
-    for name in law_names():
-        try:
-            law = _load(name)
-        except ConfigError:
-            continue
-        if law.params_type is not None:
-            sections[name + '.'] = (law.params_type, tuple(law.schema_fields))
-    return sections
+
+def clear_cache():
+    """Forget every registry's entry points and plug-ins (after installing one)."""
+    GUIDANCE_LAWS.clear()
+    LOS_SENSORS.clear()

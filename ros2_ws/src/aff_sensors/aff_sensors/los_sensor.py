@@ -294,28 +294,76 @@ def make_los_sensor(params, seed):
     return CameraLosSensor(params, seed) if params.camera else LosSensor(params, seed)
 
 
-class LosSensorTick:
+class StandardLosSensor:
     """
-    The LOS sensor node's tick: the leader measured from the follower.
+    The built-in LOS sensor model ``standard``: the world-frame sensor or the camera.
 
-    ``tick(t_ns, leader, follower, nav)``: ``leader`` and ``follower`` are the two truths
-    (:class:`aff_common.state.VehicleState`, NED/FRD; None if rejected), ``nav`` the
-    follower's navigation state over the downlink (None, or NO_SAMPLE for a link gap: the
-    last valid one is held). Returns ``{'los': relative}`` at every tick: the measured
-    ``p_L - p_F`` [m; NED], or None when there is no measurement (a dropout, out of view, a
-    truth rejected, or, for the camera, no navigation attitude yet), which the node
-    publishes as NaN.
-
-    The world-frame presets measure from the truths alone; the camera
+    ``measure(t_ns, leader, follower, nav)`` (:class:`aff_common.plugins.LosSensorPlugin`):
+    the world-frame presets measure from the truths alone; the camera
     (:class:`CameraLosSensor`) also takes the follower's true attitude and rotates the
-    bearing back with the held navigation attitude. A camera tick without a truth or an
-    attitude takes no image: it draws nothing and its latency queue does not move.
+    bearing back with the navigation attitude ``nav``; without one yet it takes no image
+    (draws nothing, its latency queue does not move) and counts the tick in
+    ``no_attitude``. Returns ``p_L - p_F`` [m; NED], or None for no measurement.
     """
 
     def __init__(self, params, seed):
         self.sensor = make_los_sensor(params, seed)
         self.camera = params.camera
         self.no_attitude = 0  # camera ticks without a navigation attitude yet
+
+    def measure(self, t_ns, leader, follower, nav):
+        """Return this tick's measured relative position, or None (see the class)."""
+        if not self.camera:
+            m = self.sensor.measure(leader.position_ned, follower.position_ned)
+        elif nav is None:  # no attitude to rotate the image bearing with: nothing
+            self.no_attitude += 1
+            return None
+        else:
+            m = self.sensor.measure(leader.position_ned, follower.position_ned,
+                                    follower.quaternion, nav.quaternion)
+        return relative_position_ned(m) if m.valid else None
+
+    def counters(self):
+        """Return the camera's out-of-view and no-attitude counts (none for the others)."""
+        if not self.camera:
+            return {}
+        return {'out_of_view': self.sensor.out_of_view, 'no_attitude': self.no_attitude}
+
+
+class _StandardModel:
+    """The ``standard`` model as a plug-in (its parameters are the node's LosSensorParams)."""
+
+    name = 'standard'
+    params_type = None
+    schema_fields = ()
+
+    def params_from_config(self, mapping):
+        """Return None: the model's parameters are the node's own."""
+        return None
+
+    def make_sensor(self, params, standard, seed):
+        """Return a :class:`StandardLosSensor` of the node's ``standard`` parameters."""
+        return StandardLosSensor(standard, seed)
+
+
+STANDARD = _StandardModel()
+"""The built-in model, registered in ``aff_sitl.los_sensors`` by aff_sensors' setup.py."""
+
+
+class LosSensorTick:
+    """
+    The LOS sensor node's tick: the target measured from the follower by its sensor model.
+
+    ``tick(t_ns, leader, follower, nav)``: ``leader`` and ``follower`` are the two truths
+    (:class:`aff_common.state.VehicleState`, NED/FRD; None if rejected), ``nav`` the
+    follower's navigation state over the downlink (None, or NO_SAMPLE for a link gap: the
+    last valid one is held). Returns ``{'los': relative}`` at every tick: the measured
+    ``p_L - p_F`` [m; NED] of the model's sensor (``sensor.measure``, not called without
+    both truths), or None when there is no measurement, which the node publishes as NaN.
+    """
+
+    def __init__(self, sensor):
+        self.sensor = sensor
         self._nav = Held()
 
     def tick(self, t_ns, leader, follower, nav):
@@ -323,18 +371,8 @@ class LosSensorTick:
         nav = self._nav.update(nav)
         if leader is None or follower is None:
             return {'los': None}
-        if not self.camera:
-            m = self.sensor.measure(leader.position_ned, follower.position_ned)
-        elif nav is None:  # no attitude to rotate the image bearing with: nothing
-            self.no_attitude += 1
-            return {'los': None}
-        else:
-            m = self.sensor.measure(leader.position_ned, follower.position_ned,
-                                    follower.quaternion, nav.quaternion)
-        return {'los': relative_position_ned(m) if m.valid else None}
+        return {'los': self.sensor.measure(t_ns, leader, follower, nav)}
 
     def counters(self):
-        """Return the camera's out-of-view and no-attitude counts (none for the others)."""
-        if not self.camera:
-            return {}
-        return {'out_of_view': self.sensor.out_of_view, 'no_attitude': self.no_attitude}
+        """Return the sensor model's counters."""
+        return self.sensor.counters()

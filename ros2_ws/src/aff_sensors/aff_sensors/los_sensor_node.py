@@ -19,16 +19,18 @@ It also reads ``nav/odom``, the navigation state from the primary over the downl
 the body frame (true attitude) and rotates it back to the world with the navigation
 attitude; the world-frame presets ignore it.
 
-Parameters: ``seed``, ``preset`` (a name of :data:`aff_sensors.los_sensor.LOS_PRESETS`,
-default ``ideal`` = the paper's ideal measurement; ``camera``) and the fields of
-:class:`aff_sensors.los_sensor.LosSensorParams` (override the preset). The tick is
-:class:`aff_sensors.los_sensor.LosSensorTick`.
+Parameters: ``seed``, ``model`` (``standard``, the built-in sensors, or an installed
+plug-in model, docs/plugins.md, with its own parameters under ``<model>.``), ``preset`` (a
+name of :data:`aff_sensors.los_sensor.LOS_PRESETS`, default ``ideal`` = the paper's ideal
+measurement; ``camera``) and the fields of :class:`aff_sensors.los_sensor.LosSensorParams`
+(override the preset). The tick is :class:`aff_sensors.los_sensor.LosSensorTick`.
 """
 
 from geometry_msgs.msg import PointStamped
 from nav_msgs.msg import Odometry
 
 from aff_common.config import check_choice
+from aff_common.plugins import LOS_SENSORS
 from aff_common.ros.conversions import gap_aware, point_writer, state_from_odometry_cdr
 from aff_common.ros.simnode import run_node
 from aff_common.ros.ticknode import Binding, In, Out, TickNode
@@ -39,23 +41,42 @@ from .los_sensor import LOS_PRESETS, LosSensorParams, LosSensorTick
 
 SCHEMA = NodeSchema('los_sensor', {
     'seed': (1, 'noise seed'),
+    'model': ('standard', 'sensor model: standard (the presets) or an installed plug-in'),
     'preset': ('ideal', 'noise preset: ' + ', '.join(LOS_PRESETS)),
     'nav_rate_hz': (50.0, 'rate of the navigation state over the downlink [Hz]'),
-}, {'': LosSensorParams})
+}, {'': LosSensorParams}, plugin_sections=LOS_SENSORS.parameter_sections)
+"""The node's parameters: its own, LosSensorParams' (the standard model's), and each
+installed plug-in model's own under ``<model>.`` (docs/plugins.md)."""
 
 
 def build(values):
-    """Validate the sensor's parameters; return (LosSensorParams, seed)."""
+    """
+    Validate the sensor's parameters; return (LosSensorParams, seed, model, model params).
+
+    ``model`` is the loaded plug-in of ``model`` (:data:`aff_common.plugins.LOS_SENSORS`),
+    its parameters those of section ``<model>.`` (None for the standard model). Every
+    plug-in section given is checked by its model, flown or not.
+    """
     preset = check_choice('los_sensor', 'preset', SCHEMA.scalar(values, 'preset'),
                           tuple(LOS_PRESETS))
     params = LosSensorParams.from_config({**LOS_PRESETS[preset], **SCHEMA.section(values, '')})
-    return params, SCHEMA.scalar(values, 'seed')
+    name = SCHEMA.scalar(values, 'model')
+    model = LOS_SENSORS.get(name, 'los_sensor.model')
+    own = None
+    for prefix in SCHEMA.plugin_sections():
+        section = SCHEMA.section(values, prefix)
+        if section or prefix[:-1] == name:
+            checked = LOS_SENSORS.get(prefix[:-1], 'los_sensor.model').params_from_config(
+                section)
+            own = checked if prefix[:-1] == name else own
+    return params, SCHEMA.scalar(values, 'seed'), model, own
 
 
 def bind(values, rate_hz, vehicle):
     """Return the node's tick and ports (:mod:`aff_common.ros.ticknode`)."""
+    params, seed, model, own = build(values)
     return Binding(
-        LosSensorTick(*build(values)),
+        LosSensorTick(model.make_sensor(own, params, seed)),
         (In('leader', 'leader/odom', Odometry, state_from_odometry_cdr),
          In('follower', 'odom', Odometry, state_from_odometry_cdr),
          # the navigation attitude the camera's bearing is rotated back with (over the link)
