@@ -39,7 +39,7 @@ import tempfile
 import time
 
 from aff_bringup import graph
-from aff_common.choices import PLANT_FIDELITIES
+from aff_common.choices import PAPER_PLANT_FIDELITIES
 from aff_recording.bag import message_counts
 
 
@@ -166,8 +166,8 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--duration', type=float, default=60.0,
                         help='simulated time [s] (default 60)')
-    parser.add_argument('--plant', nargs='+', choices=PLANT_FIDELITIES,
-                        default=list(PLANT_FIDELITIES), help='plants (default: all)')
+    parser.add_argument('--plant', nargs='+', choices=PAPER_PLANT_FIDELITIES,
+                        default=list(PAPER_PLANT_FIDELITIES), help='plants (default: all)')
     parser.add_argument('--inprocess-only', action='store_true',
                         help='the in-process engine alone (no graph runs)')
     parser.add_argument('--repeats', type=int, default=3,

@@ -278,3 +278,56 @@ def test_los_sensor_models_come_from_the_registry_with_their_parameters():
                                                     'radar.range_noise_fraction': -0.1}})
     with pytest.raises(ConfigError, match='radar.nope'):
         runconfig.resolve(overrides={'los_sensor': {'radar.nope': 1.0}})
+
+
+# --- plant models and autopilots (aff_sitl.plants, aff_sitl.autopilots) ----------------------
+
+@pytest.fixture
+def kinematic(monkeypatch):
+    """Register, for this test only, tests/plugin_kinematic.py's plant and autopilot."""
+    extra = {plugins.PLANT_GROUP: 'plugin_kinematic:PLANT',
+             plugins.AUTOPILOT_GROUP: 'plugin_kinematic:AUTOPILOT'}
+    real = plugins._entry_points
+    monkeypatch.setattr(plugins, '_entry_points', lambda group: real(group) + (
+        (importlib.metadata.EntryPoint('kinematic', extra[group], group),)
+        if group in extra else ()))
+    plugins.clear_cache()
+    yield
+    monkeypatch.undo()
+    plugins.clear_cache()
+
+
+def test_a_plug_in_plant_and_its_autopilot_fly_in_process(kinematic):
+    """
+    A plant model and its autopilot, registered as plug-ins, fly with no edit of the packages.
+
+    The ``kinematic`` plant flies the commanded velocity at once: each step moves the follower
+    by exactly the actuators' velocity times dt, and its autopilot's own parameter acts.
+    """
+    from aff_bringup import graph
+    from aff_common.ros.conversions import state_from_odometry_cdr
+    from aff_common.choices import plant_fidelities
+    assert plant_fidelities() == ('point_mass', 'helicopter', 'kinematic')
+    config = runconfig.resolve(plant='kinematic', duration=10.0)
+    assert '/follower/rotor_state' not in graph.recorded_topics('kinematic')
+    flight = engine.fly(config)
+    odom = [state_from_odometry_cdr(d) for t, _, d in flight.bag.messages
+            if t == '/follower/odom']
+    assert len(odom) == 1001
+    steps = np.diff([s.position_ned[:2] for s in odom], axis=0)
+    velocity = np.array([s.velocity_ned[:2] for s in odom[1:]])
+    np.testing.assert_allclose(steps, velocity * 0.01, atol=1e-12)   # no dynamics at all
+    report = summarize(flight.bag)
+    stiffer = summarize(engine.fly(runconfig.resolve(
+        plant='kinematic', duration=10.0,
+        overrides={'autopilot': {'kinematic.gain_scale': 3.0}})).bag)
+    assert report['final_range_ft'] != stiffer['final_range_ft']
+    with pytest.raises(ConfigError, match='autopilot.kinematic.gain_scale'):
+        runconfig.resolve(plant='kinematic', overrides={
+            'autopilot': {'kinematic.gain_scale': -1.0}})
+
+
+def test_an_unknown_plant_names_the_installed_ones():
+    with pytest.raises(ConfigError, match="--plant.value: 'boat' is not allowed; choose one of: "
+                                          "point_mass, helicopter"):
+        runconfig.resolve(plant='boat')

@@ -24,5 +24,10 @@ setup(
         'console_scripts': [
             'autopilot_node = aff_autopilot.autopilot_node:main',
         ],
+        # The built-in autopilots, one per plant model (docs/plugins.md).
+        'aff_sitl.autopilots': [
+            'point_mass = aff_autopilot.autopilot_tick:POINT_MASS',
+            'helicopter = aff_autopilot.autopilot_tick:HELICOPTER',
+        ],
     },
 )

@@ -30,5 +30,10 @@ setup(
             'plant_node = aff_sim.plant_node:main',
             'uplink_node = aff_sim.uplink_node:main',
         ],
+        # The built-in plant models, the fidelity levels (docs/plugins.md).
+        'aff_sitl.plants': [
+            'point_mass = aff_sim.plant_backends:POINT_MASS',
+            'helicopter = aff_sim.plant_backends:HELICOPTER',
+        ],
     },
 )

@@ -9,7 +9,9 @@ The names are relative (``nav/odom``, ``guidance/command``, ``actuators``); the 
 starts the node in ``/follower/primary`` and remaps ``actuators`` to the vehicle's
 ``/follower/actuators``.
 
-``fidelity`` selects the law, matching the plant:
+``fidelity`` selects the law, matching the plant (an autopilot of the registry
+``aff_sitl.autopilots`` of the plant model's name, docs/plugins.md; its own parameters under
+``<fidelity>.``):
 
 * ``point_mass``: the tracking law of :mod:`aff_autopilot.point_mass_tracker`; channels
   ``velocity_north``, ``velocity_east`` [m/s], ``heading`` [rad, from North, clockwise].
@@ -43,8 +45,11 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from aff_common.choices import PLANT_FIDELITIES
+from types import SimpleNamespace
+
+from aff_common.choices import plant_fidelities
 from aff_common.config import check_choice, check_number
+from aff_common.plugins import AUTOPILOTS
 from aff_common.ros.conversions import (command_from_trajectory_cdr, gap_aware,
                                         joint_state_writer, rate_command_writer,
                                         state_from_odometry_cdr)
@@ -56,35 +61,42 @@ from .autopilot_tick import AutopilotTick
 from .jk_autopilot import JkParams
 from .point_mass_tracker import TrackerParams
 
-FIDELITIES = PLANT_FIDELITIES
-
 SCHEMA = NodeSchema('autopilot', {
-    'fidelity': ('point_mass', 'plant the law is for: ' + ', '.join(FIDELITIES)),
+    'fidelity': ('point_mass', 'plant the law is for: point_mass, helicopter or a plug-in'),
     'command_rate_hz': (50.0, 'rate of the guidance command [Hz]'),
     'helicopter_params': ('rmax', 'helicopter: parameter set of the inversion model'),
     'command_age_limit_s': (0.5, 'hold the last guidance command this long, then hover [s]'),
-}, {'': TrackerParams, 'jk.': JkParams})
+}, {'': TrackerParams, 'jk.': JkParams}, plugin_sections=AUTOPILOTS.parameter_sections)
 
 
 def build(values):
-    """Validate the autopilot parameters; return (fidelity, TrackerParams, JkParams)."""
+    """
+    Validate the autopilot parameters; return (fidelity, TrackerParams, JkParams, resolved).
+
+    ``resolved`` holds them with the law's registry entry (``plugin``,
+    :data:`aff_common.plugins.AUTOPILOTS`) and its own parameters (``model_params``, section
+    ``<fidelity>.``; None for the built-in two).
+    """
     fidelity = check_choice('autopilot', 'fidelity', SCHEMA.scalar(values, 'fidelity'),
-                            FIDELITIES)
+                            plant_fidelities())
     check_number('autopilot', 'command_age_limit_s',
                  SCHEMA.scalar(values, 'command_age_limit_s'), 0.0)
-    if fidelity == 'helicopter':
-        from aff_sim.helicopter import load_params
-        load_params(SCHEMA.scalar(values, 'helicopter_params'))
-    return (fidelity, TrackerParams.from_config(SCHEMA.section(values, '')),
-            JkParams.from_config(SCHEMA.section(values, 'jk.')))
+    cfg = SimpleNamespace(
+        fidelity=fidelity, tracker=TrackerParams.from_config(SCHEMA.section(values, '')),
+        jk=JkParams.from_config(SCHEMA.section(values, 'jk.')),
+        helicopter_params=SCHEMA.scalar(values, 'helicopter_params'),
+        command_age_limit_s=SCHEMA.scalar(values, 'command_age_limit_s'),
+        plugin=AUTOPILOTS.get(fidelity, 'autopilot.fidelity'),
+        model_params=AUTOPILOTS.params_of(SCHEMA, values, fidelity, 'autopilot.fidelity'))
+    cfg.plugin.validate(cfg.model_params, cfg)
+    return fidelity, cfg.tracker, cfg.jk, cfg
 
 
 def bind(values, rate_hz, vehicle):
     """Return the node's tick and ports (:mod:`aff_common.ros.ticknode`)."""
-    fidelity, tracker, jk = build(values)
-    tick = AutopilotTick(fidelity, tracker, jk, period_ns(rate_hz),
-                         SCHEMA.scalar(values, 'command_age_limit_s'),
-                         SCHEMA.scalar(values, 'helicopter_params'))
+    cfg = build(values)[3]
+    tick = AutopilotTick(cfg.plugin.make_law(cfg.model_params, cfg), period_ns(rate_hz),
+                         cfg.command_age_limit_s)
     inputs = (In('command', 'guidance/command', MultiDOFJointTrajectory,
                  gap_aware(command_from_trajectory_cdr), 'previous',
                  SCHEMA.scalar(values, 'command_rate_hz')),
@@ -93,7 +105,7 @@ def bind(values, rate_hz, vehicle):
     outputs = (Out('actuators', 'actuators', JointState, joint_state_writer()),
                Out('rate_command', 'autopilot/rate_command', Vector3Stamped,
                    rate_command_writer(f'{vehicle}/base_link')))
-    if fidelity == 'helicopter':
+    if cfg.plugin.state_output:
         outputs += (Out('state', 'autopilot/state', JointState, joint_state_writer()),)
     return Binding(tick, inputs, outputs)
 

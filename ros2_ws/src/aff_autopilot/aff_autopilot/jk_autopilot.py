@@ -199,6 +199,14 @@ lighter outer-loop weight in the NN training signal removes a 1.6 s pitch/roll l
 that the outer NN drives through the rotor lag (docs/jk-autopilot.md). ``aff-sitl --plant
 helicopter`` and aff_bringup.loop.fly_formation fly with them."""
 
+GUIDANCE_LOOP = {'speed_prefilter_wn': 5.0}
+"""Guidance parameters (:class:`aff_guidance.params.GuidanceParams`) for this autopilot on the
+helicopter: the speed pre-filter, shaped on this autopilot's speed response, takes the turn
+exits' overshoot out of the pitch (docs/flight-quality.md §4.2). ``aff-sitl --plant
+helicopter`` and aff_bringup.loop.fly_formation (without explicit guidance parameters) fly
+with them (the helicopter autopilot's ``run_defaults``); a parameter file can override them
+(the noisy preset turns the pre-filter off)."""
+
 
 @dataclasses.dataclass(frozen=True)
 class JkPlantModel:

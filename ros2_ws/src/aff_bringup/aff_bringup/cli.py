@@ -21,7 +21,7 @@ import os
 import signal
 import sys
 
-from aff_common.choices import guidance_modes, PLANT_FIDELITIES, TIME_MODES, UNIT_SYSTEMS
+from aff_common.choices import guidance_modes, plant_fidelities, TIME_MODES, UNIT_SYSTEMS
 from aff_common.config import ConfigError
 from aff_recording.bag import DISK_FULL_EXIT as EXIT_DISK_FULL, DiskFull
 from aff_sim.datalink import PRESETS as LINK_PRESETS
@@ -84,7 +84,7 @@ def _add_run_flags(parser, demo=False):
                                  '...')
     # The demo flies the highest fidelity there is; a single run defaults to the fast one.
     default_plant = 'helicopter' if demo else None
-    parser.add_argument('--plant', default=default_plant, choices=PLANT_FIDELITIES,
+    parser.add_argument('--plant', default=default_plant, choices=plant_fidelities(),
                         help="follower fidelity: point_mass (the paper's guidance-design "
                              'model) or helicopter (6-DOF R-Max-class model flown by the '
                              'adaptive Johnson-Kannan autopilot); default: '

@@ -17,8 +17,9 @@ fully-qualified names that the handshake, the recorder and the bag use, the name
 :mod:`aff_common.topics` (the recorded topics and their types, the namespaces).
 """
 
-from aff_common.topics import (CLOCK, EKF_ONLY, FOLLOWER_NS, HELICOPTER_ONLY, in_namespace,
-                                LEADER_NS, odom_topic, PRIMARY, SECONDARY, TOPIC_TYPES)
+from aff_common.topics import (AUTOPILOT_STATE, CLOCK, EKF_ONLY, FOLLOWER_NS, in_namespace,
+                                LEADER_NS, odom_topic, PRIMARY, ROTOR_STATE, SECONDARY,
+                                TOPIC_TYPES)
 
 
 def recorded_topics(fidelity, navigation='truth', namespaces=(FOLLOWER_NS,)):
@@ -29,10 +30,13 @@ def recorded_topics(fidelity, navigation='truth', namespaces=(FOLLOWER_NS,)):
     each follower's topics are those of ``/follower`` in its namespace; ``/clock``, the
     leader's and ``/sim/*`` are there once.
     """
+    from aff_common.plugins import AUTOPILOTS, PLANTS
+    # The topics of some fidelity levels only: a plant's rotor state, an autopilot's state.
+    own = {ROTOR_STATE: PLANTS.get(fidelity, 'plant.fidelity').rotor_state,
+           AUTOPILOT_STATE: AUTOPILOTS.get(fidelity, 'autopilot.fidelity').state_output}
     topics = {}
     for t, ty in TOPIC_TYPES.items():
-        if not ((fidelity == 'helicopter' or t not in HELICOPTER_ONLY)
-                and (navigation == 'ekf' or t not in EKF_ONLY)):
+        if not own.get(t, True) or (navigation != 'ekf' and t in EKF_ONLY):
             continue
         if t.startswith(FOLLOWER_NS + '/'):
             for namespace in namespaces:

@@ -143,7 +143,7 @@ class LoopFollower:
         Start heading [rad, from North, clockwise].
     guidance : aff_guidance.params.GuidanceParams or None
         Its guidance law (range command, bearing offset); default the paper's adaptive law
-        (with the helicopter's speed pre-filter, aff_guidance.params.HELICOPTER_LOOP).
+        (with the helicopter's speed pre-filter, aff_autopilot.jk_autopilot.GUIDANCE_LOOP).
     los_seed, nav_seed : int
         Seeds of its LOS sensor and navigation noise.
     altitude : float or None
@@ -342,7 +342,7 @@ def fly_formation(fidelity='point_mass', duration=200.0, *, rates=None, guidance
         (the datalinks at the guidance rate unless given).
     guidance : aff_guidance.params.GuidanceParams, optional
         Guidance law and mode (default: the paper's adaptive law, with the helicopter's
-        speed pre-filter, aff_guidance.params.HELICOPTER_LOOP). Its ``rate_hz`` is replaced
+        speed pre-filter, aff_autopilot.jk_autopilot.GUIDANCE_LOOP). Its ``rate_hz`` is replaced
         by the guidance node's rate, as the node does. ``vertical_mode='offset'`` flies the
         three-dimensional law (docs/guidance-3d.md); the point mass cannot climb.
     los, navigation : LosSensorParams, NavigationParams, optional
@@ -485,8 +485,8 @@ class _Record:
 
     def result(self, own, target, fidelity):
         """Return the LoopResult of the ticks from the follower's and its target's truths."""
-        from aff_sim.plant_backends import HelicopterBackend, PointMassBackend
-        channels = (HelicopterBackend if fidelity == 'helicopter' else PointMassBackend).channels
+        from aff_common.plugins import PLANTS
+        channels = PLANTS.get(fidelity, 'plant.fidelity').channels
         truth = [own[t] for t, _, _, _ in self.exchange]
         flown = [c for _, _, c, _ in self.exchange]
         signals = [s for _, _, _, s in self.exchange if s is not None]

@@ -14,12 +14,11 @@ import os
 
 import yaml
 
-from aff_autopilot.jk_autopilot import PAPER_LOOP as JK_PAPER_LOOP
-from aff_common.choices import guidance_modes, PLANT_FIDELITIES, TIME_MODES
+from aff_common.choices import guidance_modes, plant_fidelities, TIME_MODES
 from aff_common.config import check_choice, ConfigError
+from aff_common.plugins import AUTOPILOTS, PLANTS
 from aff_common.ros.simnode import period_ns
 from aff_common.topics import FOLLOWER_NS, GUIDANCE_COMMAND, LEADER_NS
-from aff_guidance.params import HELICOPTER_LOOP as GUIDANCE_HELICOPTER_LOOP
 from aff_sim.datalink import PRESETS as LINK_PRESETS
 
 from . import graph
@@ -222,7 +221,7 @@ def resolve(config_file=None, scenario=None, plant=None, guidance=None, time_mod
         params['leader']['scenario'] = scenario
     if plant is not None:
         params['plant']['fidelity'] = check_choice('--plant', 'value', plant,
-                                                          PLANT_FIDELITIES)
+                                                   plant_fidelities())
     if guidance is not None:
         params['guidance']['mode'] = check_choice('--guidance', 'value', guidance,
                                                   guidance_modes())
@@ -245,11 +244,12 @@ def resolve(config_file=None, scenario=None, plant=None, guidance=None, time_mod
     if params['autopilot']['fidelity'] != fidelity:
         raise ConfigError(f'autopilot.fidelity: {params["autopilot"]["fidelity"]!r} cannot fly '
                           f'the {fidelity!r} plant; leave it unset or set {fidelity!r}')
-    if fidelity == 'helicopter':
-        for key, value in JK_PAPER_LOOP.items():  # a parameter file can override them
-            params['autopilot'].setdefault(f'jk.{key}', value)
-        for key, value in GUIDANCE_HELICOPTER_LOOP.items():
-            params['guidance'].setdefault(key, value)
+    # What a run of this plant starts from (the helicopter: the paper's JK loop gains and
+    # guidance's speed pre-filter); a parameter file can override them.
+    check_choice('plant', 'fidelity', fidelity, plant_fidelities())
+    for node, defaults in AUTOPILOTS.get(fidelity, 'plant.fidelity').run_defaults.items():
+        for key, value in defaults.items():
+            params[node].setdefault(key, value)
     params['los_sensor'].setdefault('seed', 2 * seed + 1)
     if navigation == 'truth':
         params['navigation'].setdefault('seed', 2 * seed + 2)
@@ -297,7 +297,7 @@ def resolve(config_file=None, scenario=None, plant=None, guidance=None, time_mod
         schema, build = schemas[name]
         schema.check_keys(values)
         build(values, rates[name])
-    if fidelity == 'point_mass':  # after the checks: the values are well-formed
+    if not PLANTS.get(fidelity, 'plant.fidelity').wind:  # after the checks: well-formed values
         check_no_wind(params['plant'])
     if formation is None:
         return RunConfig(params, rates, time_mode, seed, nodes, navigation)

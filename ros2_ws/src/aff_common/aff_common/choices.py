@@ -3,13 +3,14 @@ The sets of named choices that several packages check or list, each defined once
 
 Plain tuples of the strings that parameter files, node parameters and the command line carry,
 so those values stay as they are. Where the order matters it is the order they are listed in.
-``GUIDANCE_MODES`` (:func:`guidance_modes`) is the one set read from the installed
-distributions: the guidance laws registered as plug-ins (docs/plugins.md).
+``GUIDANCE_MODES`` (:func:`guidance_modes`) and ``PLANT_FIDELITIES`` (:func:`plant_fidelities`)
+are read from the installed distributions: the plug-ins registered (docs/plugins.md).
 
 """
 
-# The follower's plant model: plant.fidelity, autopilot.fidelity, aff-sitl --plant.
-PLANT_FIDELITIES = ('point_mass', 'helicopter')
+# The built-in plant models (aff_sim, with their autopilots in aff_autopilot); every installed
+# one is plant_fidelities().
+PAPER_PLANT_FIDELITIES = ('point_mass', 'helicopter')
 
 # The paper's three guidance laws (built in, registered by aff_guidance): the demo flies
 # them in this order.
@@ -40,8 +41,21 @@ def guidance_modes():
             + tuple(n for n in names if n not in PAPER_GUIDANCE_MODES))
 
 
+def plant_fidelities():
+    """
+    Return the installed plant models: plant.fidelity, autopilot.fidelity, aff-sitl --plant.
+
+    From the registry of ``aff_sitl.plants`` (:mod:`aff_common.plugins`): the built-in two
+    first, then any plug-in, by name.
+    """
+    from .plugins import PLANTS
+    return PLANTS.names()
+
+
 def __getattr__(name):
-    # GUIDANCE_MODES is read from the installed entry points when first asked for.
+    # GUIDANCE_MODES and PLANT_FIDELITIES are read from the installed entry points when asked.
     if name == 'GUIDANCE_MODES':
         return guidance_modes()
+    if name == 'PLANT_FIDELITIES':
+        return plant_fidelities()
     raise AttributeError(f'module {__name__!r} has no attribute {name!r}')

@@ -12,6 +12,10 @@ is a :class:`Registry`:
 * :data:`LOS_SENSORS` (group ``aff_sitl.los_sensors``, :class:`LosSensorPlugin`): the LOS
   sensor node's ``model`` (a campaign factor ``los_sensor.model``); the built-in world-frame
   and camera sensors are the model ``standard``, registered by ``aff_sensors``.
+* :data:`PLANTS` and :data:`AUTOPILOTS` (groups ``aff_sitl.plants``, ``aff_sitl.autopilots``:
+  :class:`PlantPlugin`, :class:`AutopilotPlugin`): a fidelity level is a plant model and the
+  autopilot of the same name (``aff-sitl run --plant NAME``, ``plant.fidelity``); the point
+  mass and the helicopter are registered by ``aff_sim`` and ``aff_autopilot``.
 
 A plug-in's own parameters are its node's parameters under the section ``<name>.``
 (``guidance.pd_range.kp``, ``los_sensor.<model>.<field>``), declared from its dataclass:
@@ -30,6 +34,10 @@ GROUP = 'aff_sitl.guidance_laws'
 """The entry-point group of the guidance laws."""
 LOS_GROUP = 'aff_sitl.los_sensors'
 """The entry-point group of the LOS sensor models."""
+PLANT_GROUP = 'aff_sitl.plants'
+"""The entry-point group of the follower's plant models (the fidelity levels)."""
+AUTOPILOT_GROUP = 'aff_sitl.autopilots'
+"""The entry-point group of the autopilots (one per plant model, of the same name)."""
 
 
 @runtime_checkable
@@ -123,6 +131,79 @@ class LosSensorPlugin(Protocol):
         ``nav`` None before the first), returning the measured ``p_L - p_F`` [m; NED] as a
         sequence of three floats, or None for no measurement this tick; and ``counters()``,
         ``{name: count}`` for the run's summary.
+        """
+
+
+@runtime_checkable
+class PlantPlugin(Protocol):
+    """
+    What a plant model registered in :data:`PLANT_GROUP` provides (a fidelity level).
+
+    ``name`` (the plant node's and the autopilot's ``fidelity``, ``aff-sitl run --plant``),
+    ``params_type``, ``schema_fields`` and ``params_from_config(mapping)`` as for
+    :class:`LosSensorPlugin` (the plant node's ``<name>.<field>``). ``channels``: the names of
+    the actuator channels its autopilot commands (``/follower/actuators``). ``rotor_state``:
+    whether it publishes ``/follower/rotor_state`` (``backend.rotor_state()`` not None).
+    ``wind``: whether it flies in the plant node's ``wind.`` (else a run with wind is refused).
+    """
+
+    name: str
+    params_type: Optional[type]
+    schema_fields: tuple
+    channels: tuple
+    rotor_state: bool
+    wind: bool
+
+    def params_from_config(self, mapping):
+        """Return ``params_type`` from ``{field: value}``; ConfigError naming a bad field."""
+
+    def validate(self, params, plant):
+        """Raise ConfigError if ``plant`` (the node's resolved parameters) cannot be flown."""
+
+    def make_backend(self, params, plant):
+        """
+        Return the model for one follower, from ``plant`` (``aff_sim.plant_node.build``).
+
+        The backend has ``hold_command()`` (the actuators before the first command),
+        ``step(command, dt)`` (advance ``dt`` [s] with ``{channel: value}`` held; raise
+        :class:`aff_sim.helicopter.DivergenceError` if the state becomes invalid),
+        ``vehicle_state()`` (:class:`aff_common.state.VehicleState`, NED/FRD) and
+        ``rotor_state()`` (``{channel: value}`` or None).
+        """
+
+
+@runtime_checkable
+class AutopilotPlugin(Protocol):
+    """
+    What an autopilot registered in :data:`AUTOPILOT_GROUP` provides, for the plant of its name.
+
+    ``name``, ``params_type`` (the autopilot node's ``<name>.<field>``), ``schema_fields`` and
+    ``params_from_config(mapping)`` as for :class:`LosSensorPlugin`. ``state_output``: whether
+    it publishes ``autopilot/state`` (its ``state`` output). ``run_defaults``: ``{node:
+    {param: value}}`` a run with this plant starts from (a parameter file overrides them).
+    """
+
+    name: str
+    params_type: Optional[type]
+    schema_fields: tuple
+    state_output: bool
+    run_defaults: dict
+
+    def params_from_config(self, mapping):
+        """Return ``params_type`` from ``{field: value}``; ConfigError naming a bad field."""
+
+    def validate(self, params, autopilot):
+        """Raise ConfigError if ``autopilot`` (the node's parameters) cannot be flown."""
+
+    def make_law(self, params, autopilot):
+        """
+        Return the law for one follower (``autopilot``: the node's resolved parameters).
+
+        The law has ``fly(t_ns, dt, command, nav)``: ``command`` the guidance command in force
+        (:class:`aff_common.command.TrajectoryCommand`, NED; None before the first: hold),
+        ``nav`` the navigation state; it returns ``{'actuators': {channel: value},
+        'rate_command': (p, q, r) [rad/s; FRD] or None, 'flown': the command flown}`` and,
+        with ``state_output``, ``'state': {signal: value}``.
         """
 
 
@@ -237,6 +318,24 @@ class Registry:
                                       f'a default of {plugin.params_type.__name__}')
         return plugin
 
+    def params_of(self, schema, values, name, where, *args):
+        """
+        Return plug-in ``name``'s own parameters from its node's ``values`` (None: it has none).
+
+        ``schema`` is the node's :class:`aff_common.schema.NodeSchema`, whose plug-in
+        sections are this registry's; ``where`` names the node's parameter that chose
+        ``name``. Every plug-in section given is checked by its plug-in
+        (``params_from_config(section, *args)``), flown or not: a campaign may cross one
+        model's parameters with another model.
+        """
+        own = None
+        for prefix in schema.plugin_sections():
+            section = schema.section(values, prefix)
+            if section or prefix[:-1] == name:
+                checked = self.get(prefix[:-1], where).params_from_config(section, *args)
+                own = checked if prefix[:-1] == name else own
+        return own
+
     def parameter_sections(self):
         """
         Return ``{'<name>.': (params_type, schema_fields)}`` of the plug-ins with parameters.
@@ -263,6 +362,14 @@ LOS_SENSORS = Registry(LOS_GROUP, 'LOS sensor model', 'make_sensor', 'LosSensorP
                        ('standard',))
 """The LOS sensor models (the built-in world-frame and camera sensors: ``standard``)."""
 
+PLANTS = Registry(PLANT_GROUP, 'plant model', 'make_backend', 'PlantPlugin',
+                  ('point_mass', 'helicopter'))
+"""The plant models (the built-in point mass and 6-DOF helicopter first)."""
+
+AUTOPILOTS = Registry(AUTOPILOT_GROUP, 'autopilot', 'make_law', 'AutopilotPlugin',
+                      ('point_mass', 'helicopter'))
+"""The autopilots, one per plant model (the point-mass tracker, the JK autopilot)."""
+
 
 def law_names():
     """Return the names of the installed guidance laws (no law is imported)."""
@@ -281,5 +388,5 @@ def parameter_sections():
 
 def clear_cache():
     """Forget every registry's entry points and plug-ins (after installing one)."""
-    GUIDANCE_LAWS.clear()
-    LOS_SENSORS.clear()
+    for registry in (GUIDANCE_LAWS, LOS_SENSORS, PLANTS, AUTOPILOTS):
+        registry.clear()

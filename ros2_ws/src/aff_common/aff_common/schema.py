@@ -34,7 +34,7 @@ class NodeSchema:
     plugin_sections : callable, optional
         ``plugin_sections() -> {prefix: (dataclass, field names)}``: sections that depend on
         what is installed (the guidance node's plug-in laws, :mod:`aff_common.plugins`),
-        asked for when first needed. They are parameters like the fixed ``sections`` (not
+        asked for when needed. They are parameters like the fixed ``sections`` (not
         in the package's ``config/`` file, which lists those only).
 
     """
@@ -45,13 +45,11 @@ class NodeSchema:
         self.sections = dict(sections or {})
         self.skip = tuple(skip)
         self._plugin_sections = plugin_sections
-        self._plugins = None
 
     def plugin_sections(self):
         """Return ``{prefix: (dataclass, field names)}`` of the installed plug-in sections."""
-        if self._plugins is None:
-            self._plugins = dict(self._plugin_sections()) if self._plugin_sections else {}
-        return self._plugins
+        # Asked each time: the registry caches the plug-ins, and forgets them when told to.
+        return dict(self._plugin_sections()) if self._plugin_sections else {}
 
     def all_prefixes(self):
         """Return the prefixes of the fixed sections, then those of the plug-in sections."""

@@ -43,8 +43,12 @@ TOPIC_TYPES = {
 }
 """Every topic the one-follower graph records, with its ROS type name (``pkg/msg/Type``)."""
 
-HELICOPTER_ONLY = ('/follower/rotor_state', '/follower/primary/autopilot/state')
-"""Topics that only the helicopter fidelity publishes."""
+ROTOR_STATE = '/follower/rotor_state'
+"""The plant's rotor state: only a plant model with one publishes it (the helicopter)."""
+AUTOPILOT_STATE = '/follower/primary/autopilot/state'
+"""The autopilot's state: only an autopilot with one publishes it (the helicopter's JK)."""
+FIDELITY_ONLY = (ROTOR_STATE, AUTOPILOT_STATE)
+"""Topics that only some fidelity levels publish (aff_common.plugins.PLANTS, AUTOPILOTS)."""
 
 EKF_ONLY = ('/follower/imu', '/follower/gps/pose', '/follower/gps/twist', '/follower/mag',
             '/follower/altimeter')

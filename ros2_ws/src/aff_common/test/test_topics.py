@@ -8,7 +8,7 @@ from aff_common import topics
 
 def test_the_named_topics_and_sets_are_recorded_topics_of_the_follower():
     named = [topics.CLOCK, topics.NAV, topics.LOS, topics.GUIDANCE_COMMAND, topics.GUIDANCE_STATE,
-             *topics.LINK_STATUS.values(), *topics.HELICOPTER_ONLY, *topics.EKF_ONLY,
+             *topics.LINK_STATUS.values(), *topics.FIDELITY_ONLY, *topics.EKF_ONLY,
              topics.odom_topic(topics.LEADER_NS), topics.odom_topic(topics.FOLLOWER_NS)]
     assert set(named) <= set(topics.TOPIC_TYPES)
     for topic in (topics.NAV, topics.LOS, topics.GUIDANCE_COMMAND, topics.GUIDANCE_STATE):

@@ -40,7 +40,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from aff_common.config import check_choice, check_number
-from aff_common.plugins import guidance_law, parameter_sections
+from aff_common.plugins import GUIDANCE_LAWS, guidance_law, parameter_sections
 from aff_common.ros.conversions import (gap_aware, joint_state_writer, link_gap_cdr,
                                         relative_position_from_point_cdr, restamp_cdr,
                                         state_from_odometry_cdr, trajectory_writer)
@@ -99,13 +99,7 @@ def build(values, rate_hz):
     params = GuidanceParams.from_config(given, units)
     law = guidance_law(params.mode)
     check_vertical_mode(law, params)
-    own = None
-    for prefix in SCHEMA.plugin_sections():
-        section = SCHEMA.section(values, prefix)
-        name = prefix[:-1]
-        if section or name == params.mode:
-            checked = guidance_law(name).params_from_config(section, units)
-            own = checked if name == params.mode else own
+    own = GUIDANCE_LAWS.params_of(SCHEMA, values, params.mode, 'guidance.mode', units)
     if law.params_type is not None and own is not None:
         params = dataclasses.replace(params, law_params=own)
     return params

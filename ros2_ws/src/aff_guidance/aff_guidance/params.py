@@ -111,7 +111,7 @@ class GuidanceParams:
     speed_prefilter_wn : float
         Velocity laws: natural frequency of the target speed response of the speed pre-filter
         [rad/s]; 0 (default) sends V_com_sat unfiltered; 5 with the helicopter
-        (:data:`HELICOPTER_LOOP`). The pre-filter is
+        (``aff_autopilot.jk_autopilot.GUIDANCE_LOOP``). The pre-filter is
         ``F = (w_d^2/w_p^2) (s^2 + 2 z_p w_p s + w_p^2) / (s^2 + 2 z_d w_d s + w_d^2)``: the
         target response over the modelled response of autopilot and vehicle
         (docs/flight-quality.md §4.2).
@@ -389,10 +389,3 @@ class GuidanceParams:
                     values[key] = values[key] * FT ** 2
         return cls(**values)
 
-
-HELICOPTER_LOOP = {'speed_prefilter_wn': 5.0}
-"""GuidanceParams values for the 6-DOF helicopter (the Johnson-Kannan autopilot): the speed
-pre-filter, shaped on that autopilot's speed response, takes the turn exits' overshoot out of
-the pitch (docs/flight-quality.md §4.2). ``aff-sitl --plant helicopter`` and
-aff_bringup.loop.fly_formation (without explicit guidance parameters) fly with them; a
-parameter file can override them (the noisy preset turns the pre-filter off)."""

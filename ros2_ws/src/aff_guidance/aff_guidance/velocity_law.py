@@ -32,11 +32,11 @@ One :meth:`VelocityGuidance.step` per guidance tick (docs/paper-notes.md §2.8):
   advanced), kept within ``position_leash`` of the own position.
 
 * speed pre-filter (``speed_prefilter_wn`` > 0; off in GuidanceParams, on with the helicopter:
-  ``params.HELICOPTER_LOOP``): the speed sent is V_com_sat through F(s), the inverse of a
-  second-order model of the autopilot's and vehicle's speed response (``speed_model_wn``,
-  ``speed_model_zeta``) times a well damped target response (``speed_prefilter_wn``,
-  ``speed_prefilter_zeta``), so that the vehicle
-  follows the pseudo-control without the autopilot's resonant overshoot
+  ``aff_autopilot.jk_autopilot.GUIDANCE_LOOP``): the speed sent is V_com_sat through F(s),
+  the inverse of a second-order model of the autopilot's and vehicle's speed response
+  (``speed_model_wn``, ``speed_model_zeta``) times a well damped target response
+  (``speed_prefilter_wn``, ``speed_prefilter_zeta``), so that the vehicle follows the
+  pseudo-control without the autopilot's resonant overshoot
   (docs/flight-quality.md §4.2); the hedge still uses the measured V_F;
 * low-frequency lead (``speed_lead`` T_c > 0): ``T_c D V_com_sat`` added to the sent speed,
   D the smooth differentiator ``s w_a^2 / (s^2 + 2 z_a w_a s + w_a^2)`` (``speed_lead_wn``,

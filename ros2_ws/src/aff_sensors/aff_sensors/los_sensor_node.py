@@ -62,13 +62,7 @@ def build(values):
     params = LosSensorParams.from_config({**LOS_PRESETS[preset], **SCHEMA.section(values, '')})
     name = SCHEMA.scalar(values, 'model')
     model = LOS_SENSORS.get(name, 'los_sensor.model')
-    own = None
-    for prefix in SCHEMA.plugin_sections():
-        section = SCHEMA.section(values, prefix)
-        if section or prefix[:-1] == name:
-            checked = LOS_SENSORS.get(prefix[:-1], 'los_sensor.model').params_from_config(
-                section)
-            own = checked if prefix[:-1] == name else own
+    own = LOS_SENSORS.params_of(SCHEMA, values, name, 'los_sensor.model')
     return params, SCHEMA.scalar(values, 'seed'), model, own
 
 

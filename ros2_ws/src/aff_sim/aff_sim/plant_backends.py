@@ -2,15 +2,19 @@
 The plant's dynamics backends: one class per fidelity level behind one small interface.
 
 Each backend names its actuator channels, holds a command before the first one arrives,
-advances by ``dt`` and reports its state in the cores' conventions (NED/FRD, SI).
-:class:`PlantTick` is the plant node's tick (:mod:`aff_common.tick`): the backend of the
-chosen fidelity, the command hold, the end of the run and the outputs. The plant node does
-the ROS side and the run control; these classes never see a message.
+advances by ``dt`` and reports its state in the cores' conventions (NED/FRD, SI). A fidelity
+level is a plant model of the registry ``aff_sitl.plants`` (:data:`aff_common.plugins.PLANTS`,
+:class:`aff_common.plugins.PlantPlugin`); the two here, :data:`POINT_MASS` and
+:data:`HELICOPTER`, are registered by this package's ``setup.py``. :class:`PlantTick` is the
+plant node's tick (:mod:`aff_common.tick`): the backend of the chosen model, the command
+hold, the end of the run and the outputs. The plant node does the ROS side and the run
+control; these classes never see a message.
 """
 
 import numpy as np
 
 from aff_common.lockstep import NS_PER_S
+from aff_common.plugins import PLANTS
 from aff_common.state import VehicleState
 from aff_common.tick import Held
 
@@ -106,6 +110,41 @@ class HelicopterBackend:
         }
 
 
+class _BuiltinPlant:
+    """A plant model of this package (its parameters are the plant node's own sections)."""
+
+    params_type = None
+    schema_fields = ()
+
+    def __init__(self, name, backend, rotor_state, wind):
+        self.name, self._backend = name, backend
+        self.channels = backend.channels
+        self.rotor_state, self.wind = rotor_state, wind
+
+    def params_from_config(self, mapping):
+        """Return None: the model's parameters are the node's own."""
+        return None
+
+    def validate(self, params, plant):
+        """Check the helicopter's parameter set (a missing or bad one: ConfigError now)."""
+        if self._backend is HelicopterBackend:
+            from .helicopter import load_params
+            load_params(plant.helicopter_params)
+
+    def make_backend(self, params, plant):
+        """Return the backend at the start ``plant`` (``aff_sim.plant_node.build``) names."""
+        if self._backend is HelicopterBackend:
+            return HelicopterBackend(plant.helicopter_params, plant.wind, plant.north,
+                                     plant.east, plant.altitude, plant.heading)
+        return PointMassBackend(plant.point_mass, plant.north, plant.east, plant.heading)
+
+
+POINT_MASS = _BuiltinPlant('point_mass', PointMassBackend, rotor_state=False, wind=False)
+"""The paper's guidance-design model (``point_mass.`` its parameters; no wind)."""
+HELICOPTER = _BuiltinPlant('helicopter', HelicopterBackend, rotor_state=True, wind=True)
+"""The 6-DOF R-Max-class model (``helicopter_params``, ``initial_altitude``, ``wind.``)."""
+
+
 class PlantModelDiverged(Exception):
     """
     The plant's model diverged at a tick: the run stops (the node's ``PlantDiverged``).
@@ -124,26 +163,23 @@ class PlantTick:
     The plant node's tick: integrate the vehicle one period on the actuator command.
 
     ``params`` are the plant node's validated parameters (``aff_sim.plant_node.build``:
-    ``fidelity``, the start, ``period_ns``, ``end_tick``, ``publish_clock``, ...).
+    ``fidelity``, the model's own ``model_params``, the start, ``period_ns``, ``end_tick``,
+    ``publish_clock``, ...).
 
     ``tick(t_ns, actuators)``: ``actuators`` the command of tick ``t_ns`` [ns] (``{channel:
     value}`` in the backend's channels; None if rejected, then the last valid command is
     held, before any the backend's :meth:`hold_command`). Advances the model from ``t_ns``
     to ``t_ns + period`` and returns the state at the end of the step (the node stamps it
     one period on): ``{'state': VehicleState}`` (NED/FRD), ``'clock': None`` with
-    ``publish_clock``, and ``'rotor': {channel: value}`` for the helicopter. At the end
+    ``publish_clock``, and ``'rotor': {channel: value}`` if the model has one. At the end
     tick (``t_ns >= end_tick * period``) it does not step, returns ``{}`` and
     :attr:`finished` becomes True. A divergent model raises :class:`PlantModelDiverged`.
     """
 
     def __init__(self, params):
         self.params = params
-        if params.fidelity == 'helicopter':
-            self.backend = HelicopterBackend(params.helicopter_params, params.wind, params.north,
-                                             params.east, params.altitude, params.heading)
-        else:
-            self.backend = PointMassBackend(params.point_mass, params.north, params.east,
-                                            params.heading)
+        self.backend = PLANTS.get(params.fidelity, 'plant.fidelity').make_backend(
+            params.model_params, params)
         self.period_ns = params.period_ns
         self.dt = params.period_ns / NS_PER_S
         self.end_ns = params.end_tick * params.period_ns

@@ -30,8 +30,9 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
-from aff_common.choices import PLANT_FIDELITIES
+from aff_common.choices import plant_fidelities
 from aff_common.config import check_choice, check_number, ConfigError
+from aff_common.plugins import PLANTS
 from aff_common.ros.conversions import (clock_writer, joint_state_reader,
                                         joint_state_writer, odometry_writer)
 from aff_common.ros.qos import LATCHED_QOS
@@ -43,11 +44,8 @@ from .helicopter.atmosphere import WindParams
 from .plant_backends import PlantModelDiverged, PlantTick
 from .point_mass import PointMassParams, PointMassPlant
 
-FIDELITIES = PLANT_FIDELITIES
-
-
 SCHEMA = NodeSchema('plant', {
-    'fidelity': ('point_mass', 'plant model: ' + ', '.join(FIDELITIES)),
+    'fidelity': ('point_mass', 'plant model: point_mass, helicopter or an installed plug-in'),
     'duration': (200.0, 'simulated time to run [s]'),
     'initial_north': (-60.96, 'initial position North of the map origin [m]'),
     'initial_east': (0.0, 'initial position East of the map origin [m]'),
@@ -57,7 +55,8 @@ SCHEMA = NodeSchema('plant', {
     'initial_altitude': (20.0, 'helicopter: initial height above the map origin [m]'),
     'publish_clock': (True, 'publish /clock (a formation has one clock source: the first '
                             "follower's plant)"),
-}, {'point_mass.': PointMassParams, 'wind.': WindParams})
+}, {'point_mass.': PointMassParams, 'wind.': WindParams},
+    plugin_sections=PLANTS.parameter_sections)
 
 
 def build(values, rate_hz):
@@ -65,7 +64,7 @@ def build(values, rate_hz):
     schema = SCHEMA
     cfg = SimpleNamespace(
         fidelity=check_choice('plant', 'fidelity', schema.scalar(values, 'fidelity'),
-                              FIDELITIES),
+                              plant_fidelities()),
         duration=check_number('plant', 'duration', schema.scalar(values, 'duration'),
                               0.0, None, True),
         north=check_number('plant', 'initial_north', schema.scalar(values, 'initial_north')),
@@ -85,9 +84,9 @@ def build(values, rate_hz):
     if not isinstance(cfg.publish_clock, bool):
         raise ConfigError(f'plant.publish_clock: expected true or false, got '
                           f'{cfg.publish_clock!r}')
-    if cfg.fidelity == 'helicopter':
-        from .helicopter import load_params
-        load_params(cfg.helicopter_params)  # a missing or bad set is a ConfigError now
+    model = PLANTS.get(cfg.fidelity, 'plant.fidelity')
+    cfg.model_params = PLANTS.params_of(SCHEMA, values, cfg.fidelity, 'plant.fidelity')
+    model.validate(cfg.model_params, cfg)
     try:
         PointMassPlant(cfg.point_mass).substeps(cfg.period_ns / NS_PER_S)
     except ValueError as exc:
@@ -111,20 +110,21 @@ def bind(values, rate_hz, vehicle):
     Return the node's tick and ports (:mod:`aff_common.ros.ticknode`).
 
     The state of the end of a step is stamped one period on; ``/clock`` only with
-    ``publish_clock``, ``rotor_state`` only for the helicopter. Publish order: odometry
-    and the clock first (what the loop waits for), the rotor state last.
+    ``publish_clock``, ``rotor_state`` only for a model with one (the helicopter). Publish
+    order: odometry and the clock first (what the loop waits for), the rotor state last.
     """
     cfg = build(values, rate_hz)
     tick = PlantTick(cfg)
+    model = PLANTS.get(cfg.fidelity, 'plant.fidelity')
     body, period = f'{vehicle}/base_link', cfg.period_ns
     outputs = [Out('state', 'odom', Odometry, odometry_writer(body), period)]
     if cfg.publish_clock:
         outputs.append(Out('clock', '/clock', Clock, _clock_write(), period))
-    if cfg.fidelity == 'helicopter':
+    if model.rotor_state:
         outputs.append(Out('rotor', 'rotor_state', JointState, joint_state_writer(body), period))
     return Binding(tick,
                    (In('actuators', 'actuators', JointState,
-                       joint_state_reader(tick.backend.channels)),),
+                       joint_state_reader(model.channels)),),
                    tuple(outputs))
 
 
