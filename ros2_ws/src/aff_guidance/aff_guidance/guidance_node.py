@@ -39,6 +39,7 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
+from aff_common.choices import UNIT_SYSTEMS
 from aff_common.config import check_choice, check_number
 from aff_common.plugins import GUIDANCE_LAWS, guidance_law, parameter_sections
 from aff_common.ros.conversions import (gap_aware, joint_state_writer, link_gap_cdr,
@@ -51,7 +52,7 @@ from aff_common.tick import NO_SAMPLE
 
 from .guidance import check_vertical_mode
 from .guidance_tick import GuidanceTick
-from .params import GuidanceParams, UNITS
+from .params import GuidanceParams
 
 
 def _read_los(data):
@@ -93,7 +94,8 @@ def build(values, rate_hz):
     """
     for key in ('nav_age_limit_s', 'los_age_limit_s'):
         check_number('guidance', key, SCHEMA.scalar(values, key), 0.0)
-    units = check_choice('guidance', 'units', SCHEMA.scalar(values, 'units'), UNITS)
+    units = check_choice('guidance', 'units', SCHEMA.scalar(values, 'units'),
+                         UNIT_SYSTEMS)
     given = SCHEMA.section(values, '')
     given['rate_hz'] = rate_hz  # the node's tick rate is the law's rate
     params = GuidanceParams.from_config(given, units)

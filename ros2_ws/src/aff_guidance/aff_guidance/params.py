@@ -23,7 +23,6 @@ from aff_common.units import FT
 SECTION = 'guidance'
 VELOCITY_DIRECTIONS = ('heading', 'los')
 VERTICAL_MODES = ('hold', 'offset')
-UNITS = UNIT_SYSTEMS
 
 # Fields converted by from_config(units='ft'), by dimension.
 _LENGTH = ('range_cmd', 'norm_range', 'position_leash', 'height_offset_cmd', 'nn_dead_zone')
@@ -354,7 +353,7 @@ class GuidanceParams:
             Unknown key, wrong type, value out of range.
 
         """
-        check_choice(SECTION, 'units', units, UNITS)
+        check_choice(SECTION, 'units', units, UNIT_SYSTEMS)
         fields = {f.name: f for f in dataclasses.fields(cls)}
         check_keys(SECTION, mapping, fields)
         values = {}

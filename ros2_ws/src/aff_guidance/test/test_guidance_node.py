@@ -10,9 +10,6 @@ from geometry_msgs.msg import PointStamped
 from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
@@ -20,30 +17,21 @@ from aff_common.frames import quat_from_euler
 from aff_common.ros.conversions import (command_from_trajectory, odometry_from_state,
                                         point_from_relative_position)
 from aff_common.ros.qos import DATA_QOS
+from aff_common.ros.testing import NodeHarness
 from aff_common.state import VehicleState
 from aff_guidance.guidance import make_guidance
 from aff_guidance.guidance_node import GuidanceNode
 from aff_guidance.interface import GuidanceMeasurement
 from aff_guidance.params import GuidanceParams
-from aff_common.ros.domain import DomainLease
 
 TICK = 20_000_000  # 50 Hz [ns]
 
 
-class Harness:
+class Harness(NodeHarness):
     """A GuidanceNode and a test node sharing one private context."""
 
     def __init__(self, **params):
-        self.lease = DomainLease()
-        self.context = rclpy.context.Context()
-        rclpy.init(context=self.context, domain_id=self.lease.domain_id)
-        self.node = GuidanceNode(context=self.context, namespace='/follower',
-                                 parameter_overrides=[Parameter(k, value=v)
-                                                      for k, v in params.items()])
-        self.peer = rclpy.create_node('guidance_test_peer', context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.executor.add_node(self.peer)
+        super().__init__(GuidanceNode, params, 'guidance_test_peer')
         self.los_pub = self.peer.create_publisher(PointStamped, '/follower/los', DATA_QOS)
         self.nav_pub = self.peer.create_publisher(Odometry, '/follower/nav/odom', DATA_QOS)
         self.commands, self.states = [], []
@@ -56,19 +44,6 @@ class Harness:
                         and self.nav_pub.get_subscription_count() == 1
                         and command_sub.get_publisher_count() == 1)
 
-    def spin_until(self, condition, timeout=10.0):
-        """Spin both nodes until ``condition()`` holds."""
-        deadline = self.peer.get_clock().now().nanoseconds + timeout * 1e9
-        while not condition():
-            assert self.peer.get_clock().now().nanoseconds < deadline, 'timed out'
-            self.executor.spin_once(timeout_sec=0.05)
-
-    def spin_for(self, seconds):
-        """Spin for a while (to show that something does NOT happen)."""
-        end = self.peer.get_clock().now().nanoseconds + seconds * 1e9
-        while self.peer.get_clock().now().nanoseconds < end:
-            self.executor.spin_once(timeout_sec=0.02)
-
     def publish_nav(self, t_ns, north, east, heading, position=None):
         state = VehicleState(position if position is not None else [north, east, -20.0],
                              [0.0, 0.0, 0.0], quat_from_euler(0.0, 0.0, heading), [0.0] * 3)
@@ -76,13 +51,6 @@ class Harness:
 
     def publish_los(self, t_ns, relative_ned):
         self.los_pub.publish(point_from_relative_position(t_ns, relative_ned))
-
-    def close(self):
-        self.executor.shutdown()
-        self.node.destroy_node()
-        self.peer.destroy_node()
-        rclpy.try_shutdown(context=self.context)
-        self.lease.release()
 
 
 @pytest.fixture

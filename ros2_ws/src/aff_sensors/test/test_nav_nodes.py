@@ -12,9 +12,6 @@ from geometry_msgs.msg import PoseWithCovarianceStamped, TwistWithCovarianceStam
 from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.parameter import Parameter
 from sensor_msgs.msg import Imu, MagneticField, Range
 
 from aff_common.frames import quat_from_euler
@@ -24,8 +21,8 @@ from aff_common.ros.conversions import (altimeter_from_range, gps_position_from_
                                         pose_from_gps_position, range_from_altimeter,
                                         sample_from_imu, stamp_to_ns, state_from_odometry,
                                         twist_from_gps_velocity, vector_from_magnetic_field)
-from aff_common.ros.domain import DomainLease
 from aff_common.ros.qos import DATA_QOS
+from aff_common.ros.testing import NodeHarness
 from aff_common.state import VehicleState
 from aff_sensors.ekf import EkfParams, NavFilter
 from aff_sensors.ekf_node import EkfNode
@@ -53,19 +50,11 @@ def truth(k):
     return state_from_odometry(odom(k))
 
 
-class Harness:
+class Harness(NodeHarness):
     """A node under test and a peer that publishes its inputs and collects its outputs."""
 
     def __init__(self, node_class, params, inputs, outputs):
-        self.lease = DomainLease()
-        self.context = rclpy.context.Context()
-        rclpy.init(context=self.context, domain_id=self.lease.domain_id)
-        self.node = node_class(context=self.context, namespace='/follower', parameter_overrides=[
-            Parameter(name, value=value) for name, value in params.items()])
-        self.peer = rclpy.create_node('nav_test_peer', context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        for n in (self.node, self.peer):
-            self.executor.add_node(n)
+        super().__init__(node_class, params, 'nav_test_peer')
         self.pubs = {t: self.peer.create_publisher(kind, '/follower/' + t, DATA_QOS)
                      for t, kind in inputs.items()}
         self.got = {t: [] for t in outputs}
@@ -74,19 +63,6 @@ class Harness:
         self.spin_until(lambda: all(p.get_subscription_count() == 1 for p in self.pubs.values())
                         and all(p.get_subscription_count() >= 1
                                 for p in self.node._outputs.values()))
-
-    def spin_until(self, condition, timeout=30.0):
-        end = self.peer.get_clock().now().nanoseconds + timeout * 1e9
-        while not condition():
-            assert self.peer.get_clock().now().nanoseconds < end, 'timed out'
-            self.executor.spin_once(timeout_sec=0.05)
-
-    def close(self):
-        self.executor.shutdown()
-        self.node.destroy_node()
-        self.peer.destroy_node()
-        rclpy.try_shutdown(context=self.context)
-        self.lease.release()
 
 
 @pytest.fixture

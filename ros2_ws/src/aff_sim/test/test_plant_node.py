@@ -9,32 +9,21 @@ import math
 
 from nav_msgs.msg import Odometry
 import pytest
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from aff_common.ros.conversions import joint_state_from_channels, state_from_odometry
 from aff_common.ros.qos import DATA_QOS, LATCHED_QOS
-from aff_common.ros.domain import DomainLease
+from aff_common.ros.testing import NodeHarness
 from aff_sim.plant_node import PlantNode
 
 STEP = 10_000_000  # 100 Hz [ns]
 
 
-class Harness:
+class Harness(NodeHarness):
     def __init__(self, fidelity):
-        self.lease = DomainLease()
-        self.context = rclpy.context.Context()
-        rclpy.init(context=self.context, domain_id=self.lease.domain_id)
-        self.node = PlantNode(context=self.context, namespace='/follower', parameter_overrides=[
-            Parameter('fidelity', value=fidelity), Parameter('duration', value=1.0)])
-        self.peer = rclpy.create_node('plant_test_peer', context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        for n in (self.node, self.peer):
-            self.executor.add_node(n)
+        super().__init__(PlantNode, {'fidelity': fidelity, 'duration': 1.0}, 'plant_test_peer')
         self.odom, self.clock, self.rotor, self.status = [], [], [], []
         self.peer.create_subscription(Odometry, '/follower/odom', self.odom.append, DATA_QOS)
         self.peer.create_subscription(Clock, '/clock', self.clock.append, DATA_QOS)
@@ -46,18 +35,6 @@ class Harness:
         self.spin_until(lambda: self.actuators.get_subscription_count() == 1
                         and self.node._outputs['/follower/odom'].get_subscription_count() >= 1)
 
-    def spin_until(self, condition, timeout=20.0):
-        end = self.peer.get_clock().now().nanoseconds + timeout * 1e9
-        while not condition():
-            assert self.peer.get_clock().now().nanoseconds < end, 'timed out'
-            self.executor.spin_once(timeout_sec=0.05)
-
-    def close(self):
-        self.executor.shutdown()
-        self.node.destroy_node()
-        self.peer.destroy_node()
-        rclpy.try_shutdown(context=self.context)
-        self.lease.release()
 
 
 @pytest.fixture
