@@ -224,3 +224,12 @@ def test_checkers_fail_on_a_broken_tree(tmp_path):
         f'{old} §2.6\n{old} Sec. 3\n{old} 0.1\n{old} trap 1\n../' + 'shared/design/x.md\n'
         f'docs/{old}.md §2.6 and the {old}.md list are fine\n', encoding='utf-8')
     assert [s.split(':')[1] for s in stale_citations(tmp_path)] == ['1', '2', '3', '4', '5']
+
+
+def test_the_docs_index_lists_every_doc():
+    """docs/README.md links every page of docs/ (a newcomer finds each from one place)."""
+    docs = os.path.join(ROOT, 'docs')
+    with open(os.path.join(docs, 'README.md'), encoding='utf-8') as f:
+        linked = set(_LINK.findall(f.read()))
+    pages = {name for name in os.listdir(docs) if name.endswith('.md') and name != 'README.md'}
+    assert pages - linked == set()
