@@ -42,6 +42,7 @@ KEYS = {
     'dask': 'python3-dask-pip',
     'distributed': 'python3-distributed-pip',
     'pyarrow': 'python3-pyarrow-pip',
+    'foxglove': 'python3-foxglove-sdk-pip',
 }
 RUNTIME_TAGS = ('depend', 'exec_depend')
 TEST_TAGS = RUNTIME_TAGS + ('test_depend',)

@@ -26,6 +26,8 @@
   <exec_depend>python3-mcap-pip</exec_depend>
   <exec_depend>python3-zstandard-pip</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
+  <!-- The live view (aff-sitl run, docs/live.md): the Foxglove server and scene messages. -->
+  <exec_depend>python3-foxglove-sdk-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-mcap-ros2-support-pip</test_depend>

@@ -120,6 +120,14 @@ def _add_run_flags(parser, demo=False):
                                                        'four runs fly at once' if demo
                                                        else '') + '). '
                              'Lockstep bags are identical either way.')
+    if not demo:
+        parser.add_argument('--live', nargs='?', const='', default=None,
+                            metavar='[HOST:]PORT',
+                            help='serve the run live to Foxglove or Lichtblick (every topic '
+                                 'and a 3-D scene; docs/live.md) on ws://HOST:PORT; alone: '
+                                 '127.0.0.1:8765. Another host than loopback only '
+                                 'when asked (a warning says so). The run and its bag are '
+                                 'the same with or without clients.')
     parser.add_argument('--no-plot', action='store_true',
                         help='do not draw the figures (default: <out>/figures, as aff-sitl '
                              'plot)')
@@ -307,6 +315,25 @@ def resolve_run(args, scenario, guidance, out_dir):
     return config
 
 
+def live_address(text):
+    """
+    Return ``(host, port)`` of ``--live``, free to listen on; None after one line if not.
+
+    A host that is not loopback serves the run to other machines: allowed, with a warning.
+    """
+    from aff_recording import live
+    try:
+        host, port = live.parse_address(text)
+        live.check_free(host, port)
+    except ConfigError as exc:
+        print(f'aff-sitl: error: {exc}', file=sys.stderr)
+        return None
+    if not live.is_loopback(host):
+        print(f'aff-sitl: warning: --live {host}:{port} serves the run to every machine that '
+              'reaches this one (no authentication)', file=sys.stderr)
+    return host, port
+
+
 def run_one(args, scenario, guidance, out_dir, label):
     """Resolve, run, summarise one graph; return (exit code, summary or None)."""
     from aff_recording import summary
@@ -320,11 +347,16 @@ def run_one(args, scenario, guidance, out_dir, label):
                      'command': _command_line(), 'time_mode': args.mode},
         **config.recorded_metadata(),
     }
+    live = None
+    if getattr(args, 'live', None) is not None:
+        live = live_address(args.live)
+        if live is None:
+            return EXIT_USAGE, None
     code = 0
     try:
         result = orchestrator.run_graph(config, out_dir, label=label, metadata=metadata,
                                         domain_id=args.domain_id,
-                                        processes=args.processes)
+                                        processes=args.processes, live=live)
     except orchestrator.DiskFull as exc:
         print(f'aff-sitl: run failed: {exc}', file=sys.stderr)
         result, code = None, EXIT_DISK_FULL

@@ -354,8 +354,35 @@ def wait_until_ready(monitor, processes, names, timeout=None):
         monitor.spin(0.05)
 
 
+def live_vehicles(run_config):
+    """
+    Return the LiveVehicle of each vehicle of ``run_config`` for the live scene.
+
+    The leader, then each follower: its odometry, whether the helicopter model flies it, the
+    vehicle its LOS sensor measures (its target) and its guidance's commanded range [m].
+    """
+    from aff_common.topics import LEADER_NS, odom_topic
+    from aff_guidance.guidance_node import build
+    from aff_recording.live import LiveVehicle
+
+    def name(namespace):
+        return namespace.strip('/')
+    vehicles = [LiveVehicle(name(LEADER_NS), odom_topic(LEADER_NS), leader=True)]
+    targets, ranges = {}, {}
+    for spec, params in run_config.placed:
+        if spec.name == 'los_sensor':
+            targets[spec.vehicle] = spec.remaps['leader/odom'].rsplit('/', 1)[0]
+        elif spec.name == 'guidance':
+            ranges[spec.vehicle] = build(params, params.get('rate_hz', 50.0)).range_cmd
+    for namespace in run_config.namespaces:
+        vehicles.append(LiveVehicle(
+            name(namespace), odom_topic(namespace), rotor=run_config.fidelity == 'helicopter',
+            target=name(targets[namespace]), range_cmd=ranges.get(namespace)))
+    return vehicles
+
+
 def run_graph(run_config, out_dir, label='run', metadata=None, domain_id=None,
-              stream=sys.stdout, processes='per-node'):
+              stream=sys.stdout, processes='per-node', live=None):
     """
     Run the node graph of ``run_config`` with the bag in ``out_dir``.
 
@@ -368,6 +395,9 @@ def run_graph(run_config, out_dir, label='run', metadata=None, domain_id=None,
     node dies or the graph does not start or stalls; KeyboardInterrupt likewise; DiskFull
     (a RunFailed) when the recorder stopped on a full disk, the bag kept up to its last
     complete chunk; OSError if the run directory itself cannot be written.
+
+    ``live``: ``(host, port)`` of the live view's server (:mod:`aff_recording.live`), which
+    the recorder's process runs; None: no server.
     """
     os.makedirs(out_dir, exist_ok=True)
     param_dir = os.path.join(out_dir, 'params')
@@ -388,6 +418,9 @@ def run_graph(run_config, out_dir, label='run', metadata=None, domain_id=None,
         # Lockstep: the bag is complete only with every topic's last tick in it.
         'end_stamp_tolerance_s': 0.25 if run_config.time_mode == 'lockstep' else 0.0,
     }
+    if live is not None:
+        from aff_recording.live import config_json
+        recorder_params['live'] = config_json(*live, live_vehicles(run_config))
     if processes not in graph.PROCESS_LAYOUTS:
         raise ValueError(f'processes={processes!r}: one of {graph.PROCESS_LAYOUTS}')
     layout, processes = processes, {}
@@ -421,6 +454,9 @@ def run_graph(run_config, out_dir, label='run', metadata=None, domain_id=None,
             raise
         shape = (f'{len(names)} processes' if layout == 'per-node' else
                  f'{len(names)} nodes in {len(processes)} processes')
+        if live is not None:
+            stream.write(f'[{label}] live view: ws://{live[0]}:{live[1]} (Foxglove or '
+                         'Lichtblick: Open connection)\n')
         stream.write(f'[{label}] graph connected ({shape}, ROS_DOMAIN_ID '
                      f'{lease.domain_id}); clock started\n')
         monitor.start()

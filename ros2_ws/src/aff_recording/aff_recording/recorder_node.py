@@ -54,6 +54,7 @@ from rclpy.task import Future
 from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 from std_msgs.msg import String
 
+from .live import LiveView, parse_config as parse_live_config
 from .bag import (BagWriter, cdr_leading_stamp_ns, DISK_FULL_EXIT, DiskFull, first_field_type,
                   get_message_class, normalize_type, qos_profiles_yaml)
 
@@ -141,6 +142,9 @@ class Recorder(Node):
         self._flush_period_s = self._declare('flush_period_s', 1.0, 'end the MCAP chunk and '
                                              'flush the file this often, bounding what a '
                                              'crash loses [s, wall time; 0: only when full]')
+        live = parse_live_config(self._declare(
+            'live', '', 'the live view (aff-sitl run --live; docs/live.md): JSON {host, port, '
+            'vehicles}; empty: none'))
         self._end_tolerance_s = self._declare(
             'end_stamp_tolerance_s', 0.0, "lockstep: after 'finished <t>', also wait until "
             'every stamped declared topic has a message stamped at least t minus this '
@@ -153,6 +157,9 @@ class Recorder(Node):
         declared = [parse_topic_spec(s) for s in specs if s]
         metadata = parse_metadata_json(metadata_text)
 
+        # The live view's server, in this process: it only reads what the bag gets.
+        self._live = LiveView(*live, topics=declared + [(STATUS_TOPIC, 'std_msgs/msg/String')]
+                              ) if live else None
         self._writer = BagWriter(output_dir, metadata=metadata)
         self._subs = {}      # topic -> (type_name, Subscription)
         self._skipped = set()
@@ -214,6 +221,8 @@ class Recorder(Node):
             msg_class, name, lambda data, n=name, s=stamp: self._on_message(n, data, s), qos,
             raw=True, event_callbacks=events)
         self._subs[name] = (type_name, sub)
+        if self._live is not None:
+            self._live.add_topic(name, type_name)
         return name
 
     def _on_message(self, topic, data, stamp):
@@ -231,6 +240,8 @@ class Recorder(Node):
         except DiskFull as exc:
             self._stop_on_full_disk(exc)
             return
+        if self._live is not None:
+            self._live.on_message(topic, data, t)
         self._unflushed += 1
         self._last_message = time.monotonic()
         if stamp is not None:
@@ -318,6 +329,9 @@ class Recorder(Node):
         After a full disk the line (on stderr) says so and what the bag keeps.
 
         """
+        if self._live is not None:
+            self._live.close()
+            self._live = None
         if self._writer.closed:
             return
         for topic in self._subs:
