@@ -272,3 +272,18 @@ def test_a_bad_address_is_one_line_and_exit_2(tmp_path, address):
     assert done.returncode == 2
     assert len(done.stderr.strip().splitlines()) == 1
     assert done.stderr.startswith('aff-sitl: error: --live: ')
+
+
+def test_a_formations_scene_has_each_follower_on_its_target():
+    """The live scene's vehicles of a string of three helicopters (no flight: the run's table)."""
+    from aff_bringup import formation, orchestrator, runconfig
+    chosen = formation.load_formation(os.path.join(
+        os.path.dirname(__file__), '..', 'docs', 'examples', 'formation_string3.yaml'))
+    vehicles = orchestrator.live_vehicles(runconfig.resolve(plant='helicopter',
+                                                            formation=chosen))
+    assert [(v.name, v.odom, v.leader, v.rotor, v.target) for v in vehicles] == [
+        ('leader', '/leader/odom', True, False, None),
+        ('follower_1', '/follower_1/odom', False, True, 'leader'),
+        ('follower_2', '/follower_2/odom', False, True, 'follower_1'),
+        ('follower_3', '/follower_3/odom', False, True, 'follower_2')]
+    assert [v.range_cmd for v in vehicles[1:]] == [pytest.approx(RANGE_CMD)] * 3
