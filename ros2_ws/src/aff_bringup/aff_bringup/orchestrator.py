@@ -455,8 +455,9 @@ def run_graph(run_config, out_dir, label='run', metadata=None, domain_id=None,
         shape = (f'{len(names)} processes' if layout == 'per-node' else
                  f'{len(names)} nodes in {len(processes)} processes')
         if live is not None:
-            stream.write(f'[{label}] live view: ws://{live[0]}:{live[1]} (Foxglove or '
-                         'Lichtblick: Open connection)\n')
+            from aff_recording.live import url
+            stream.write(f'[{label}] live view: {url(*live)} (Foxglove or Lichtblick: Open '
+                         'connection)\n')
         stream.write(f'[{label}] graph connected ({shape}, ROS_DOMAIN_ID '
                      f'{lease.domain_id}); clock started\n')
         monitor.start()

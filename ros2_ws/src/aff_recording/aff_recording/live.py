@@ -65,6 +65,11 @@ def parse_address(text):
     return host, port
 
 
+def url(host, port):
+    """Return the WebSocket URL a client connects to (``ws://[::1]:8765`` for IPv6)."""
+    return f'ws://[{host}]:{port}' if ':' in host else f'ws://{host}:{port}'
+
+
 def is_loopback(host):
     """Return True if ``host`` is a loopback address or ``localhost``."""
     if host == 'localhost':

@@ -241,7 +241,12 @@ class Recorder(Node):
             self._stop_on_full_disk(exc)
             return
         if self._live is not None:
-            self._live.on_message(topic, data, t)
+            try:
+                self._live.on_message(topic, data, t)
+            except Exception as exc:  # noqa: B902 -- the live view must never end the recording
+                self.get_logger().error(f'live view stopped: {exc!r}')
+                self._live.close()
+                self._live = None
         self._unflushed += 1
         self._last_message = time.monotonic()
         if stamp is not None:

@@ -139,11 +139,10 @@ def check_values(bag_dir, n_clock, n_act):
         (k * DT_NS, CHANNELS, [float(k + i) for i in range(5)], 0, 0) for k in range(n_act)]
 
 
-def test_records_exactly_what_was_published_and_exits_by_itself(ros_env, tmp_path):
-    n = 200
-    bag_dir = tmp_path / 'run'
+def record_ticks(ros_env, tmp_path, bag_dir, n, extra=None):
+    """Record ``n`` ticks of the fake plant, then 'finished'; return (recorder, its stderr)."""
     plant = FakePlant(ros_env)
-    proc = start_recorder(tmp_path, bag_dir)
+    proc = start_recorder(tmp_path, bag_dir, extra)
     try:
         plant.wait_ready(proc)
         for k in range(n):
@@ -157,6 +156,13 @@ def test_records_exactly_what_was_published_and_exits_by_itself(ros_env, tmp_pat
     finally:
         _, err = stop(proc)
         plant.close()
+    return proc, err
+
+
+def test_records_exactly_what_was_published_and_exits_by_itself(ros_env, tmp_path):
+    n = 200
+    bag_dir = tmp_path / 'run'
+    proc, err = record_ticks(ros_env, tmp_path, bag_dir, n)
     assert proc.returncode == 0, err
     assert f'to {bag_dir}' in err.strip().splitlines()[-1]   # final line: count and path
     counts = bag.message_counts(bag_dir)
@@ -253,3 +259,24 @@ def test_topic_and_metadata_parameters_are_validated():
     for bad in ['{', '[1]', '{"run": {"seed": 1}}', '{"run": "x"}']:
         with pytest.raises(ConfigError, match='metadata_json'):
             parse_metadata_json(bad)
+
+
+def test_a_failing_live_view_stops_alone_and_the_recording_goes_on(ros_env, tmp_path):
+    """
+    The live view never ends a recording: a vehicle's 'odometry' that is not one raises.
+
+    Here /clock: the live view raises inside, stops, and the bag gets every message.
+    """
+    import socket
+
+    from aff_recording import live
+    with socket.socket() as s:
+        s.bind(('127.0.0.1', 0))
+        port = s.getsockname()[1]
+    n = 50
+    bag_dir = tmp_path / 'run'
+    proc, err = record_ticks(ros_env, tmp_path, bag_dir, n, {'live': live.config_json(
+        '127.0.0.1', port, [live.LiveVehicle('x', '/clock')])})
+    assert proc.returncode == 0, err
+    assert err.count('live view stopped: error(') == 1  # struct.error, once
+    check_values(bag_dir, n, n)

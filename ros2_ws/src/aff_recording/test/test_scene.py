@@ -78,6 +78,11 @@ def test_bad_live_addresses_are_config_errors(text):
         live.parse_address(text)
 
 
+def test_urls():
+    assert live.url('127.0.0.1', 8765) == 'ws://127.0.0.1:8765'
+    assert live.url('::1', 8765) == 'ws://[::1]:8765'
+
+
 def test_loopback():
     assert live.is_loopback('127.0.0.1') and live.is_loopback('::1')
     assert live.is_loopback('localhost')
