@@ -361,6 +361,7 @@ def live_vehicles(run_config):
     The leader, then each follower: its odometry, whether the helicopter model flies it, the
     vehicle its LOS sensor measures (its target) and its guidance's commanded range [m].
     """
+    from aff_common.plugins import PLANTS
     from aff_common.topics import LEADER_NS, odom_topic
     from aff_guidance.guidance_node import build
     from aff_recording.live import LiveVehicle
@@ -368,6 +369,7 @@ def live_vehicles(run_config):
     def name(namespace):
         return namespace.strip('/')
     vehicles = [LiveVehicle(name(LEADER_NS), odom_topic(LEADER_NS), leader=True)]
+    rotor = PLANTS.get(run_config.fidelity, 'plant.fidelity').rotor_state  # drawn as a disc
     targets, ranges = {}, {}
     for spec, params in run_config.placed:
         if spec.name == 'los_sensor':
@@ -376,7 +378,7 @@ def live_vehicles(run_config):
             ranges[spec.vehicle] = build(params, params.get('rate_hz', 50.0)).range_cmd
     for namespace in run_config.namespaces:
         vehicles.append(LiveVehicle(
-            name(namespace), odom_topic(namespace), rotor=run_config.fidelity == 'helicopter',
+            name(namespace), odom_topic(namespace), rotor=rotor,
             target=name(targets[namespace]), range_cmd=ranges.get(namespace)))
     return vehicles
 
