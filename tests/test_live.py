@@ -287,3 +287,32 @@ def test_a_formations_scene_has_each_follower_on_its_target():
         ('follower_2', '/follower_2/odom', False, True, 'follower_1'),
         ('follower_3', '/follower_3/odom', False, True, 'follower_2')]
     assert [v.range_cmd for v in vehicles[1:]] == [pytest.approx(RANGE_CMD)] * 3
+
+
+def test_view_serves_a_bag_as_it_was_recorded(tmp_path):
+    """aff-sitl view: every message of the bag, per topic, to a client; the scene too."""
+    import subprocess
+    tmp, _ = PLAIN()
+    port = free_port()
+    proc = subprocess.Popen([sys.executable, '-m', 'aff_bringup.cli', 'view', str(tmp / 'run'),
+                             '--live', str(port), '--rate', '2'], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    client = Client(port)
+    try:
+        stdout, stderr = proc.communicate(timeout=300)
+        client.thread.join(60)
+    finally:
+        proc.kill()
+    assert proc.returncode == 0, stderr[-3000:]
+    assert client.error is None, repr(client.error)
+    counts = open_bag(str(tmp / 'run')).message_counts()
+    got = client.by_topic()
+    assert {t: len(got.get(t, [])) for t in counts} == counts
+    assert f'[view] done: {sum(counts.values())} messages served' in stdout
+    assert len(got[SCENE_TOPIC]) > 0 and len(client.times) == counts['/clock']
+
+
+def test_view_of_a_missing_bag_is_one_line_and_exit_2(tmp_path):
+    done = aff_sitl('view', tmp_path / 'nothing', '--live', str(free_port()))
+    assert done.returncode == 2
+    assert done.stderr.strip().count('\n') == 0 and 'aff-sitl: error:' in done.stderr

@@ -7,6 +7,7 @@
 ``aff-sitl replay`` republish a bag on its original topics (as ``ros2 bag play``);
 ``aff-sitl resim``  re-run nodes against a bag and compare their outputs with it;
 ``aff-sitl plot``   the paper's figures from one or several bags;
+``aff-sitl view``   serve a bag to Foxglove or Lichtblick (as ``run --live`` serves a run);
 ``aff-sitl campaign`` many runs (factors x levels) on Dask, one table, a report.
 
 Exit codes: 0 success, 1 the run failed (a node died, the graph stalled), 2 bad input
@@ -194,6 +195,19 @@ def build_parser():
     replay.add_argument('--wait-for-subscribers', action='store_true',
                         help="start once every played topic (and the player's own /clock) "
                              "has a subscriber")
+    view = sub.add_parser('view', help='serve a bag to Foxglove or Lichtblick (live view)',
+                          description='Serve a recorded bag over the Foxglove WebSocket '
+                                      'protocol as a run with --live is served (every topic, '
+                                      'the 3-D scene; docs/live.md), paced by its times, '
+                                      'once a client has subscribed.')
+    view.add_argument('bag', metavar='BAG', help='bag directory or .mcap file')
+    view.add_argument('--live', default='', metavar='[HOST:]PORT',
+                      help='where to serve: ws://HOST:PORT (default 127.0.0.1:8765)')
+    view.add_argument('-r', '--rate', type=float, default=1.0, metavar='X',
+                      help='playback speed: recorded time / X (default 1)')
+    view.add_argument('--start', type=float, default=0.0, metavar='SEC',
+                      help='skip messages before this bag time [s]')
+    view.add_argument('-l', '--loop', action='store_true', help='play again and again (Ctrl-C)')
     resim = sub.add_parser('resim', help='re-run nodes against a bag, compare outputs',
                            description='Re-run the chosen nodes (real nodes, lockstep) '
                                        'against the inputs recorded in a bag and compare '
@@ -262,6 +276,29 @@ def replay_main(args):
         print('\naff-sitl: replay interrupted', file=sys.stderr)
         return EXIT_INTERRUPTED
     print(f'[replay] done: {sent} messages published')
+    return 0
+
+
+def view_main(args):
+    """``aff-sitl view``: exit 0 at the end, 2 on bad input (nothing served), 130 on Ctrl-C."""
+    from aff_recording import baginput, view
+    address = live_address(args.live)
+    if address is None:
+        return EXIT_USAGE
+
+    def stop(*_):
+        raise KeyboardInterrupt
+    signal.signal(signal.SIGTERM, stop)
+    try:
+        sent = view.serve(args.bag, *address, rate=args.rate, start=args.start,
+                          loop=args.loop)
+    except (baginput.BadInput, ConfigError) as exc:
+        print(f'aff-sitl: error: {exc}', file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print('\naff-sitl: view interrupted', file=sys.stderr)
+        return EXIT_INTERRUPTED
+    print(f'[view] done: {sent} messages served')
     return 0
 
 
@@ -426,9 +463,9 @@ def _main(argv):
     if args.command == 'campaign':
         from .campaign import cli as campaign_cli
         return campaign_cli.main(args)
-    if args.command in ('plot', 'replay', 'resim'):
-        return {'plot': plot_main, 'replay': replay_main,
-                'resim': resim_main}[args.command](args)
+    if args.command in ('plot', 'replay', 'resim', 'view'):
+        return {'plot': plot_main, 'replay': replay_main, 'resim': resim_main,
+                'view': view_main}[args.command](args)
     out = args.out or os.path.join('runs', _timestamp())
     if args.command == 'run':
         label = f'{os.path.basename(os.path.normpath(out))}'

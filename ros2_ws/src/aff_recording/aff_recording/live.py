@@ -204,6 +204,10 @@ class LiveView:
         return scene.VehicleView(v.name, position, orientation, v.leader, v.rotor,
                                  self._trails[v.name].points(), v.target, v.range_cmd)
 
+    def subscribed(self, which=all):
+        """Return whether ``which`` (``all`` or ``any``) of the bag's channels have a client."""
+        return which(channel.has_sinks() for channel in self._channels.values())
+
     def views(self):
         """Return the VehicleView of every vehicle that has sent its odometry."""
         return [self._view(v) for v in self._vehicles if v.name in self._poses]
