@@ -28,6 +28,16 @@ endif
 
 venv: $(STAMP)
 
+# Foxglove's own client code (npm), which tests/test_live.py runs against the live server:
+# installed from its lockfile, again only when the lockfile changes (idempotent).
+NODE_CLIENT := tools/foxglove_client
+NODE_STAMP := $(NODE_CLIENT)/node_modules/.installed
+$(NODE_STAMP): $(NODE_CLIENT)/package-lock.json
+	@command -v npm >/dev/null || { echo "[setup] npm not found: make test needs Node.js 18+ and npm for tests/test_live.py (Foxglove's client code); install them (apt-get install nodejs npm)"; exit 1; }
+	@echo "[setup] npm ci in $(NODE_CLIENT) (Foxglove's client packages)"
+	@npm ci --prefix $(NODE_CLIENT) --no-audit --no-fund --loglevel=error
+	@touch $(NODE_STAMP)
+
 # Rebuilt only when the pins or a package's metadata change (idempotent).
 $(STAMP): requirements.lock $(foreach p,$(PACKAGES),ros2_ws/src/$(p)/setup.py ros2_ws/src/$(p)/package.xml) \
 		$(foreach e,$(EXAMPLES),$(e)/setup.py)
@@ -57,7 +67,7 @@ lint: $(STAMP)
 	@echo "[lint] ruff check"
 	@$(VENV)/bin/ruff check .
 
-test: lint
+test: lint $(NODE_STAMP)
 	@$(PY) -m pytest
 
 # The tests marked `graph` (whole graphs started through aff-sitl) are left out.
@@ -73,4 +83,4 @@ check-pythons:
 	@tools/check_pythons.sh
 
 clean:
-	rm -rf $(VENV) runs build install log
+	rm -rf $(VENV) runs build install log $(NODE_CLIENT)/node_modules

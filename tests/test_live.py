@@ -316,3 +316,45 @@ def test_view_of_a_missing_bag_is_one_line_and_exit_2(tmp_path):
     done = aff_sitl('view', tmp_path / 'nothing', '--live', str(free_port()))
     assert done.returncode == 2
     assert done.stderr.strip().count('\n') == 0 and 'aff-sitl: error:' in done.stderr
+
+
+NODE_CLIENT = os.path.join(os.path.dirname(__file__), '..', 'tools', 'foxglove_client')
+
+
+def test_foxglove_client_code_decodes_every_message(tmp_path):
+    """
+    Foxglove's own client code (npm: @foxglove/ws-protocol, @foxglove/rosmsg2-serialization).
+
+    tools/foxglove_client/decode_all.cjs connects to ``aff-sitl view`` of a 30 s bag, offering
+    both subprotocol names, subscribes to every channel and decodes each ros2msg/CDR message
+    with the schema the server advertised: every message of every topic, no error.
+    """
+    import shutil
+    import subprocess
+    modules = os.path.join(NODE_CLIENT, 'node_modules')
+    assert shutil.which('node') and os.path.isdir(modules), (
+        'Node.js and tools/foxglove_client/node_modules are needed: make test installs them '
+        '(npm ci); run it, or `make tools/foxglove_client/node_modules/.installed`')
+    tmp, _ = PLAIN()
+    port = free_port()
+    server = subprocess.Popen([sys.executable, '-m', 'aff_bringup.cli', 'view',
+                               str(tmp / 'run'), '--live', str(port), '--rate', '4'],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        for _ in range(600):  # the server listens once the bag is open (bounded wait)
+            with socket.socket() as probe:
+                if probe.connect_ex(('127.0.0.1', port)) == 0:
+                    break
+            threading.Event().wait(0.05)
+        done = subprocess.run(['node', os.path.join(NODE_CLIENT, 'decode_all.cjs'),
+                               f'ws://127.0.0.1:{port}'], capture_output=True, text=True,
+                              timeout=300)
+        server.communicate(timeout=60)
+    finally:
+        server.kill()
+    assert done.returncode == 0, done.stderr[-3000:]
+    report = json.loads(done.stdout.strip().splitlines()[-1])
+    counts = open_bag(str(tmp / 'run')).message_counts()
+    assert report['errors'] == []
+    assert report['decoded'] == counts
+    assert report['received'][SCENE_TOPIC] > 0

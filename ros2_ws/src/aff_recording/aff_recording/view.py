@@ -20,6 +20,9 @@ from .live import LiveVehicle, LiveView
 
 SUBSCRIBE_GRACE_S = 1.0
 """After the first subscription, how long playback waits for the client's others [s]."""
+LINGER_S = 1.0
+"""After the last message, how long the server stays up so clients receive their queues [s]
+(the SDK's stop does not flush them)."""
 
 
 def bag_vehicles(source):
@@ -75,6 +78,7 @@ def serve(path, host, port, rate=1.0, start=0.0, loop=False, say=print,
             if not loop:
                 break
             say('[view] from the start again (--loop)')
+        sleep(LINGER_S)
     finally:
         view.close()
     return sent
