@@ -77,6 +77,7 @@ test-fast: lint
 bench: $(STAMP)
 	@$(PY) bench/bench_rtf.py
 	@$(PY) bench/bench_helicopter.py
+	@$(PY) bench/bench_live.py
 
 # Set-up and a 20 s run on each Python README names that this machine has (minutes each).
 check-pythons:
