@@ -20,19 +20,17 @@ latency it waits for) and the fields of :class:`aff_sensors.ekf.EkfParams`. The 
 
 from geometry_msgs.msg import PoseWithCovarianceStamped, TwistWithCovarianceStamped
 from nav_msgs.msg import Odometry
-import numpy as np
-from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Imu, MagneticField, Range
 
 from aff_common.lockstep import NS_PER_S, period_ns
-from aff_common.ros.conversions import (altimeter_from_range, CdrWriter,
-                                        gps_position_from_pose, gps_velocity_from_twist,
-                                        odometry_from_state, sample_from_imu, stamp_to_ns,
-                                        state_from_odometry_cdr, vector_from_magnetic_field)
+from aff_common.ros.conversions import (altimeter_from_range_cdr, gps_position_from_pose_cdr,
+                                        gps_velocity_from_twist_cdr, imu_sample_from_cdr,
+                                        odometry_covariance_writer, stamped_cdr,
+                                        state_from_odometry_cdr,
+                                        vector_from_magnetic_field_cdr)
 from aff_common.ros.simnode import run_node
 from aff_common.ros.ticknode import Binding, In, Out, TickNode
 from aff_common.schema import NodeSchema
-from aff_common.state import VehicleState
 
 from .ekf import EkfParams, EkfTick
 from .nav_sensors import SENSOR_PRESETS, sensor_params, SensorParams
@@ -51,42 +49,6 @@ def build(values):
             SCHEMA.scalar(values, 'seed'))
 
 
-def _stamped(msg_type, convert):
-    """Return ``read(data) -> (stamp [ns], value)`` of CDR bytes, None if ``convert`` rejects."""
-    def read(data):
-        msg = deserialize_message(data, msg_type)
-        value = convert(msg)
-        return None if value is None else (stamp_to_ns(msg.header.stamp), value)
-    return read
-
-
-def _odometry_fields(msg):
-    """Return the 85 float64 of an Odometry that vary: pose, twist, then both covariances."""
-    p, o = msg.pose.pose.position, msg.pose.pose.orientation
-    v, w = msg.twist.twist.linear, msg.twist.twist.angular
-    return (p.x, p.y, p.z, o.x, o.y, o.z, o.w, v.x, v.y, v.z, w.x, w.y, w.z,
-            *msg.pose.covariance, *msg.twist.covariance)
-
-
-def _fill_odometry_fields(msg, numbers):
-    """Set the fields of :func:`_odometry_fields` (the inverse)."""
-    p, o = msg.pose.pose.position, msg.pose.pose.orientation
-    v, w = msg.twist.twist.linear, msg.twist.twist.angular
-    (p.x, p.y, p.z, o.x, o.y, o.z, o.w, v.x, v.y, v.z, w.x, w.y, w.z) = numbers[:13]
-    msg.pose.covariance, msg.twist.covariance = numbers[13:49], numbers[49:]
-
-
-def _odometry_writer(child_frame):
-    """Return ``write(t_ns, (state, pose_cov, twist_cov))``: odometry_from_state's bytes."""
-    # The message object gives the numbers in the message's frames; a CdrWriter serializes
-    # them (serialized_as_sent of each message would cost twice as much).
-    zero = VehicleState(np.zeros(3), np.zeros(3), (1.0, 0.0, 0.0, 0.0), np.zeros(3))
-    write = CdrWriter(odometry_from_state(0, child_frame, zero, np.zeros((6, 6)),
-                                          np.zeros((6, 6))), _fill_odometry_fields, 85)
-    return lambda t_ns, estimate: write(t_ns, _odometry_fields(
-        odometry_from_state(t_ns, child_frame, *estimate)))
-
-
 def bind(values, rate_hz, vehicle):
     """Return the node's tick and ports (:mod:`aff_common.ros.ticknode`)."""
     sensors, params, seed = build(values)
@@ -94,20 +56,18 @@ def bind(values, rate_hz, vehicle):
     period = period_ns(rate_hz)
     latency = sensors.gps_latency_ticks * period  # a fix is stamped with its measurement
     return Binding(EkfTick(sensors, params, seed, period / NS_PER_S), (
-        In('imu', 'imu', Imu, _stamped(Imu, sample_from_imu)),
+        In('imu', 'imu', Imu, stamped_cdr(imu_sample_from_cdr)),
         In('gps_pose', 'gps/pose', PoseWithCovarianceStamped,
-           _stamped(PoseWithCovarianceStamped, gps_position_from_pose), 'latest',
-           sensors.gps_rate_hz, latency),
+           stamped_cdr(gps_position_from_pose_cdr), 'latest', sensors.gps_rate_hz, latency),
         In('gps_twist', 'gps/twist', TwistWithCovarianceStamped,
-           _stamped(TwistWithCovarianceStamped, gps_velocity_from_twist), 'latest',
-           sensors.gps_rate_hz, latency),
-        In('mag', 'mag', MagneticField, _stamped(MagneticField, vector_from_magnetic_field),
+           stamped_cdr(gps_velocity_from_twist_cdr), 'latest', sensors.gps_rate_hz, latency),
+        In('mag', 'mag', MagneticField, stamped_cdr(vector_from_magnetic_field_cdr),
            'latest', sensors.mag_rate_hz),
-        In('altimeter', 'altimeter', Range, _stamped(Range, altimeter_from_range), 'latest',
+        In('altimeter', 'altimeter', Range, stamped_cdr(altimeter_from_range_cdr), 'latest',
            sensors.altimeter_rate_hz),
         In('truth', 'odom', Odometry, state_from_odometry_cdr),
     ), (
-        Out('nav', 'nav/odom', Odometry, _odometry_writer(f'{vehicle}/base_link')),
+        Out('nav', 'nav/odom', Odometry, odometry_covariance_writer(f'{vehicle}/base_link')),
     ))
 
 

@@ -263,6 +263,13 @@ class _CdrCursor:
         self.offset += 8 * n
         return values
 
+    def floats(self, n):
+        """Read ``n`` float32 as Python floats (the same values rclpy gives of the fields)."""
+        self.offset += -self.offset % 4
+        values = struct.unpack_from(f'<{n}f', self.data, 4 + self.offset)
+        self.offset += 4 * n
+        return values
+
 
 def joint_state_reader(expected_names=None, finite_only=True):
     """
@@ -477,6 +484,33 @@ def odometry_writer(child_frame):
     """Return ``write(t_ns, state) -> bytes``: :func:`odometry_from_state` serialized."""
     write = CdrWriter(odometry_from_state(0, child_frame, _ZERO_STATE), _fill_odometry, 13)
     return lambda t_ns, state: write(t_ns, _odometry_numbers(state))
+
+
+def _fill_odometry_covariances(msg, numbers):
+    _fill_odometry(msg, numbers[:13])
+    msg.pose.covariance, msg.twist.covariance = numbers[13:49], numbers[49:]
+
+
+_ZERO_COVARIANCE = (0.0,) * 36
+
+
+def odometry_covariance_writer(child_frame):
+    """
+    Return ``write(t_ns, (state, pose_cov, twist_cov)) -> bytes``: a filter's estimate.
+
+    The bytes of :func:`odometry_from_state` with both covariances (None: zeros), serialized
+    from the same numbers without a message object.
+    """
+    zero = np.zeros((6, 6))
+    write = CdrWriter(odometry_from_state(0, child_frame, _ZERO_STATE, zero, zero),
+                      _fill_odometry_covariances, 85)
+
+    def covariance(cov, swap):
+        return _ZERO_COVARIANCE if cov is None else _covariance_6(cov, swap)
+
+    return lambda t_ns, estimate: write(t_ns, (
+        *_odometry_numbers(estimate[0]), *covariance(estimate[1], _ENU_NED_6),
+        *covariance(estimate[2], _FLU_FRD_6)))
 
 
 def clock_writer():
@@ -737,7 +771,10 @@ def imu_from_sample(t_ns, frame_id, specific_force_frd, rate_frd, accel_variance
 def sample_from_imu(msg):
     """Return (specific force [m/s^2; FRD], rate [rad/s; FRD]) of an Imu, or None if NaN."""
     a, w = msg.linear_acceleration, msg.angular_velocity
-    values = (a.x, a.y, a.z, w.x, w.y, w.z)
+    return _imu_sample_from_values((a.x, a.y, a.z, w.x, w.y, w.z))
+
+
+def _imu_sample_from_values(values):
     if not _finite(values):
         return None
     return frames.flu_to_frd(values[:3]), frames.flu_to_frd(values[3:])
@@ -764,9 +801,12 @@ def pose_from_gps_position(t_ns, position_ned, variances_ned, msg=None):
 def gps_position_from_pose(msg):
     """Return the position [m; NED] of a GPS PoseWithCovarianceStamped, or None if NaN."""
     p = msg.pose.pose.position
-    if not _finite((p.x, p.y, p.z)):
-        return None
-    return frames.enu_to_ned([p.x, p.y, p.z])
+    return _ned_from_enu_values([p.x, p.y, p.z])
+
+
+def _ned_from_enu_values(xyz):
+    """Return a finite ENU vector's NED twin, or None if NaN/Inf."""
+    return frames.enu_to_ned(xyz) if _finite(xyz) else None
 
 
 def twist_from_gps_velocity(t_ns, velocity_ned, variance, msg=None):
@@ -788,9 +828,7 @@ def twist_from_gps_velocity(t_ns, velocity_ned, variance, msg=None):
 def gps_velocity_from_twist(msg):
     """Return the velocity [m/s; NED] of a GPS TwistWithCovarianceStamped, or None if NaN."""
     v = msg.twist.twist.linear
-    if not _finite((v.x, v.y, v.z)):
-        return None
-    return frames.enu_to_ned([v.x, v.y, v.z])
+    return _ned_from_enu_values([v.x, v.y, v.z])
 
 
 def magnetic_field_from_vector(t_ns, frame_id, field_frd, variance, msg=None):
@@ -808,9 +846,11 @@ def magnetic_field_from_vector(t_ns, frame_id, field_frd, variance, msg=None):
 def vector_from_magnetic_field(msg):
     """Return the field [T; FRD] of a MagneticField, or None if NaN."""
     m = msg.magnetic_field
-    if not _finite((m.x, m.y, m.z)):
-        return None
-    return frames.flu_to_frd([m.x, m.y, m.z])
+    return _frd_from_flu_values([m.x, m.y, m.z])
+
+
+def _frd_from_flu_values(xyz):
+    return frames.flu_to_frd(xyz) if _finite(xyz) else None
 
 
 def range_from_altimeter(t_ns, frame_id, measured, variance, min_range, max_range,
@@ -835,5 +875,55 @@ def range_from_altimeter(t_ns, frame_id, measured, variance, min_range, max_rang
 
 def altimeter_from_range(msg):
     """Return the range [m] of a Range (+-inf: no return), or None if NaN."""
-    value = float(msg.range)
+    return _altitude_from_value(float(msg.range))
+
+
+def _altitude_from_value(value):
     return None if math.isnan(value) else value
+
+
+# The sensors' messages as the EKF reads them: CDR bytes in, the object readers' values out
+# (the same doubles; Range's float32 unpacked as rclpy unpacks it), without a message object.
+
+@_header_message_reader(Imu, sample_from_imu)
+def imu_sample_from_cdr(cursor):
+    """:func:`sample_from_imu` of a serialized Imu."""
+    # orientation (4), its covariance (9), angular_velocity (3), its covariance (9),
+    # linear_acceleration (3)
+    v = cursor.doubles(28)
+    return _imu_sample_from_values(v[25:28] + v[13:16])
+
+
+@_header_message_reader(PoseWithCovarianceStamped, gps_position_from_pose)
+def gps_position_from_pose_cdr(cursor):
+    """:func:`gps_position_from_pose` of a serialized PoseWithCovarianceStamped."""
+    return _ned_from_enu_values(list(cursor.doubles(3)))
+
+
+@_header_message_reader(TwistWithCovarianceStamped, gps_velocity_from_twist)
+def gps_velocity_from_twist_cdr(cursor):
+    """:func:`gps_velocity_from_twist` of a serialized TwistWithCovarianceStamped."""
+    return _ned_from_enu_values(list(cursor.doubles(3)))
+
+
+@_header_message_reader(MagneticField, vector_from_magnetic_field)
+def vector_from_magnetic_field_cdr(cursor):
+    """:func:`vector_from_magnetic_field` of a serialized MagneticField."""
+    return _frd_from_flu_values(list(cursor.doubles(3)))
+
+
+@_header_message_reader(Range, altimeter_from_range)
+def altimeter_from_range_cdr(cursor):
+    """:func:`altimeter_from_range` of a serialized Range."""
+    cursor.offset += 1  # radiation_type (uint8)
+    _, _, _, measured = cursor.floats(4)  # field_of_view, min_range, max_range, range
+    return _altitude_from_value(measured)
+
+
+def stamped_cdr(read):
+    """Return ``read(data) -> (stamp [ns], value)`` of a CDR reader; None if it rejects."""
+    def stamped(data):
+        value = read(data)
+        return None if value is None else (stamp_ns_from_cdr(data), value)
+    stamped.__doc__ = read.__doc__
+    return stamped
