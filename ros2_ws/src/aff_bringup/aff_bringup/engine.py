@@ -17,6 +17,11 @@ so any such order gives the same bits. The plant's ``state_at_start()`` is publi
 the outputs of the tick one period before 0 (its ports stamp them 0); the run ends after the
 ticks at ``t = duration`` (the plant's last state is stamped there), as a graph run's bag does.
 
+A message that several ports read with the same reader (the truth odometry: the sensors, the
+EKF, the LOS sensor) is read once and the value handed to each: ticks never change their
+inputs (tests/test_engines.py holds the engine's bytes equal to the graph's, where each
+subscriber reads its own copy).
+
 What the recorder would have recorded is returned as a :class:`MemoryBag`, which the summary,
 chain statistics and figures read as they read a bag (``raw_messages``).
 """
@@ -32,6 +37,9 @@ from . import graph
 
 _KEPT_SAMPLES = 4
 """Samples kept per topic: the newest, and enough older ones for 'previous' and latencies."""
+
+
+_UNREAD = object()
 
 
 class StalledError(RuntimeError):
@@ -158,7 +166,7 @@ def fly(config, progress=None, observe=None):
                 stamp = t + offset
                 data = write(stamp, outputs[name])
                 samples = store[topic]
-                samples[stamp] = data
+                samples[stamp] = (data, {})  # the bytes, and what each reader made of them
                 if len(samples) > _KEPT_SAMPLES:
                     del samples[next(iter(samples))]   # the oldest (insertion order)
                 record((topic, stamp, data))
@@ -182,11 +190,15 @@ def fly(config, progress=None, observe=None):
                 if stamp is None:
                     given[name] = None
                     continue
-                data = store.get(topic, {}).get(stamp)
-                if data is None:
+                sample = store.get(topic, {}).get(stamp)
+                if sample is None:
                     raise StalledError(f'{stage.key} at t = {t / NS_PER_S:.3f} s: {topic} '
                                        f'stamped {stamp / NS_PER_S:.3f} s was never published')
-                given[name] = read(data)
+                data, values = sample
+                value = values.get(read, _UNREAD)
+                if value is _UNREAD:
+                    value = values[read] = read(data)
+                given[name] = value
             outputs = stage.tick.tick(t, **given)
             publish(stage, t, outputs)
             if stage.key in observe:

@@ -159,12 +159,23 @@ _Q_ENU_NED = np.array([0.0, np.sqrt(0.5), np.sqrt(0.5), 0.0])
 _Q_FLU_FRD = np.array([0.0, 1.0, 0.0, 0.0])
 
 
+_Q_ENU_NED_FLOATS = tuple(_Q_ENU_NED.tolist())
+_Q_FLU_FRD_FLOATS = tuple(_Q_FLU_FRD.tolist())
+
+
+def quat_ned_frd_to_enu_flu_floats(q):
+    """Return :func:`quat_ned_frd_to_enu_flu` as 4 floats (the same operations, no arrays)."""
+    return quat_normalize_floats(quat_multiply_floats(
+        quat_multiply_floats(_Q_ENU_NED_FLOATS, q), _Q_FLU_FRD_FLOATS))
+
+
 def quat_ned_frd_to_enu_flu(q):
     """Convert a body(FRD)->NED attitude quaternion to body(FLU)->ENU."""
-    return quat_normalize(quat_multiply(quat_multiply(_Q_ENU_NED, q), _Q_FLU_FRD))
+    return np.array(quat_ned_frd_to_enu_flu_floats(q))
 
 
 quat_enu_flu_to_ned_frd = quat_ned_frd_to_enu_flu  # both rotations are their own inverse
+quat_enu_flu_to_ned_frd_floats = quat_ned_frd_to_enu_flu_floats
 
 
 def yaw_enu_to_heading(yaw_enu):

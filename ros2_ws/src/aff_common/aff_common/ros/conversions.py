@@ -12,6 +12,7 @@ field varies, like a filter's covariances).
 """
 
 from array import array
+import functools
 import math
 import struct
 
@@ -52,7 +53,7 @@ def set_stamp(stamp, t_ns):
 
 
 def _finite(values):
-    return all(math.isfinite(v) for v in values)
+    return all(map(math.isfinite, values))
 
 
 # --- datalink gaps ---------------------------------------------------------------------
@@ -86,6 +87,7 @@ def is_link_gap(msg):
     return msg.header.frame_id == LINK_GAP_FRAME
 
 
+@functools.cache  # one wrapper per reader: the engine reads a message once per reader
 def gap_aware(convert):
     """Return ``convert`` wrapped so that a link gap gives NO_SAMPLE (messages or CDR bytes)."""
     def wrapped(msg):
@@ -111,7 +113,7 @@ def _odometry_numbers(state):
     velocity [m/s, rad/s; FLU child frame].
     """
     east_north_up = frames.ned_to_enu(state.position_ned)
-    w, x, y, z = frames.quat_ned_frd_to_enu_flu(state.quaternion)
+    w, x, y, z = frames.quat_ned_frd_to_enu_flu_floats(state.quaternion)
     v_frd = frames.quat_to_dcm(state.quaternion).T @ state.velocity_ned
     return (*east_north_up, x, y, z, w, *frames.frd_to_flu(v_frd),
             *frames.frd_to_flu(state.rates_frd))
@@ -168,7 +170,9 @@ def _state_from_values(px, py, pz, ox, oy, oz, ow, vx, vy, vz, wx, wy, wz):
     norm = math.sqrt(ow * ow + ox * ox + oy * oy + oz * oz)
     if norm < 0.5:
         return None
-    q = frames.quat_enu_flu_to_ned_frd(np.array([ow, ox, oy, oz]) / norm)
+    # Floats, not arrays: the same IEEE divisions and products, without numpy's overhead.
+    q = np.array(frames.quat_enu_flu_to_ned_frd_floats((ow / norm, ox / norm, oy / norm,
+                                                        oz / norm)))
     v_ned = frames.quat_to_dcm(q) @ frames.flu_to_frd([vx, vy, vz])
     return VehicleState(frames.enu_to_ned([px, py, pz]), v_ned, q,
                         frames.flu_to_frd([wx, wy, wz]))
@@ -529,7 +533,8 @@ def _trajectory_numbers(command):
     acceleration [m/s, m/s^2; ENU], the yaw rate about Up [rad/s] (``0.0 - heading_rate``:
     a zero rate is +0.0 on the wire, as in a default Twist).
     """
-    w, x, y, z = frames.quat_ned_frd_to_enu_flu(frames.quat_from_euler(0.0, 0.0, command.heading))
+    w, x, y, z = frames.quat_ned_frd_to_enu_flu_floats(
+        frames.quat_from_euler(0.0, 0.0, command.heading))
     return (*frames.ned_to_enu(command.position_ned), x, y, z, w,
             *frames.ned_to_enu(command.velocity_ned), *frames.ned_to_enu(command.accel_ned),
             0.0 - getattr(command, 'heading_rate', 0.0))
