@@ -7,12 +7,17 @@ import numpy as np
 import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.serialization import serialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 
 from aff_common import frames
 from rosgraph_msgs.msg import Clock
 
 from aff_common.ros.conversions import (
+    altimeter_from_range, altimeter_from_range_cdr, altimeter_writer, gps_position_from_pose,
+    gps_position_from_pose_cdr, gps_velocity_from_twist, gps_velocity_from_twist_cdr,
+    imu_from_sample, imu_sample_from_cdr, magnetic_field_from_vector, odometry_covariance_writer,
+    pose_from_gps_position, range_from_altimeter, sample_from_imu, stamped_cdr,
+    twist_from_gps_velocity, vector_from_magnetic_field, vector_from_magnetic_field_cdr,
     CdrWriter, channels_from_joint_state, clock_writer, command_from_trajectory,
     command_from_trajectory_cdr, joint_state_from_channels, joint_state_reader,
     joint_state_writer, ns_to_stamp, odometry_from_state, odometry_values_cdr, odometry_writer,
@@ -116,6 +121,69 @@ def test_the_other_writers_give_the_bytes_of_their_messages():
         for frame, write in joints.items():
             assert write(t_ns, channels) == serialized_as_sent(
                 joint_state_from_channels(t_ns, channels, frame))
+
+
+def _same(a, b):
+    """Return True if two reader results hold the same bits (arrays, tuples, floats, None)."""
+    if isinstance(a, tuple) and isinstance(b, tuple):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+    if a is None or b is None:
+        return a is b
+    return np.asarray(a, dtype=float).tobytes() == np.asarray(b, dtype=float).tobytes()
+
+
+@pytest.mark.filterwarnings('ignore:invalid value encountered in matmul:RuntimeWarning')
+def test_the_sensor_readers_of_cdr_give_what_the_object_readers_give():
+    rng = random.Random(13)  # (Inf through the frame swaps' products gives NaN: a warning)
+    special = (-0.0, math.nan, math.inf, -math.inf)
+    for k in range(60):
+        t_ns, frame = rng.randrange(0, 10**12), 'b' * (k % 9)  # every alignment of the doubles
+        vec = [rng.choice((rng.uniform(-20, 20),) * 3 + special) for _ in range(3)]
+        vec2 = [rng.uniform(-3, 3) for _ in range(3)]
+        measured = rng.choice((rng.uniform(0.1, 12.0), 1.0 / 3.0, math.inf, -math.inf, math.nan))
+        messages = [
+            (imu_from_sample(t_ns, frame, vec, vec2, 0.01, 0.002), sample_from_imu,
+             imu_sample_from_cdr),
+            (imu_from_sample(t_ns, frame, vec2, vec, 0.01, 0.002), sample_from_imu,
+             imu_sample_from_cdr),
+            (pose_from_gps_position(t_ns, vec, (0.2, 0.2, 0.5)), gps_position_from_pose,
+             gps_position_from_pose_cdr),
+            (twist_from_gps_velocity(t_ns, vec, 0.01), gps_velocity_from_twist,
+             gps_velocity_from_twist_cdr),
+            (magnetic_field_from_vector(t_ns, frame, vec, 1e-14), vector_from_magnetic_field,
+             vector_from_magnetic_field_cdr),
+            (range_from_altimeter(t_ns, frame, measured, 0.01, 0.15, 10.7),
+             altimeter_from_range, altimeter_from_range_cdr)]
+        for msg, read_object, read_cdr in messages:
+            data = serialized_as_sent(msg)
+            expected = read_object(deserialize_message(data, type(msg)))  # as received
+            assert _same(read_cdr(data), expected)
+            stamped = stamped_cdr(read_cdr)(data)
+            assert _same(stamped, None if expected is None else (t_ns, expected))
+
+
+def test_the_altimeter_writer_gives_the_bytes_of_the_message():
+    rng = random.Random(14)
+    for frame in ('', 'follower/base_link', 'abc'):
+        write = altimeter_writer(frame, 0.01, 0.15, 10.7)
+        for _ in range(40):  # float32 rounding of arbitrary doubles, and the REP 117 infinities
+            t_ns = rng.randrange(0, 10**12)
+            measured = rng.choice((rng.uniform(0.0, 12.0), math.inf, -math.inf, math.nan))
+            assert write(t_ns, measured) == serialized_as_sent(range_from_altimeter(
+                t_ns, frame, measured, 0.01, 0.15, 10.7))
+
+
+def test_the_covariance_odometry_writer_gives_the_bytes_of_the_message():
+    rng = random.Random(15)
+    write = odometry_covariance_writer('follower/base_link')
+    for k in range(30):
+        t_ns, state = rng.randrange(0, 10**12), _random_state(rng)
+        covs = [np.array([rng.choice((rng.uniform(-1, 1), -0.0)) for _ in range(36)]).reshape(
+            6, 6) for _ in range(2)]
+        if k % 5 == 0:
+            covs[k % 2] = None  # no covariance: zeros, as the message's default
+        assert write(t_ns, (state, *covs)) == serialized_as_sent(odometry_from_state(
+            t_ns, 'follower/base_link', state, *covs))
 
 
 def test_the_rate_command_is_flu_on_the_wire_frd_in_the_core_nan_for_none():

@@ -37,6 +37,7 @@ from .nav_sensors import GpsFix, GRAVITY_NED, ImuSample
 
 N_STATES = 15
 P, V, TH, BA, BG = (slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12), slice(12, 15))
+_POSE = np.r_[P, TH]  # position and attitude error (built once: np.r_ is slow)
 """Slices of the error state: position, velocity, attitude, accel bias, gyro bias."""
 
 _FLOORS = {  # the least noise the filter assumes, so that an ideal sensor set stays regular
@@ -394,7 +395,7 @@ class EkfTick:
         cov = f.covariance
         rot = np.eye(6)
         rot[3:, 3:] = c  # the attitude error: body axes -> NED axes
-        pose_cov = rot @ cov[np.r_[P, TH]][:, np.r_[P, TH]] @ rot.T
+        pose_cov = rot @ cov[_POSE][:, _POSE] @ rot.T
         twist_cov = np.zeros((6, 6))
         twist_cov[:3, :3] = c.T @ cov[V, V] @ c  # the velocity error in the body axes
         twist_cov[3:, 3:] = cov[BG, BG] + f.gyro_noise_var * np.eye(3)

@@ -26,10 +26,9 @@ from sensor_msgs.msg import Imu, MagneticField, Range
 
 from aff_common.frames import frd_to_flu, ned_to_enu
 from aff_common.lockstep import NS_PER_S, period_ns
-from aff_common.ros.conversions import (CdrWriter, imu_from_sample, magnetic_field_from_vector,
-                                        pose_from_gps_position, range_from_altimeter,
-                                        serialized_as_sent, state_from_odometry_cdr,
-                                        twist_from_gps_velocity)
+from aff_common.ros.conversions import (altimeter_writer, CdrWriter, imu_from_sample,
+                                        magnetic_field_from_vector, pose_from_gps_position,
+                                        state_from_odometry_cdr, twist_from_gps_velocity)
 from aff_common.ros.simnode import run_node
 from aff_common.ros.ticknode import Binding, In, Out, TickNode
 from aff_common.schema import NodeSchema
@@ -94,13 +93,6 @@ def _mag_writer(frame_id, variance):
     return lambda t_ns, field_frd: write(t_ns, frd_to_flu(field_frd))
 
 
-def _altimeter_writer(frame_id, variance, min_range, max_range):
-    """Return ``write(t_ns, range [m])``: :func:`range_from_altimeter`'s bytes."""
-    # (Range's fields are float32, which CdrWriter does not set; the altimeter is slow.)
-    return lambda t_ns, measured: serialized_as_sent(range_from_altimeter(
-        t_ns, frame_id, measured, variance, min_range, max_range))
-
-
 def bind(values, rate_hz, vehicle):
     """Return the node's tick and ports (:mod:`aff_common.ros.ticknode`)."""
     params, seed = build(values)
@@ -119,7 +111,7 @@ def bind(values, rate_hz, vehicle):
         Out('gps_twist', 'gps/twist', TwistWithCovarianceStamped,
             _gps_twist_writer(params.gps_velocity_std ** 2), offset_ns=measured),
         Out('mag', 'mag', MagneticField, _mag_writer(body, params.mag_noise_std ** 2)),
-        Out('altimeter', 'altimeter', Range, _altimeter_writer(
+        Out('altimeter', 'altimeter', Range, altimeter_writer(
             body, params.altimeter_noise_std ** 2, params.altimeter_min_range,
             params.altimeter_max_range)),
     ))

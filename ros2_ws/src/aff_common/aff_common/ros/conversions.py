@@ -589,7 +589,7 @@ def _command_from_values(pose, velocity, accel, yaw_rate_up=0.0):
     if not _finite(values):
         return None
     x, y, z, w = pose[3:]
-    q = frames.quat_enu_flu_to_ned_frd(frames.quat_normalize([w, x, y, z]))
+    q = frames.quat_enu_flu_to_ned_frd_floats(frames.quat_normalize_floats([w, x, y, z]))
     v = frames.enu_to_ned(velocity) if velocity else np.zeros(3)
     a = frames.enu_to_ned(accel) if accel else np.zeros(3)
     return TrajectoryCommand(frames.enu_to_ned(pose[:3]), v, a, frames.quat_to_euler(q)[2],
@@ -876,6 +876,32 @@ def range_from_altimeter(t_ns, frame_id, measured, variance, min_range, max_rang
     msg.range = float(measured)
     msg.variance = float(variance)
     return msg
+
+
+_FLOAT32_LE = struct.Struct('<f')
+
+
+def altimeter_writer(frame_id, variance, min_range, max_range, field_of_view=0.35):
+    """
+    Return ``write(t_ns, measured) -> bytes``: :func:`range_from_altimeter` serialized.
+
+    Only the stamp and the range vary: they are packed into the bytes of a template, the
+    range as float32 as rclpy converts it (a C cast from the double; struct packs the same).
+    """
+    template = serialized_as_sent(range_from_altimeter(0, frame_id, 0.0, variance, min_range,
+                                                       max_range, field_of_view))
+    cursor = _CdrCursor(template, 8)
+    cursor.skip_string()  # the header's frame_id
+    cursor.offset += 1  # radiation_type (uint8)
+    cursor.floats(3)  # field_of_view, min_range, max_range
+    offset = 4 + cursor.offset + -cursor.offset % 4
+
+    def write(t_ns, measured):
+        data = bytearray(template)
+        _STAMP_LE.pack_into(data, 4, *divmod(t_ns, 1_000_000_000))
+        _FLOAT32_LE.pack_into(data, offset, float(measured))
+        return bytes(data)
+    return write
 
 
 def altimeter_from_range(msg):
