@@ -12,6 +12,7 @@ field varies, like a filter's covariances).
 """
 
 from array import array
+import functools
 import math
 import struct
 
@@ -52,7 +53,7 @@ def set_stamp(stamp, t_ns):
 
 
 def _finite(values):
-    return all(math.isfinite(v) for v in values)
+    return all(map(math.isfinite, values))
 
 
 # --- datalink gaps ---------------------------------------------------------------------
@@ -86,6 +87,7 @@ def is_link_gap(msg):
     return msg.header.frame_id == LINK_GAP_FRAME
 
 
+@functools.cache  # one wrapper per reader: the engine reads a message once per reader
 def gap_aware(convert):
     """Return ``convert`` wrapped so that a link gap gives NO_SAMPLE (messages or CDR bytes)."""
     def wrapped(msg):
@@ -111,7 +113,7 @@ def _odometry_numbers(state):
     velocity [m/s, rad/s; FLU child frame].
     """
     east_north_up = frames.ned_to_enu(state.position_ned)
-    w, x, y, z = frames.quat_ned_frd_to_enu_flu(state.quaternion)
+    w, x, y, z = frames.quat_ned_frd_to_enu_flu_floats(state.quaternion)
     v_frd = frames.quat_to_dcm(state.quaternion).T @ state.velocity_ned
     return (*east_north_up, x, y, z, w, *frames.frd_to_flu(v_frd),
             *frames.frd_to_flu(state.rates_frd))
@@ -168,7 +170,9 @@ def _state_from_values(px, py, pz, ox, oy, oz, ow, vx, vy, vz, wx, wy, wz):
     norm = math.sqrt(ow * ow + ox * ox + oy * oy + oz * oz)
     if norm < 0.5:
         return None
-    q = frames.quat_enu_flu_to_ned_frd(np.array([ow, ox, oy, oz]) / norm)
+    # Floats, not arrays: the same IEEE divisions and products, without numpy's overhead.
+    q = np.array(frames.quat_enu_flu_to_ned_frd_floats((ow / norm, ox / norm, oy / norm,
+                                                        oz / norm)))
     v_ned = frames.quat_to_dcm(q) @ frames.flu_to_frd([vx, vy, vz])
     return VehicleState(frames.enu_to_ned([px, py, pz]), v_ned, q,
                         frames.flu_to_frd([wx, wy, wz]))
@@ -261,6 +265,13 @@ class _CdrCursor:
         self.offset += -self.offset % 8
         values = struct.unpack_from(f'<{n}d', self.data, 4 + self.offset)
         self.offset += 8 * n
+        return values
+
+    def floats(self, n):
+        """Read ``n`` float32 as Python floats (the same values rclpy gives of the fields)."""
+        self.offset += -self.offset % 4
+        values = struct.unpack_from(f'<{n}f', self.data, 4 + self.offset)
+        self.offset += 4 * n
         return values
 
 
@@ -479,6 +490,33 @@ def odometry_writer(child_frame):
     return lambda t_ns, state: write(t_ns, _odometry_numbers(state))
 
 
+def _fill_odometry_covariances(msg, numbers):
+    _fill_odometry(msg, numbers[:13])
+    msg.pose.covariance, msg.twist.covariance = numbers[13:49], numbers[49:]
+
+
+_ZERO_COVARIANCE = (0.0,) * 36
+
+
+def odometry_covariance_writer(child_frame):
+    """
+    Return ``write(t_ns, (state, pose_cov, twist_cov)) -> bytes``: a filter's estimate.
+
+    The bytes of :func:`odometry_from_state` with both covariances (None: zeros), serialized
+    from the same numbers without a message object.
+    """
+    zero = np.zeros((6, 6))
+    write = CdrWriter(odometry_from_state(0, child_frame, _ZERO_STATE, zero, zero),
+                      _fill_odometry_covariances, 85)
+
+    def covariance(cov, swap):
+        return _ZERO_COVARIANCE if cov is None else _covariance_6(cov, swap)
+
+    return lambda t_ns, estimate: write(t_ns, (
+        *_odometry_numbers(estimate[0]), *covariance(estimate[1], _ENU_NED_6),
+        *covariance(estimate[2], _FLU_FRD_6)))
+
+
 def clock_writer():
     """Return ``write(t_ns) -> bytes``: a serialized rosgraph_msgs/Clock."""
     write = CdrWriter(Clock(), lambda msg, numbers: None, 0)
@@ -495,7 +533,8 @@ def _trajectory_numbers(command):
     acceleration [m/s, m/s^2; ENU], the yaw rate about Up [rad/s] (``0.0 - heading_rate``:
     a zero rate is +0.0 on the wire, as in a default Twist).
     """
-    w, x, y, z = frames.quat_ned_frd_to_enu_flu(frames.quat_from_euler(0.0, 0.0, command.heading))
+    w, x, y, z = frames.quat_ned_frd_to_enu_flu_floats(
+        frames.quat_from_euler(0.0, 0.0, command.heading))
     return (*frames.ned_to_enu(command.position_ned), x, y, z, w,
             *frames.ned_to_enu(command.velocity_ned), *frames.ned_to_enu(command.accel_ned),
             0.0 - getattr(command, 'heading_rate', 0.0))
@@ -550,7 +589,7 @@ def _command_from_values(pose, velocity, accel, yaw_rate_up=0.0):
     if not _finite(values):
         return None
     x, y, z, w = pose[3:]
-    q = frames.quat_enu_flu_to_ned_frd(frames.quat_normalize([w, x, y, z]))
+    q = frames.quat_enu_flu_to_ned_frd_floats(frames.quat_normalize_floats([w, x, y, z]))
     v = frames.enu_to_ned(velocity) if velocity else np.zeros(3)
     a = frames.enu_to_ned(accel) if accel else np.zeros(3)
     return TrajectoryCommand(frames.enu_to_ned(pose[:3]), v, a, frames.quat_to_euler(q)[2],
@@ -737,7 +776,10 @@ def imu_from_sample(t_ns, frame_id, specific_force_frd, rate_frd, accel_variance
 def sample_from_imu(msg):
     """Return (specific force [m/s^2; FRD], rate [rad/s; FRD]) of an Imu, or None if NaN."""
     a, w = msg.linear_acceleration, msg.angular_velocity
-    values = (a.x, a.y, a.z, w.x, w.y, w.z)
+    return _imu_sample_from_values((a.x, a.y, a.z, w.x, w.y, w.z))
+
+
+def _imu_sample_from_values(values):
     if not _finite(values):
         return None
     return frames.flu_to_frd(values[:3]), frames.flu_to_frd(values[3:])
@@ -764,9 +806,12 @@ def pose_from_gps_position(t_ns, position_ned, variances_ned, msg=None):
 def gps_position_from_pose(msg):
     """Return the position [m; NED] of a GPS PoseWithCovarianceStamped, or None if NaN."""
     p = msg.pose.pose.position
-    if not _finite((p.x, p.y, p.z)):
-        return None
-    return frames.enu_to_ned([p.x, p.y, p.z])
+    return _ned_from_enu_values([p.x, p.y, p.z])
+
+
+def _ned_from_enu_values(xyz):
+    """Return a finite ENU vector's NED twin, or None if NaN/Inf."""
+    return frames.enu_to_ned(xyz) if _finite(xyz) else None
 
 
 def twist_from_gps_velocity(t_ns, velocity_ned, variance, msg=None):
@@ -788,9 +833,7 @@ def twist_from_gps_velocity(t_ns, velocity_ned, variance, msg=None):
 def gps_velocity_from_twist(msg):
     """Return the velocity [m/s; NED] of a GPS TwistWithCovarianceStamped, or None if NaN."""
     v = msg.twist.twist.linear
-    if not _finite((v.x, v.y, v.z)):
-        return None
-    return frames.enu_to_ned([v.x, v.y, v.z])
+    return _ned_from_enu_values([v.x, v.y, v.z])
 
 
 def magnetic_field_from_vector(t_ns, frame_id, field_frd, variance, msg=None):
@@ -808,9 +851,11 @@ def magnetic_field_from_vector(t_ns, frame_id, field_frd, variance, msg=None):
 def vector_from_magnetic_field(msg):
     """Return the field [T; FRD] of a MagneticField, or None if NaN."""
     m = msg.magnetic_field
-    if not _finite((m.x, m.y, m.z)):
-        return None
-    return frames.flu_to_frd([m.x, m.y, m.z])
+    return _frd_from_flu_values([m.x, m.y, m.z])
+
+
+def _frd_from_flu_values(xyz):
+    return frames.flu_to_frd(xyz) if _finite(xyz) else None
 
 
 def range_from_altimeter(t_ns, frame_id, measured, variance, min_range, max_range,
@@ -833,7 +878,83 @@ def range_from_altimeter(t_ns, frame_id, measured, variance, min_range, max_rang
     return msg
 
 
+_FLOAT32_LE = struct.Struct('<f')
+
+
+def altimeter_writer(frame_id, variance, min_range, max_range, field_of_view=0.35):
+    """
+    Return ``write(t_ns, measured) -> bytes``: :func:`range_from_altimeter` serialized.
+
+    Only the stamp and the range vary: they are packed into the bytes of a template, the
+    range as float32 as rclpy converts it (a C cast from the double; struct packs the same).
+    """
+    template = serialized_as_sent(range_from_altimeter(0, frame_id, 0.0, variance, min_range,
+                                                       max_range, field_of_view))
+    cursor = _CdrCursor(template, 8)
+    cursor.skip_string()  # the header's frame_id
+    cursor.offset += 1  # radiation_type (uint8)
+    cursor.floats(3)  # field_of_view, min_range, max_range
+    offset = 4 + cursor.offset + -cursor.offset % 4
+
+    def write(t_ns, measured):
+        data = bytearray(template)
+        _STAMP_LE.pack_into(data, 4, *divmod(t_ns, 1_000_000_000))
+        _FLOAT32_LE.pack_into(data, offset, float(measured))
+        return bytes(data)
+    return write
+
+
 def altimeter_from_range(msg):
     """Return the range [m] of a Range (+-inf: no return), or None if NaN."""
-    value = float(msg.range)
+    return _altitude_from_value(float(msg.range))
+
+
+def _altitude_from_value(value):
     return None if math.isnan(value) else value
+
+
+# The sensors' messages as the EKF reads them: CDR bytes in, the object readers' values out
+# (the same doubles; Range's float32 unpacked as rclpy unpacks it), without a message object.
+
+@_header_message_reader(Imu, sample_from_imu)
+def imu_sample_from_cdr(cursor):
+    """:func:`sample_from_imu` of a serialized Imu."""
+    # orientation (4), its covariance (9), angular_velocity (3), its covariance (9),
+    # linear_acceleration (3)
+    v = cursor.doubles(28)
+    return _imu_sample_from_values(v[25:28] + v[13:16])
+
+
+@_header_message_reader(PoseWithCovarianceStamped, gps_position_from_pose)
+def gps_position_from_pose_cdr(cursor):
+    """:func:`gps_position_from_pose` of a serialized PoseWithCovarianceStamped."""
+    return _ned_from_enu_values(list(cursor.doubles(3)))
+
+
+@_header_message_reader(TwistWithCovarianceStamped, gps_velocity_from_twist)
+def gps_velocity_from_twist_cdr(cursor):
+    """:func:`gps_velocity_from_twist` of a serialized TwistWithCovarianceStamped."""
+    return _ned_from_enu_values(list(cursor.doubles(3)))
+
+
+@_header_message_reader(MagneticField, vector_from_magnetic_field)
+def vector_from_magnetic_field_cdr(cursor):
+    """:func:`vector_from_magnetic_field` of a serialized MagneticField."""
+    return _frd_from_flu_values(list(cursor.doubles(3)))
+
+
+@_header_message_reader(Range, altimeter_from_range)
+def altimeter_from_range_cdr(cursor):
+    """:func:`altimeter_from_range` of a serialized Range."""
+    cursor.offset += 1  # radiation_type (uint8)
+    _, _, _, measured = cursor.floats(4)  # field_of_view, min_range, max_range, range
+    return _altitude_from_value(measured)
+
+
+def stamped_cdr(read):
+    """Return ``read(data) -> (stamp [ns], value)`` of a CDR reader; None if it rejects."""
+    def stamped(data):
+        value = read(data)
+        return None if value is None else (stamp_ns_from_cdr(data), value)
+    stamped.__doc__ = read.__doc__
+    return stamped
