@@ -65,6 +65,7 @@ test-fast: lint
 	@$(PY) -m pytest -m 'not graph'
 
 bench: $(STAMP)
+	@$(PY) bench/bench_startup.py
 	@$(PY) bench/bench_rtf.py
 	@$(PY) bench/bench_helicopter.py
 

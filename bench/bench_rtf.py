@@ -142,7 +142,7 @@ def bench(plant, duration, tmp):
         sent = sum(counts.get(topic, 0) for topic in spec.outputs) / duration
         total, total_sent = total + cpu, total_sent + sent
         print(f'{spec.name:<12}{cpu:25.3f}{sent:18.0f}')
-    container = max(c['cpu_after_start_s'] for c in composed.values()) / duration
+    container = max(composed[spec.name]['cpu_after_start_s'] for spec in graph.NODES) / duration
     print(f'{f"all {nodes}":<12}{total:25.3f}{total_sent:18.0f}')
     print(f'composed: the container ({nodes} nodes, one process) used {container:.3f} CPU s per '
           f'sim s; in process {loop_cpu / duration:.3f}')

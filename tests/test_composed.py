@@ -15,7 +15,7 @@ import time
 
 import pytest
 
-from aff_bringup import container, graph, orchestrator
+from aff_bringup import container, graph, orchestrator, timing
 
 from conftest import bag_message_count, flight, processes_of
 
@@ -64,6 +64,12 @@ def test_composed_and_per_node_graphs_record_identical_bags(plant, per_node, one
     # Per node as in its own process: an exit code and a counters record each.
     summary = _summary(results['one'][0])
     assert summary['exit_codes'] == {name: 0 for name in graph.NODE_NAMES + ['recorder']}
+    # Where the wall time went: every phase, in order, adding up to the total.
+    for run_dir, _ in results.values():
+        phases = _summary(run_dir)['wall_phases_s']
+        assert list(phases) == [p for p, _, _ in timing.PHASES] + ['total']
+        assert sum(phases.values()) - phases['total'] == pytest.approx(phases['total'],
+                                                                       abs=0.01)
     with open(os.path.join(results['one'][0], 'logs', 'container.log'),
               encoding='utf-8') as f:
         records = [json.loads(line.split(' ', 1)[1]) for line in f

@@ -20,12 +20,14 @@ import json
 import os
 import signal
 import sys
+import time
 
 from aff_common.choices import guidance_modes, PLANT_FIDELITIES, TIME_MODES, UNIT_SYSTEMS
 from aff_common.config import ConfigError
 from aff_recording.bag import DISK_FULL_EXIT as EXIT_DISK_FULL, DiskFull
 from aff_sim.datalink import PRESETS as LINK_PRESETS
 
+from . import timing
 from .graph import NAVIGATIONS, PROCESS_LAYOUTS
 
 EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 1, 2, 130
@@ -307,11 +309,18 @@ def resolve_run(args, scenario, guidance, out_dir):
     return config
 
 
-def run_one(args, scenario, guidance, out_dir, label):
-    """Resolve, run, summarise one graph; return (exit code, summary or None)."""
+def run_one(args, scenario, guidance, out_dir, label, marks=None):
+    """
+    Resolve, run, summarise one graph; return (exit code, summary or None).
+
+    ``marks`` are the first marks of the run's phases (:mod:`aff_bringup.timing`): when the
+    process started and its ``main`` was called; default: now.
+    """
     from aff_recording import summary
 
     from . import orchestrator
+    now = time.monotonic()
+    marks = dict(marks or {'process': now, 'main': now})
     config = resolve_run(args, scenario, guidance, out_dir)
     if config is None:
         return EXIT_USAGE, None
@@ -341,8 +350,11 @@ def run_one(args, scenario, guidance, out_dir, label):
         return code, None
     try:
         report = summary.summarize(out_dir, result)
+        marks.update(result.get('marks', {}), summarised=time.monotonic())
+        report['wall_phases_s'] = timing.phases(marks)
         summary.write(out_dir, report)
         print(summary.format_table(report, label))
+        print(timing.format_phases(report['wall_phases_s']))
         if not args.no_plot:
             _draw([out_dir], os.path.join(out_dir, 'figures'))
     except OSError as exc:
@@ -374,7 +386,7 @@ def _draw(bags, out):
 
 def main(argv=None):
     """Entry point of aff-sitl."""
-    code = _main(argv)
+    code = _main(argv, {'process': timing.process_start(), 'main': time.monotonic()})
     try:
         sys.stdout.flush()
     except OSError as exc:  # stdout is a file on a full disk: drop what does not fit
@@ -385,7 +397,7 @@ def main(argv=None):
     return code
 
 
-def _main(argv):
+def _main(argv, marks):
     argv = sys.argv[1:] if argv is None else argv
     if argv and argv[0] == 'trim':
         from .trim_cli import trim_main
@@ -400,7 +412,7 @@ def _main(argv):
     out = args.out or os.path.join('runs', _timestamp())
     if args.command == 'run':
         label = f'{os.path.basename(os.path.normpath(out))}'
-        code, _ = run_one(args, args.scenario, args.guidance, out, label)
+        code, _ = run_one(args, args.scenario, args.guidance, out, label, marks)
         if code == 0:
             print(f'bag, summary and logs: {out}'
                   + ('' if args.no_plot else f'; figures: {out}/figures'))

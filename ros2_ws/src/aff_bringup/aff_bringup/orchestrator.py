@@ -393,6 +393,7 @@ def run_graph(run_config, out_dir, label='run', metadata=None, domain_id=None,
     layout, processes = processes, {}
     monitor = None
     result = {'domain_id': lease.domain_id, 'exit_codes': {}, 'counters': {}}
+    marks = result['marks'] = {'run': time.monotonic()}  # the phases (aff_bringup.timing)
     failure = None
     wall_start = time.monotonic()
     try:
@@ -411,6 +412,7 @@ def run_graph(run_config, out_dir, label='run', metadata=None, domain_id=None,
                 log = node.key.strip('/').replace('/', '.')
                 processes[node.key] = Process(node, params_file,
                                               os.path.join(log_dir, f'{log}.log'), env)
+        marks['spawned'] = time.monotonic()
         # Nodes report ready by full name; the recorder (in /) by its name.
         names = [graph.RECORDER.name] + [n.fqn for n in nodes]
         try:
@@ -424,7 +426,7 @@ def run_graph(run_config, out_dir, label='run', metadata=None, domain_id=None,
         stream.write(f'[{label}] graph connected ({shape}, ROS_DOMAIN_ID '
                      f'{lease.domain_id}); clock started\n')
         monitor.start()
-        wall_start = time.monotonic()
+        wall_start = marks['started'] = time.monotonic()
         progress = Progress(label, run_config.duration, stream)
         last_time, last_change = -1.0, time.monotonic()
         stall_timeout = STALL_TIMEOUT_S * patience()
@@ -461,11 +463,31 @@ def run_graph(run_config, out_dir, label='run', metadata=None, domain_id=None,
                     result['counters'][node] = counters
         if monitor:
             monitor.close()
+        marks.update(process_marks(result['counters'], monitor))
         environment.__exit__(None, None, None)
         lease.release()
     if failure:
         raise failure
     return result
+
+
+def process_marks(counters, monitor):
+    """
+    Return the marks of the run's phases that the processes saw, and the end of shutdown.
+
+    ``counters`` holds each node's counters (the times it was built and ready, the
+    recorder's too, on the shared monotonic clock); a node that printed none is left out.
+    """
+    records = [c for c in counters.values() if c]
+    recorder = counters.get(graph.RECORDER.key) or {}
+
+    def last(key):
+        times = [c[key] for c in records if c.get(key) is not None]
+        return max(times) if times else None
+    return {'built': last('built_at'), 'ready': last('ready_at'),
+            'finished': monitor.finished_at if monitor else None,
+            'drained': recorder.get('drained_at'), 'closed': recorder.get('closed_at'),
+            'stopped': time.monotonic()}
 
 
 def check_alive(processes, exclude=None):

@@ -181,6 +181,7 @@ class Recorder(Node):
         if self._discover_all:
             self.create_timer(_DISCOVERY_PERIOD_S, self._discover, clock=steady)
             self._discover()
+        self._times = {'built_at': time.monotonic()}  # the run's phases (aff_bringup.timing)
         self.get_logger().info(
             f'recording {len(self._declared)} declared topics'
             f'{" and any discovered" if self._discover_all else ""} to {self._writer.bag_dir}')
@@ -286,6 +287,7 @@ class Recorder(Node):
                 self._subs[t][1].get_publisher_count() > 0 for t in self._declared):
             self._ready_pub.publish(String(data=self.get_name()))
             self._ready_sent = True
+            self._times['ready_at'] = time.monotonic()
             self.get_logger().info('every declared topic has a publisher: ready')
         if self.disk_full is not None:
             return
@@ -320,6 +322,7 @@ class Recorder(Node):
         """
         if self._writer.closed:
             return
+        self._times['drained_at'] = time.monotonic()
         for topic in self._subs:
             if topic not in self._writer.topics():
                 # Subscribed but silent: listed with 0 messages, as ros2 bag record does.
@@ -331,6 +334,8 @@ class Recorder(Node):
             self._writer.close()
         except DiskFull as exc:
             self.disk_full = exc
+        self._times['closed_at'] = time.monotonic()
+        self.report_counters()  # before the final line, which says what the bag holds
         if self.disk_full is not None:
             with contextlib.suppress(OSError):  # the log may be on the full disk too
                 print(f'recorder: {disk_full_line(self.disk_full, self._writer)}',
@@ -343,6 +348,14 @@ class Recorder(Node):
             self.get_logger().info(line)
         else:  # shut down from outside: no /rosout any more, plain stderr
             print(f'[recorder] {line}', file=sys.stderr)
+
+
+    def report_counters(self):
+        """Print the node's times (monotonic [s]) as the nodes' counters line, on stderr."""
+        record = {'node': self.get_name(), 'fqn': self.get_fully_qualified_name(),
+                  'finished_at': self._finished_at, **self._times}
+        with contextlib.suppress(OSError):  # the log may be on a full disk
+            print('AFF_COUNTERS ' + json.dumps(record), file=sys.stderr, flush=True)
 
 
 def disk_full_line(exc, writer):

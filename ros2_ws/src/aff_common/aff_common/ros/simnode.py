@@ -174,6 +174,7 @@ class SimNode(Node):
         self._ready_pub = self.create_publisher(String, '/sim/ready', LATCHED_QOS)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._ready_timer = None
+        self._built_at = self._ready_at = None  # time.monotonic() [s]
 
     # --- declaration helpers ----------------------------------------------------------
 
@@ -252,6 +253,7 @@ class SimNode(Node):
     def start_schedule(self):
         """Start the readiness handshake and, in realtime mode, the tick timer."""
         self._cpu_at_start = time.process_time()
+        self._built_at = time.monotonic()  # the run's phase timings (aff_bringup.timing)
         self._ready_timer = self.create_timer(0.05, self._check_ready, clock=self._steady)
         if self.time_mode == 'realtime':
             self.create_timer(self.period_ns / NS_PER_S, self._on_realtime_timer)
@@ -345,6 +347,7 @@ class SimNode(Node):
             return
         # The full name: two namespaces may each run a node of this name.
         self._ready_pub.publish(String(data=self.get_fully_qualified_name()))
+        self._ready_at = time.monotonic()
         self._ready_timer.cancel()
 
     def report_counters(self, **extra):
@@ -352,7 +355,8 @@ class SimNode(Node):
         counters = {'node': self.get_name(), 'fqn': self.get_fully_qualified_name(),
                     'ticks': self.ticks,
                     'rejected': dict(self.rejected), 'cpu_s': time.process_time(),
-                    'cpu_after_start_s': time.process_time() - self._cpu_at_start, **extra}
+                    'cpu_after_start_s': time.process_time() - self._cpu_at_start,
+                    'built_at': self._built_at, 'ready_at': self._ready_at, **extra}
         print('AFF_COUNTERS ' + json.dumps(counters), file=sys.stderr, flush=True)
 
 
