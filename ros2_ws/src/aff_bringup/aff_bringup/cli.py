@@ -24,6 +24,7 @@ import time
 
 from aff_common.choices import guidance_modes, PLANT_FIDELITIES, TIME_MODES, UNIT_SYSTEMS
 from aff_common.config import ConfigError
+from aff_common.process import spare_final_collection
 from aff_recording.bag import DISK_FULL_EXIT as EXIT_DISK_FULL, DiskFull
 from aff_sim.datalink import PRESETS as LINK_PRESETS
 
@@ -386,6 +387,7 @@ def _draw(bags, out):
 
 def main(argv=None):
     """Entry point of aff-sitl."""
+    spare_final_collection()
     code = _main(argv, {'process': timing.process_start(), 'main': time.monotonic()})
     try:
         sys.stdout.flush()

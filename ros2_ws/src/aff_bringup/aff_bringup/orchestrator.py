@@ -118,22 +118,7 @@ class Process:
 
     def stop(self):
         """SIGINT, then SIGTERM, then SIGKILL (to the whole process group); return the code."""
-        slower = patience()
-        for sig, grace in ((signal.SIGINT, GRACE_S[0] * slower),
-                           (signal.SIGTERM, GRACE_S[1] * slower), (signal.SIGKILL, 5.0)):
-            if self.popen.poll() is not None:
-                break
-            try:
-                os.killpg(self.popen.pid, sig)
-            except ProcessLookupError:
-                break
-            try:
-                self.popen.wait(grace)
-            except subprocess.TimeoutExpired:
-                continue
-        code = self.popen.wait()
-        self._log.close()
-        return code
+        return stop_all([self])[0]
 
     def tail(self, lines=15):
         """Return the last lines of the process's output."""
@@ -163,6 +148,33 @@ class Process:
                 return [line.split(' ', 1)[1] for line in f if line.startswith(prefix)]
         except OSError:
             return []
+
+
+def stop_all(processes):
+    """
+    Stop ``processes`` (Process) together; return their exit codes.
+
+    Each stage signals every process group still running, then waits for them all up to
+    its grace: SIGINT, then SIGTERM, then SIGKILL. Together, because each process takes
+    a moment to leave (its counters, rclpy's shutdown), which one after another add up.
+    """
+    slower = patience()
+    for sig, grace in ((signal.SIGINT, GRACE_S[0] * slower),
+                       (signal.SIGTERM, GRACE_S[1] * slower), (signal.SIGKILL, 5.0)):
+        running = [proc for proc in processes if proc.popen.poll() is None]
+        if not running:
+            break
+        for proc in running:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(proc.popen.pid, sig)
+        deadline = time.monotonic() + grace
+        for proc in running:
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                proc.popen.wait(max(0.0, deadline - time.monotonic()))
+    codes = [proc.popen.wait() for proc in processes]
+    for proc in processes:
+        proc._log.close()
+    return codes
 
 
 class Container(Process):
@@ -320,8 +332,8 @@ def write_param_file(param_dir, spec, params):
 
 @contextlib.contextmanager
 def ros_environment(env):
-    """Within the block, this process's ROS domain and discovery range are those of ``env``."""
-    keys = ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')
+    """Within the block, this process's ROS domain and discovery settings are ``env``'s."""
+    keys = ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE', 'FASTRTPS_DEFAULT_PROFILES_FILE')
     saved = {k: os.environ.get(k) for k in keys}
     for key in keys:
         os.environ[key] = env[key]
@@ -455,9 +467,9 @@ def run_graph(run_config, out_dir, label='run', metadata=None, domain_id=None,
         result['wall_time'] = end - wall_start  # the simulation, without the bag drain
         result['sim_time'] = monitor.sim_time if monitor else 0.0
         # Nodes first, the recorder last: it finalises the bag with everything sent.
-        for name in [n for n in processes if n != 'recorder'] + ['recorder']:
-            if name in processes:
-                code = processes[name].stop()
+        nodes = [name for name in processes if name != 'recorder']
+        for group in (nodes, ['recorder'] if 'recorder' in processes else []):
+            for name, code in zip(group, stop_all([processes[name] for name in group])):
                 for node, counters in processes[name].node_counters().items():
                     result['exit_codes'][node] = code
                     result['counters'][node] = counters

@@ -38,6 +38,7 @@ import sys
 import time
 
 from aff_common.config import ConfigError
+from aff_common.process import spare_final_collection
 from aff_common.ros.qos import DATA_QOS, LATCHED_QOS
 from aff_common.ros.simnode import spin
 from rcl_interfaces.msg import ParameterDescriptor
@@ -375,6 +376,7 @@ def main(args=None):
     # rclpy's own handlers shut the context down (or raise KeyboardInterrupt) at any point,
     # even inside a bag write; ours only ask the node to stop at its next tick.
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    spare_final_collection()
     try:
         node = Recorder()
     except (ConfigError, FileExistsError) as exc:

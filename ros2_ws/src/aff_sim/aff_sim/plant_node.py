@@ -41,7 +41,7 @@ from aff_common.schema import NodeSchema
 
 from .helicopter.atmosphere import WindParams
 from .plant_backends import PlantModelDiverged, PlantTick
-from .point_mass import PointMassParams, PointMassPlant
+from .point_mass import PointMassParams, substeps
 
 FIDELITIES = PLANT_FIDELITIES
 
@@ -89,7 +89,8 @@ def build(values, rate_hz):
         from .helicopter import load_params
         load_params(cfg.helicopter_params)  # a missing or bad set is a ConfigError now
     try:
-        PointMassPlant(cfg.point_mass).substeps(cfg.period_ns / NS_PER_S)
+        # The check alone: a plant built here would load its compiled loop for nothing.
+        substeps(cfg.point_mass, cfg.period_ns / NS_PER_S)
     except ValueError as exc:
         raise ConfigError(f'plant.rate_hz: {exc}') from None
     duration_ns = round(cfg.duration * NS_PER_S)

@@ -148,6 +148,24 @@ def warm_up():
     return time.perf_counter() - start
 
 
+def substeps(params, dt):
+    """
+    Return the number of substeps of ``params`` in ``dt`` [s].
+
+    Raises
+    ------
+    ValueError
+        If ``dt`` is not a positive whole multiple of ``params.substep``.
+
+    """
+    n = dt / params.substep if math.isfinite(dt) else math.nan
+    if not (n >= 0.5 and abs(n - round(n)) <= 1e-9 * max(1.0, n)):
+        raise ValueError(
+            f'point_mass: dt = {dt!r} s is not a positive whole multiple of the substep '
+            f'{params.substep!r} s')
+    return int(round(n))
+
+
 class PointMassPlant:
     """
     Horizontal point mass at constant altitude (fidelity ``point_mass``).
@@ -191,21 +209,8 @@ class PointMassPlant:
         warm_up()
 
     def substeps(self, dt):
-        """
-        Return the number of substeps in ``dt`` [s].
-
-        Raises
-        ------
-        ValueError
-            If ``dt`` is not a positive whole multiple of ``params.substep``.
-
-        """
-        n = dt / self.params.substep if math.isfinite(dt) else math.nan
-        if not (n >= 0.5 and abs(n - round(n)) <= 1e-9 * max(1.0, n)):
-            raise ValueError(
-                f'point_mass: dt = {dt!r} s is not a positive whole multiple of the substep '
-                f'{self.params.substep!r} s')
-        return int(round(n))
+        """Return the number of substeps in ``dt`` [s] (:func:`substeps`)."""
+        return substeps(self.params, dt)
 
     def step(self, velocity_cmd_ne, heading_cmd, dt):
         """

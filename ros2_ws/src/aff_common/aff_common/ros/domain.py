@@ -42,11 +42,16 @@ class DomainLease:
             self._file = None
 
 
+FASTDDS_PROFILE = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'fastdds_profile.xml')
+"""The run's Fast DDS participant profile: quicker discovery announcements (see the file)."""
+
+
 def run_environment(domain_id, log_dir):
     """Return the environment of every process of a run (also used by tests)."""
     env = dict(os.environ)
     env['ROS_DOMAIN_ID'] = str(domain_id)
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    env.setdefault('FASTRTPS_DEFAULT_PROFILES_FILE', FASTDDS_PROFILE)  # the user's wins
     env['RMW_IMPLEMENTATION'] = 'rmw_fastrtps_cpp'
     env['ROS_LOG_DIR'] = os.path.join(log_dir, 'ros')
     env['PYTHONUNBUFFERED'] = '1'

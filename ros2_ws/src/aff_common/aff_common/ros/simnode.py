@@ -58,6 +58,7 @@ from .qos import DATA_QOS, LATCHED_QOS
 from ..choices import STAMP_RULES, TIME_MODES
 from ..config import ConfigError
 from ..lockstep import needed_stamp, NS_PER_S, period_ns  # noqa: F401 (nodes import them here)
+from ..process import spare_final_collection
 from ..tick import Held
 
 _PARAMETER_TYPES = {
@@ -403,6 +404,7 @@ def run_node(node_factory, args=None):
     Ctrl-C and SIGTERM end the spin; the node's counters are reported on the way out.
     """
     rclpy.init(args=args)
+    spare_final_collection()
     node = None
     code = 0
     profile_dir = os.environ.get('AFF_PROFILE_DIR')  # developers: cProfile each node
@@ -452,6 +454,7 @@ def run_nodes(node_factories, args=None):
     rclpy nodes talking over topics: only the process and the executor are shared.
     """
     rclpy.init(args=args)
+    spare_final_collection()
     nodes = []
     code = 0
     profile_dir = os.environ.get('AFF_PROFILE_DIR')
