@@ -31,6 +31,8 @@ from aff_recording.bag import DISK_FULL_EXIT
 from . import graph
 
 READY_TIMEOUT_S = 60.0
+BUILD_S_PER_NODE = 1.0
+"""The start waits this much longer per node of its largest process (they are built in turn)."""
 STALL_TIMEOUT_S = 60.0
 GRACE_S = (5.0, 3.0)  # after SIGINT, after SIGTERM; then SIGKILL
 _PR_SET_PDEATHSIG = 1
@@ -229,7 +231,7 @@ class Monitor:
         import rclpy
         from std_msgs.msg import String
 
-        from aff_common.ros.qos import LATCHED_QOS
+        from aff_common.ros.qos import LATCHED_ALL_QOS, LATCHED_QOS
         self._rclpy = rclpy
         self.context = rclpy.context.Context()
         rclpy.init(context=self.context, signal_handler_options=rclpy.SignalHandlerOptions.NO)
@@ -241,7 +243,7 @@ class Monitor:
         self.finished_at = None  # wall time of the plant's 'finished' [monotonic s]
         self._string = String
         self.node.create_subscription(String, '/sim/ready',
-                                      lambda m: self.ready.add(m.data), LATCHED_QOS)
+                                      lambda m: self.ready.add(m.data), LATCHED_ALL_QOS)
         # Progress from the plant's once-per-second status, not /clock: no 100 Hz load.
         self.node.create_subscription(String, '/sim/status', self._on_status, LATCHED_QOS)
         self._start_pub = self.node.create_publisher(String, '/sim/start', LATCHED_QOS)
@@ -352,10 +354,12 @@ def wait_until_ready(monitor, processes, names, timeout=None):
     Spin ``monitor`` until every name in ``names`` was published on /sim/ready.
 
     Raises RunFailed when a process dies first or after ``timeout`` [s] (default
-    READY_TIMEOUT_S, times :func:`patience`).
+    READY_TIMEOUT_S and BUILD_S_PER_NODE for each node of the largest process, times
+    :func:`patience`: a container of a formation's 73 nodes builds them one by one).
     """
     if timeout is None:
-        timeout = READY_TIMEOUT_S * patience()
+        most = max((len(proc.nodes) for proc in processes.values()), default=1)
+        timeout = (READY_TIMEOUT_S + BUILD_S_PER_NODE * most) * patience()
     deadline = time.monotonic() + timeout
     while not monitor.ready.issuperset(names):
         check_alive(processes)
@@ -400,6 +404,8 @@ def run_graph(run_config, out_dir, label='run', metadata=None, domain_id=None,
         # Lockstep: the bag is complete only with every topic's last tick in it.
         'end_stamp_tolerance_s': 0.25 if run_config.time_mode == 'lockstep' else 0.0,
     }
+    if run_config.time_mode == 'lockstep':  # which each node says on /sim/done
+        recorder_params['done_nodes'] = [node.fqn for node, _ in run_config.placed]
     if processes not in graph.PROCESS_LAYOUTS:
         raise ValueError(f'processes={processes!r}: one of {graph.PROCESS_LAYOUTS}')
     layout, processes = processes, {}

@@ -37,7 +37,6 @@ numpy's. Several outputs (the autopilot's) keep the numpy form.
 import math
 
 import numpy as np
-from scipy.linalg import solve_continuous_lyapunov
 from scipy.special import expit
 
 from .compiled import fma, jit, numba
@@ -111,6 +110,7 @@ def lyapunov_p(a, q):
         ``P``; for a scalar ``A = -alpha`` this is ``Q / (2 alpha)``.
 
     """
+    from scipy.linalg import solve_continuous_lyapunov  # here: half a second to import
     a = np.atleast_2d(np.asarray(a, dtype=float))
     q = np.atleast_2d(np.asarray(q, dtype=float))
     # scipy solves a X + X a^H = q; pass a = A^T, q = -Q.

@@ -20,7 +20,9 @@ Protocol
   its name (std_msgs/String) on ``/sim/ready`` (RELIABLE, TRANSIENT_LOCAL, depth 50).
 - End of run: after 'finished' on ``/sim/status`` (recorded too, TRANSIENT_LOCAL) and
   ``drain_quiet_s`` of wall time with no message (at most ``drain_max_s`` after 'finished'),
-  the node closes the bag and exits 0.
+  the node closes the bag and exits 0. Or at once, once every node of ``done_nodes`` has
+  published its name on ``/sim/done`` (a lockstep node does when its last tick's outputs
+  are acknowledged, :mod:`aff_common.ros.simnode`): all they sent is then here.
 - SIGINT/SIGTERM: the node's own handlers (rclpy's are off) request a stop; within one tick
   (0.1 s) it stops taking messages, closes the bag (finalised, readable) and exits 0. A
   signal never interrupts a bag write half-way.
@@ -39,7 +41,7 @@ import time
 
 from aff_common.config import ConfigError
 from aff_common.process import spare_final_collection
-from aff_common.ros.qos import DATA_QOS, LATCHED_QOS
+from aff_common.ros.qos import DATA_QOS, LATCHED_ALL_QOS, LATCHED_QOS
 from aff_common.ros.simnode import spin
 from rcl_interfaces.msg import ParameterDescriptor
 import rclpy
@@ -60,6 +62,7 @@ from .bag import (BagWriter, cdr_leading_stamp_ns, DISK_FULL_EXIT, DiskFull, fir
 
 STATUS_TOPIC = '/sim/status'
 READY_TOPIC = '/sim/ready'
+DONE_TOPIC = '/sim/done'
 FINISHED = 'finished'
 
 DECLARED_QOS = DATA_QOS
@@ -142,6 +145,9 @@ class Recorder(Node):
         self._flush_period_s = self._declare('flush_period_s', 1.0, 'end the MCAP chunk and '
                                              'flush the file this often, bounding what a '
                                              'crash loses [s, wall time; 0: only when full]')
+        self._done_nodes = set(self._declare(
+            'done_nodes', Parameter.Type.STRING_ARRAY, "lockstep: close as soon as each of "
+            f"these nodes (full names) said so on {DONE_TOPIC}, after 'finished'") or [])
         self._end_tolerance_s = self._declare(
             'end_stamp_tolerance_s', 0.0, "lockstep: after 'finished <t>', also wait until "
             'every stamped declared topic has a message stamped at least t minus this '
@@ -167,6 +173,7 @@ class Recorder(Node):
         self._end_ns = None  # sim time [ns] that 'finished <t>' announced
         self._last_stamp = {}
         self._ready_sent = False
+        self._done = set()  # the done_nodes heard on /sim/done
         self._stop_requested = False
         self.disk_full = None  # the DiskFull that stopped the recording
         self.done = Future()
@@ -177,6 +184,8 @@ class Recorder(Node):
             self._declared.append(self._subscribe(topic, type_name, qos))
         if STATUS_TOPIC not in self._subs:
             self._subscribe(STATUS_TOPIC, 'std_msgs/msg/String', LATCHED_QOS)
+        if self._done_nodes:  # run control, not recorded; every node's sample is kept
+            self.create_subscription(String, DONE_TOPIC, self._on_done, LATCHED_ALL_QOS)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(_TICK_PERIOD_S, self._on_tick, clock=steady)
         if self._discover_all:
@@ -242,6 +251,17 @@ class Recorder(Node):
             if word == FINISHED:
                 self._finished_at = self._last_message
                 self._end_ns = round(float(end) * 1e9) if end else None
+                self._end_if_all_done()
+
+    def _on_done(self, msg):
+        self._done.add(msg.data)
+        self._end_if_all_done()
+
+    def _end_if_all_done(self):
+        """Close now if the run finished and every node said it delivered its last output."""
+        if (self._done_nodes and self._finished_at is not None
+                and self._done >= self._done_nodes and not self.done.done()):
+            self.done.set_result(True)
 
     def _add_topic(self, topic):
         offered = [info.qos_profile for info in self.get_publishers_info_by_topic(topic)]

@@ -253,3 +253,30 @@ def test_topic_and_metadata_parameters_are_validated():
     for bad in ['{', '[1]', '{"run": {"seed": 1}}', '{"run": "x"}']:
         with pytest.raises(ConfigError, match='metadata_json'):
             parse_metadata_json(bad)
+
+
+def test_closes_once_every_node_said_done_without_waiting_for_quiet(ros_env, tmp_path):
+    """Lockstep's end: after 'finished', the nodes' /sim/done closes the bag, all in it."""
+    n = 50
+    bag_dir = tmp_path / 'run'
+    plant = FakePlant(ros_env)
+    done_pub = plant.node.create_publisher(String, '/sim/done', LATCHED_QOS)
+    # A quiet period longer than the test's deadline: only /sim/done can end the recording.
+    proc = start_recorder(tmp_path, bag_dir, {'done_nodes': ['/fake_plant'],
+                                              'drain_quiet_s': 10 * DEADLINE_S,
+                                              'drain_max_s': 10 * DEADLINE_S})
+    try:
+        plant.wait_ready(proc)
+        for k in range(n):
+            plant.publish_tick(k)
+        plant.status_pub.publish(String(data=f'finished {(n - 1) * DT_NS / 1e9:.3f}'))
+        for pub in (plant.clock_pub, plant.act_pub):  # as a node does before its done
+            assert pub.wait_for_all_acked(Duration(seconds=DEADLINE_S))
+        done_pub.publish(String(data='/fake_plant'))
+        plant.spin_until(lambda: proc.poll() is not None, 'recorder exit')
+    finally:
+        _, err = stop(proc)
+        plant.close()
+    assert proc.returncode == 0, err
+    counts = bag.message_counts(bag_dir)
+    assert (counts['/clock'], counts['/follower/actuators'], counts['/sim/status']) == (n, n, 1)

@@ -20,3 +20,14 @@ LATCHED_QOS = QoSProfile(
     depth=50,
 )
 """Control topics (/sim/ready, /sim/start, /sim/status): late joiners still get them."""
+
+LATCHED_ALL_QOS = QoSProfile(
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    history=HistoryPolicy.KEEP_ALL,
+)
+"""A reader of a control topic that every node writes once (/sim/ready, /sim/done).
+
+Each writer keeps its own sample for late joiners, but a reader's history is shared by all
+writers: a reader of depth 50 that matches 70 nodes at once would keep only 50 of them.
+"""

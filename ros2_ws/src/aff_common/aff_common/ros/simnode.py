@@ -26,6 +26,14 @@ a publisher, the node publishes its fully-qualified name (``/follower/guidance``
 ``/sim/ready``. The orchestrator starts the clock when all nodes are ready, so no sample
 is lost to discovery.
 
+End of a lockstep run
+---------------------
+The plant publishes ``finished <T>`` on ``/sim/status``. A node whose ticks have passed
+``T`` (its last tick at or before ``T`` is done) waits until every subscriber has
+acknowledged its outputs, then publishes its full name on ``/sim/done``: the recorder,
+told which nodes to expect, closes the bag once every node said so, instead of waiting
+for a quiet second.
+
 Names
 -----
 Nodes give their topics relative names (``odom``, ``nav/odom``), placed by the namespace
@@ -45,6 +53,7 @@ import traceback
 from rcl_interfaces.msg import ParameterDescriptor
 import rclpy
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
@@ -96,6 +105,9 @@ class _Input:
 def _header_stamp(msg):
     return stamp_to_ns(msg.header.stamp)
 
+
+DONE_ACK_TIMEOUT_S = 5.0
+"""How long a node waits for its outputs' acknowledgements before ``/sim/done`` [s]."""
 
 BACK_PRESSURE_LIMIT_S = 60.0
 """How long a data publisher waits for a reader that does not take its messages [s]."""
@@ -173,6 +185,11 @@ class SimNode(Node):
         self._next_tick = 0
         self._last_realtime_tick = -1
         self._ready_pub = self.create_publisher(String, '/sim/ready', LATCHED_QOS)
+        self._end_ns = None  # lockstep: the end of the run, from 'finished <T>' [ns]
+        self._done_pub = None
+        if self.time_mode == 'lockstep':
+            self._done_pub = self.create_publisher(String, '/sim/done', LATCHED_QOS)
+            self.create_subscription(String, '/sim/status', self._on_status, LATCHED_QOS)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._ready_timer = None
         self._built_at = self._ready_at = None  # time.monotonic() [s]
@@ -323,7 +340,10 @@ class SimNode(Node):
                         del inbox[oldest]
             self._next_tick += self.period_ns
             self.ticks += 1
-            if self.on_tick(t, inputs) is False:
+            stop = self.on_tick(t, inputs) is False
+            if self._end_ns is not None:
+                self._say_done_at_the_end()
+            if stop:
                 return
 
     def _on_realtime_timer(self):
@@ -337,6 +357,25 @@ class SimNode(Node):
         self._last_realtime_tick = t
         self.ticks += 1
         self.on_tick(t, {item.topic: item.latest for item in self._inputs})
+
+    # --- the end of a lockstep run ---------------------------------------------------------
+
+    def _on_status(self, msg):
+        word, _, end = msg.data.partition(' ')
+        if word == 'finished' and end and self._end_ns is None:
+            self._end_ns = round(float(end) * NS_PER_S)
+            self._say_done_at_the_end()
+
+    def _say_done_at_the_end(self):
+        """Once past the run's end, publish our name on /sim/done, all outputs delivered."""
+        if self._done_pub is None or self._next_tick <= self._end_ns:
+            return
+        done_pub, self._done_pub = self._done_pub, None  # once
+        timeout = Duration(seconds=DONE_ACK_TIMEOUT_S)
+        if all(pub.wait_for_all_acked(timeout) for pub in self._outputs.values()):
+            done_pub.publish(String(data=self.get_fully_qualified_name()))
+        else:  # the recorder then waits for a quiet moment, as without this
+            self.get_logger().warn('outputs not acknowledged at the end: no /sim/done')
 
     # --- readiness ----------------------------------------------------------------------
 

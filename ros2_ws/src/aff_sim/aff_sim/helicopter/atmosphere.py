@@ -20,7 +20,6 @@ import dataclasses
 import math
 
 import numpy as np
-import scipy.linalg
 
 from aff_common.config import check_number, check_keys, ConfigError
 from aff_common.units import G0
@@ -125,6 +124,7 @@ def _dryden_filter(kind, sigma, length, speed):
         a = np.array([[0.0, 1.0], [-1.0 / tau ** 2, -2.0 / tau]])
         b = np.array([[0.0], [1.0 / tau ** 2]])
         c = np.array([[1.0, lead]])
+    import scipy.linalg  # here: half a second to import, for turbulence only
     p = scipy.linalg.solve_continuous_lyapunov(a, -b @ b.T)
     var = (c @ p @ c.T).item()
     gain = sigma / math.sqrt(var)
@@ -169,6 +169,7 @@ class DrydenTurbulence:
 
     def _discrete(self, dt):
         """Return the exact discretisation for step ``dt`` as flat float tuples."""
+        import scipy.linalg
         key = round(dt, 12)
         if key not in self._cache:
             mats = []
