@@ -9,6 +9,7 @@ recorder. Waits are bounded by deadlines that only turn a hang into a failure; n
 asserted about timing.
 """
 
+import contextlib
 import signal
 import subprocess
 import sys
@@ -118,6 +119,18 @@ def stop(proc):
         raise AssertionError('recorder did not exit') from None
 
 
+@contextlib.contextmanager
+def until_exit(plant, proc):
+    """Run the block, then wait for the recorder to exit by itself (0); reap it either way."""
+    try:
+        yield
+        plant.spin_until(lambda: proc.poll() is not None, 'recorder exit')
+    finally:
+        _, err = stop(proc)
+        plant.close()
+    assert proc.returncode == 0, err
+
+
 def check_values(bag_dir, n_clock, n_act):
     """Check times and values of the first ticks through rosbags (strict CDR reader)."""
     got = {'/clock': [], '/follower/actuators': []}
@@ -192,7 +205,7 @@ def test_signal_mid_run_leaves_a_finalised_bag(ros_env, tmp_path, signum):
             return False
         return bag.open_bag(mcap).message_counts().get('/follower/actuators', 0) >= first
 
-    try:
+    with until_exit(plant, proc):
         plant.wait_ready(proc)
         for k in range(first):
             plant.publish_tick(k)
@@ -200,11 +213,6 @@ def test_signal_mid_run_leaves_a_finalised_bag(ros_env, tmp_path, signum):
         for k in range(first, first + 20):
             plant.publish_tick(k)
         proc.send_signal(signum)
-        plant.spin_until(lambda: proc.poll() is not None, 'recorder exit')
-    finally:
-        _, err = stop(proc)
-        plant.close()
-    assert proc.returncode == 0, err
     opened = bag.open_bag(bag_dir)
     assert opened.complete                          # summary written: finalised
     counts = opened.message_counts()
@@ -265,7 +273,7 @@ def test_closes_once_every_node_said_done_without_waiting_for_quiet(ros_env, tmp
     proc = start_recorder(tmp_path, bag_dir, {'done_nodes': ['/fake_plant'],
                                               'drain_quiet_s': 10 * DEADLINE_S,
                                               'drain_max_s': 10 * DEADLINE_S})
-    try:
+    with until_exit(plant, proc):
         plant.wait_ready(proc)
         for k in range(n):
             plant.publish_tick(k)
@@ -273,10 +281,5 @@ def test_closes_once_every_node_said_done_without_waiting_for_quiet(ros_env, tmp
         for pub in (plant.clock_pub, plant.act_pub):  # as a node does before its done
             assert pub.wait_for_all_acked(Duration(seconds=DEADLINE_S))
         done_pub.publish(String(data='/fake_plant'))
-        plant.spin_until(lambda: proc.poll() is not None, 'recorder exit')
-    finally:
-        _, err = stop(proc)
-        plant.close()
-    assert proc.returncode == 0, err
     counts = bag.message_counts(bag_dir)
     assert (counts['/clock'], counts['/follower/actuators'], counts['/sim/status']) == (n, n, 1)
