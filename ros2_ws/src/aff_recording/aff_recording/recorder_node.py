@@ -21,8 +21,8 @@ Protocol
 - End of run: after 'finished' on ``/sim/status`` (recorded too, TRANSIENT_LOCAL) and
   ``drain_quiet_s`` of wall time with no message (at most ``drain_max_s`` after 'finished'),
   the node closes the bag and exits 0. Or at once, once every node of ``done_nodes`` has
-  published its name on ``/sim/done`` (a lockstep node does when its last tick's outputs
-  are acknowledged, :mod:`aff_common.ros.simnode`): all they sent is then here.
+  said on ``/sim/done`` how many messages it sent on each topic (a lockstep node does
+  after its last tick, :mod:`aff_common.ros.simnode`) and the bag holds that many.
 - SIGINT/SIGTERM: the node's own handlers (rclpy's are off) request a stop; within one tick
   (0.1 s) it stops taking messages, closes the bag (finalised, readable) and exits 0. A
   signal never interrupts a bag write half-way.
@@ -33,6 +33,7 @@ Protocol
   (:data:`aff_recording.bag.DISK_FULL_EXIT`).
 """
 
+from collections import Counter
 import contextlib
 import json
 import signal
@@ -147,7 +148,8 @@ class Recorder(Node):
                                              'crash loses [s, wall time; 0: only when full]')
         self._done_nodes = set(self._declare(
             'done_nodes', Parameter.Type.STRING_ARRAY, "lockstep: close as soon as each of "
-            f"these nodes (full names) said so on {DONE_TOPIC}, after 'finished'") or [])
+            f"these nodes (full names) said on {DONE_TOPIC} what it sent, after 'finished', "
+            'and all of it is recorded') or [])
         self._end_tolerance_s = self._declare(
             'end_stamp_tolerance_s', 0.0, "lockstep: after 'finished <t>', also wait until "
             'every stamped declared topic has a message stamped at least t minus this '
@@ -174,6 +176,8 @@ class Recorder(Node):
         self._last_stamp = {}
         self._ready_sent = False
         self._done = set()  # the done_nodes heard on /sim/done
+        self._sent = Counter()  # what they said they sent, by topic
+        self._received = Counter()  # messages recorded, by topic
         self._stop_requested = False
         self.disk_full = None  # the DiskFull that stopped the recording
         self.done = Future()
@@ -243,6 +247,7 @@ class Recorder(Node):
             self._stop_on_full_disk(exc)
             return
         self._unflushed += 1
+        self._received[topic] += 1
         self._last_message = time.monotonic()
         if stamp is not None:
             self._last_stamp[topic] = t
@@ -251,16 +256,21 @@ class Recorder(Node):
             if word == FINISHED:
                 self._finished_at = self._last_message
                 self._end_ns = round(float(end) * 1e9) if end else None
-                self._end_if_all_done()
+        if self._finished_at is not None:  # the last of what the nodes said they sent?
+            self._end_if_all_done()
 
     def _on_done(self, msg):
-        self._done.add(msg.data)
+        done = json.loads(msg.data)
+        if done['node'] in self._done_nodes and done['node'] not in self._done:
+            self._done.add(done['node'])
+            self._sent.update({t: n for t, n in done['sent'].items() if t in self._subs})
         self._end_if_all_done()
 
     def _end_if_all_done(self):
-        """Close now if the run finished and every node said it delivered its last output."""
+        """Close now if the run finished, every node said what it sent, and all of it is here."""
         if (self._done_nodes and self._finished_at is not None
-                and self._done >= self._done_nodes and not self.done.done()):
+                and self._done >= self._done_nodes and not self.done.done()
+                and all(self._received[t] >= n for t, n in self._sent.items())):
             self.done.set_result(True)
 
     def _add_topic(self, topic):

@@ -10,6 +10,7 @@ asserted about timing.
 """
 
 import contextlib
+import json
 import signal
 import subprocess
 import sys
@@ -278,8 +279,8 @@ def test_closes_once_every_node_said_done_without_waiting_for_quiet(ros_env, tmp
         for k in range(n):
             plant.publish_tick(k)
         plant.status_pub.publish(String(data=f'finished {(n - 1) * DT_NS / 1e9:.3f}'))
-        for pub in (plant.clock_pub, plant.act_pub):  # as a node does before its done
-            assert pub.wait_for_all_acked(Duration(seconds=DEADLINE_S))
-        done_pub.publish(String(data='/fake_plant'))
+        # What a node says after its last tick (the recorder waits for all of it).
+        done_pub.publish(String(data=json.dumps({'node': '/fake_plant', 'sent': {
+            '/clock': n, '/follower/actuators': n, '/not/recorded': 3}})))
     counts = bag.message_counts(bag_dir)
     assert (counts['/clock'], counts['/follower/actuators'], counts['/sim/status']) == (n, n, 1)

@@ -23,9 +23,4 @@
       </builtin>
     </rtps>
   </participant>
-  <data_writer profile_name="aff_sitl_writer" is_default_profile="true">
-    <times>
-      <heartbeatPeriod><sec>0</sec><nanosec>50000000</nanosec></heartbeatPeriod>
-    </times>
-  </data_writer>
 </profiles>

@@ -29,10 +29,10 @@ is lost to discovery.
 End of a lockstep run
 ---------------------
 The plant publishes ``finished <T>`` on ``/sim/status``. A node whose ticks have passed
-``T`` (its last tick at or before ``T`` is done) waits until every subscriber has
-acknowledged its outputs, then publishes its full name on ``/sim/done``: the recorder,
-told which nodes to expect, closes the bag once every node said so, instead of waiting
-for a quiet second.
+``T`` (its last tick at or before ``T`` is done) publishes on ``/sim/done`` its full name
+and how many messages it sent on each output (JSON): the recorder, told which nodes to
+expect, closes the bag once every node said so and it holds that many of each, instead
+of waiting for a quiet second.
 
 Names
 -----
@@ -53,7 +53,6 @@ import traceback
 from rcl_interfaces.msg import ParameterDescriptor
 import rclpy
 from rclpy.clock import Clock, ClockType
-from rclpy.duration import Duration
 from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
@@ -106,9 +105,6 @@ def _header_stamp(msg):
     return stamp_to_ns(msg.header.stamp)
 
 
-DONE_ACK_TIMEOUT_S = 5.0
-"""How long a node waits for its outputs' acknowledgements before ``/sim/done`` [s]."""
-
 BACK_PRESSURE_LIMIT_S = 60.0
 """How long a data publisher waits for a reader that does not take its messages [s]."""
 
@@ -128,13 +124,16 @@ class BackPressuredPublisher:
 
     def __init__(self, publisher):
         self._publisher = publisher
+        self.sent = 0  # messages published (the end of a lockstep run, /sim/done)
 
     def publish(self, msg):
         """Publish ``msg`` (a message or its CDR bytes), waiting out a lagging reader."""
         deadline = None
         while True:
             try:
-                return self._publisher.publish(msg)
+                self._publisher.publish(msg)
+                self.sent += 1
+                return
             except _rclpy.RCLError as exc:
                 if 'cannot publish data' not in str(exc):
                     raise
@@ -367,15 +366,13 @@ class SimNode(Node):
             self._say_done_at_the_end()
 
     def _say_done_at_the_end(self):
-        """Once past the run's end, publish our name on /sim/done, all outputs delivered."""
+        """Once past the run's end, say on /sim/done how many messages each output sent."""
         if self._done_pub is None or self._next_tick <= self._end_ns:
             return
-        done_pub, self._done_pub = self._done_pub, None  # once
-        timeout = Duration(seconds=DONE_ACK_TIMEOUT_S)
-        if all(pub.wait_for_all_acked(timeout) for pub in self._outputs.values()):
-            done_pub.publish(String(data=self.get_fully_qualified_name()))
-        else:  # the recorder then waits for a quiet moment, as without this
-            self.get_logger().warn('outputs not acknowledged at the end: no /sim/done')
+        sent = {topic: pub.sent for topic, pub in self._outputs.items()}
+        self._done_pub.publish(String(data=json.dumps(
+            {'node': self.get_fully_qualified_name(), 'sent': sent})))
+        self._done_pub = None  # once
 
     # --- readiness ----------------------------------------------------------------------
 
