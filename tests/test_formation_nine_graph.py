@@ -1,8 +1,8 @@
 """
 The largest formation a file may hold, nine followers (formation.MAX_FOLLOWERS), as one graph.
 
-A string of nine composed is 73 nodes in one container beside the recorder: it must connect
-(every node's readiness reaching the orchestrator, 74 of them at once when it discovers
+A string of nine composed is 64 nodes in one container beside the recorder: it must connect
+(every node's readiness reaching the orchestrator, 65 of them at once when it discovers
 the container late) and fly its 10 s, every follower recorded tick for tick.
 """
 

@@ -355,7 +355,7 @@ def wait_until_ready(monitor, processes, names, timeout=None):
 
     Raises RunFailed when a process dies first or after ``timeout`` [s] (default
     READY_TIMEOUT_S and BUILD_S_PER_NODE for each node of the largest process, times
-    :func:`patience`: a container of a formation's 73 nodes builds them one by one).
+    :func:`patience`: a container of a formation's 64 nodes builds them one by one).
     """
     if timeout is None:
         most = max((len(proc.nodes) for proc in processes.values()), default=1)

@@ -29,5 +29,6 @@ LATCHED_ALL_QOS = QoSProfile(
 """A reader of a control topic that every node writes once (/sim/ready, /sim/done).
 
 Each writer keeps its own sample for late joiners, but a reader's history is shared by all
-writers: a reader of depth 50 that joined 74 such writers late got 61 of their samples.
+writers: a reader of depth 50 that joined 65 such writers late got 59 of their samples
+(in one of four tries; 65 with KEEP_ALL).
 """
