@@ -31,6 +31,8 @@ from aff_recording.bag import DISK_FULL_EXIT
 from . import graph
 
 READY_TIMEOUT_S = 60.0
+BUILD_S_PER_NODE = 1.0
+"""The start waits this much longer per node of its largest process (they are built in turn)."""
 STALL_TIMEOUT_S = 60.0
 GRACE_S = (5.0, 3.0)  # after SIGINT, after SIGTERM; then SIGKILL
 _PR_SET_PDEATHSIG = 1
@@ -118,22 +120,7 @@ class Process:
 
     def stop(self):
         """SIGINT, then SIGTERM, then SIGKILL (to the whole process group); return the code."""
-        slower = patience()
-        for sig, grace in ((signal.SIGINT, GRACE_S[0] * slower),
-                           (signal.SIGTERM, GRACE_S[1] * slower), (signal.SIGKILL, 5.0)):
-            if self.popen.poll() is not None:
-                break
-            try:
-                os.killpg(self.popen.pid, sig)
-            except ProcessLookupError:
-                break
-            try:
-                self.popen.wait(grace)
-            except subprocess.TimeoutExpired:
-                continue
-        code = self.popen.wait()
-        self._log.close()
-        return code
+        return stop_all([self])[0]
 
     def tail(self, lines=15):
         """Return the last lines of the process's output."""
@@ -163,6 +150,33 @@ class Process:
                 return [line.split(' ', 1)[1] for line in f if line.startswith(prefix)]
         except OSError:
             return []
+
+
+def stop_all(processes):
+    """
+    Stop ``processes`` (Process) together; return their exit codes.
+
+    Each stage signals every process group still running, then waits for them all up to
+    its grace: SIGINT, then SIGTERM, then SIGKILL. Together, because each process takes
+    a moment to leave (its counters, rclpy's shutdown), which one after another add up.
+    """
+    slower = patience()
+    for sig, grace in ((signal.SIGINT, GRACE_S[0] * slower),
+                       (signal.SIGTERM, GRACE_S[1] * slower), (signal.SIGKILL, 5.0)):
+        running = [proc for proc in processes if proc.popen.poll() is None]
+        if not running:
+            break
+        for proc in running:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(proc.popen.pid, sig)
+        deadline = time.monotonic() + grace
+        for proc in running:
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                proc.popen.wait(max(0.0, deadline - time.monotonic()))
+    codes = [proc.popen.wait() for proc in processes]
+    for proc in processes:
+        proc._log.close()
+    return codes
 
 
 class Container(Process):
@@ -217,7 +231,7 @@ class Monitor:
         import rclpy
         from std_msgs.msg import String
 
-        from aff_common.ros.qos import LATCHED_QOS
+        from aff_common.ros.qos import LATCHED_ALL_QOS, LATCHED_QOS
         self._rclpy = rclpy
         self.context = rclpy.context.Context()
         rclpy.init(context=self.context, signal_handler_options=rclpy.SignalHandlerOptions.NO)
@@ -229,7 +243,7 @@ class Monitor:
         self.finished_at = None  # wall time of the plant's 'finished' [monotonic s]
         self._string = String
         self.node.create_subscription(String, '/sim/ready',
-                                      lambda m: self.ready.add(m.data), LATCHED_QOS)
+                                      lambda m: self.ready.add(m.data), LATCHED_ALL_QOS)
         # Progress from the plant's once-per-second status, not /clock: no 100 Hz load.
         self.node.create_subscription(String, '/sim/status', self._on_status, LATCHED_QOS)
         self._start_pub = self.node.create_publisher(String, '/sim/start', LATCHED_QOS)
@@ -320,8 +334,8 @@ def write_param_file(param_dir, spec, params):
 
 @contextlib.contextmanager
 def ros_environment(env):
-    """Within the block, this process's ROS domain and discovery range are those of ``env``."""
-    keys = ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')
+    """Within the block, this process's ROS domain and discovery settings are ``env``'s."""
+    keys = ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE', 'FASTRTPS_DEFAULT_PROFILES_FILE')
     saved = {k: os.environ.get(k) for k in keys}
     for key in keys:
         os.environ[key] = env[key]
@@ -340,10 +354,12 @@ def wait_until_ready(monitor, processes, names, timeout=None):
     Spin ``monitor`` until every name in ``names`` was published on /sim/ready.
 
     Raises RunFailed when a process dies first or after ``timeout`` [s] (default
-    READY_TIMEOUT_S, times :func:`patience`).
+    READY_TIMEOUT_S and BUILD_S_PER_NODE for each node of the largest process, times
+    :func:`patience`: a container of a formation's 64 nodes builds them one by one).
     """
     if timeout is None:
-        timeout = READY_TIMEOUT_S * patience()
+        most = max((len(proc.nodes) for proc in processes.values()), default=1)
+        timeout = (READY_TIMEOUT_S + BUILD_S_PER_NODE * most) * patience()
     deadline = time.monotonic() + timeout
     while not monitor.ready.issuperset(names):
         check_alive(processes)
@@ -423,11 +439,14 @@ def run_graph(run_config, out_dir, label='run', metadata=None, domain_id=None,
     if live is not None:
         from aff_recording.live import config_json
         recorder_params['live'] = config_json(*live, live_vehicles(run_config))
+    if run_config.time_mode == 'lockstep':  # which each node says on /sim/done
+        recorder_params['done_nodes'] = [node.fqn for node, _ in run_config.placed]
     if processes not in graph.PROCESS_LAYOUTS:
         raise ValueError(f'processes={processes!r}: one of {graph.PROCESS_LAYOUTS}')
     layout, processes = processes, {}
     monitor = None
     result = {'domain_id': lease.domain_id, 'exit_codes': {}, 'counters': {}}
+    marks = result['marks'] = {'run': time.monotonic()}  # the phases (aff_bringup.timing)
     failure = None
     wall_start = time.monotonic()
     try:
@@ -446,6 +465,7 @@ def run_graph(run_config, out_dir, label='run', metadata=None, domain_id=None,
                 log = node.key.strip('/').replace('/', '.')
                 processes[node.key] = Process(node, params_file,
                                               os.path.join(log_dir, f'{log}.log'), env)
+        marks['spawned'] = time.monotonic()
         # Nodes report ready by full name; the recorder (in /) by its name.
         names = [graph.RECORDER.name] + [n.fqn for n in nodes]
         try:
@@ -463,7 +483,7 @@ def run_graph(run_config, out_dir, label='run', metadata=None, domain_id=None,
         stream.write(f'[{label}] graph connected ({shape}, ROS_DOMAIN_ID '
                      f'{lease.domain_id}); clock started\n')
         monitor.start()
-        wall_start = time.monotonic()
+        wall_start = marks['started'] = time.monotonic()
         progress = Progress(label, run_config.duration, stream)
         last_time, last_change = -1.0, time.monotonic()
         stall_timeout = STALL_TIMEOUT_S * patience()
@@ -492,19 +512,39 @@ def run_graph(run_config, out_dir, label='run', metadata=None, domain_id=None,
         result['wall_time'] = end - wall_start  # the simulation, without the bag drain
         result['sim_time'] = monitor.sim_time if monitor else 0.0
         # Nodes first, the recorder last: it finalises the bag with everything sent.
-        for name in [n for n in processes if n != 'recorder'] + ['recorder']:
-            if name in processes:
-                code = processes[name].stop()
+        nodes = [name for name in processes if name != 'recorder']
+        for group in (nodes, ['recorder'] if 'recorder' in processes else []):
+            for name, code in zip(group, stop_all([processes[name] for name in group])):
                 for node, counters in processes[name].node_counters().items():
                     result['exit_codes'][node] = code
                     result['counters'][node] = counters
         if monitor:
             monitor.close()
+        marks.update(process_marks(result['counters'], monitor))
         environment.__exit__(None, None, None)
         lease.release()
     if failure:
         raise failure
     return result
+
+
+def process_marks(counters, monitor):
+    """
+    Return the marks of the run's phases that the processes saw, and the end of shutdown.
+
+    ``counters`` holds each node's counters (the times it was built and ready, the
+    recorder's too, on the shared monotonic clock); a node that printed none is left out.
+    """
+    records = [c for c in counters.values() if c]
+    recorder = counters.get(graph.RECORDER.key) or {}
+
+    def last(key):
+        times = [c[key] for c in records if c.get(key) is not None]
+        return max(times) if times else None
+    return {'built': last('built_at'), 'ready': last('ready_at'),
+            'finished': monitor.finished_at if monitor else None,
+            'drained': recorder.get('drained_at'), 'closed': recorder.get('closed_at'),
+            'stopped': time.monotonic()}
 
 
 def check_alive(processes, exclude=None):

@@ -20,7 +20,9 @@ Protocol
   its name (std_msgs/String) on ``/sim/ready`` (RELIABLE, TRANSIENT_LOCAL, depth 50).
 - End of run: after 'finished' on ``/sim/status`` (recorded too, TRANSIENT_LOCAL) and
   ``drain_quiet_s`` of wall time with no message (at most ``drain_max_s`` after 'finished'),
-  the node closes the bag and exits 0.
+  the node closes the bag and exits 0. Or at once, once every node of ``done_nodes`` has
+  said on ``/sim/done`` how many messages it sent on each topic (a lockstep node does
+  after its last tick, :mod:`aff_common.ros.simnode`) and the bag holds that many.
 - SIGINT/SIGTERM: the node's own handlers (rclpy's are off) request a stop; within one tick
   (0.1 s) it stops taking messages, closes the bag (finalised, readable) and exits 0. A
   signal never interrupts a bag write half-way.
@@ -31,6 +33,7 @@ Protocol
   (:data:`aff_recording.bag.DISK_FULL_EXIT`).
 """
 
+from collections import Counter
 import contextlib
 import json
 import signal
@@ -38,7 +41,8 @@ import sys
 import time
 
 from aff_common.config import ConfigError
-from aff_common.ros.qos import DATA_QOS, LATCHED_QOS
+from aff_common.process import spare_final_collection
+from aff_common.ros.qos import DATA_QOS, LATCHED_ALL_QOS, LATCHED_QOS
 from aff_common.ros.simnode import spin
 from rcl_interfaces.msg import ParameterDescriptor
 import rclpy
@@ -60,6 +64,7 @@ from .bag import (BagWriter, cdr_leading_stamp_ns, DISK_FULL_EXIT, DiskFull, fir
 
 STATUS_TOPIC = '/sim/status'
 READY_TOPIC = '/sim/ready'
+DONE_TOPIC = '/sim/done'
 FINISHED = 'finished'
 
 DECLARED_QOS = DATA_QOS
@@ -145,6 +150,10 @@ class Recorder(Node):
         live = parse_live_config(self._declare(
             'live', '', 'the live view (aff-sitl run --live; docs/live.md): JSON {host, port, '
             'vehicles}; empty: none'))
+        self._done_nodes = set(self._declare(
+            'done_nodes', Parameter.Type.STRING_ARRAY, "lockstep: close as soon as each of "
+            f"these nodes (full names) said on {DONE_TOPIC} what it sent, after 'finished', "
+            'and all of it is recorded') or [])
         self._end_tolerance_s = self._declare(
             'end_stamp_tolerance_s', 0.0, "lockstep: after 'finished <t>', also wait until "
             'every stamped declared topic has a message stamped at least t minus this '
@@ -173,6 +182,9 @@ class Recorder(Node):
         self._end_ns = None  # sim time [ns] that 'finished <t>' announced
         self._last_stamp = {}
         self._ready_sent = False
+        self._done = set()  # the done_nodes heard on /sim/done
+        self._sent = Counter()  # what they said they sent, by topic
+        self._received = Counter()  # messages recorded, by topic
         self._stop_requested = False
         self.disk_full = None  # the DiskFull that stopped the recording
         self.done = Future()
@@ -183,11 +195,14 @@ class Recorder(Node):
             self._declared.append(self._subscribe(topic, type_name, qos))
         if STATUS_TOPIC not in self._subs:
             self._subscribe(STATUS_TOPIC, 'std_msgs/msg/String', LATCHED_QOS)
+        if self._done_nodes:  # run control, not recorded; every node's sample is kept
+            self.create_subscription(String, DONE_TOPIC, self._on_done, LATCHED_ALL_QOS)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(_TICK_PERIOD_S, self._on_tick, clock=steady)
         if self._discover_all:
             self.create_timer(_DISCOVERY_PERIOD_S, self._discover, clock=steady)
             self._discover()
+        self._times = {'built_at': time.monotonic()}  # the run's phases (aff_bringup.timing)
         self.get_logger().info(
             f'recording {len(self._declared)} declared topics'
             f'{" and any discovered" if self._discover_all else ""} to {self._writer.bag_dir}')
@@ -248,6 +263,7 @@ class Recorder(Node):
                 self._live.close()
                 self._live = None
         self._unflushed += 1
+        self._received[topic] += 1
         self._last_message = time.monotonic()
         if stamp is not None:
             self._last_stamp[topic] = t
@@ -256,6 +272,22 @@ class Recorder(Node):
             if word == FINISHED:
                 self._finished_at = self._last_message
                 self._end_ns = round(float(end) * 1e9) if end else None
+        if self._finished_at is not None:  # the last of what the nodes said they sent?
+            self._end_if_all_done()
+
+    def _on_done(self, msg):
+        done = json.loads(msg.data)
+        if done['node'] in self._done_nodes and done['node'] not in self._done:
+            self._done.add(done['node'])
+            self._sent.update({t: n for t, n in done['sent'].items() if t in self._subs})
+        self._end_if_all_done()
+
+    def _end_if_all_done(self):
+        """Close now if the run finished, every node said what it sent, and all of it is here."""
+        if (self._done_nodes and self._finished_at is not None
+                and self._done >= self._done_nodes and not self.done.done()
+                and all(self._received[t] >= n for t, n in self._sent.items())):
+            self.done.set_result(True)
 
     def _add_topic(self, topic):
         offered = [info.qos_profile for info in self.get_publishers_info_by_topic(topic)]
@@ -302,6 +334,7 @@ class Recorder(Node):
                 self._subs[t][1].get_publisher_count() > 0 for t in self._declared):
             self._ready_pub.publish(String(data=self.get_name()))
             self._ready_sent = True
+            self._times['ready_at'] = time.monotonic()
             self.get_logger().info('every declared topic has a publisher: ready')
         if self.disk_full is not None:
             return
@@ -339,6 +372,7 @@ class Recorder(Node):
             self._live = None
         if self._writer.closed:
             return
+        self._times['drained_at'] = time.monotonic()
         for topic in self._subs:
             if topic not in self._writer.topics():
                 # Subscribed but silent: listed with 0 messages, as ros2 bag record does.
@@ -350,6 +384,8 @@ class Recorder(Node):
             self._writer.close()
         except DiskFull as exc:
             self.disk_full = exc
+        self._times['closed_at'] = time.monotonic()
+        self.report_counters()  # before the final line, which says what the bag holds
         if self.disk_full is not None:
             with contextlib.suppress(OSError):  # the log may be on the full disk too
                 print(f'recorder: {disk_full_line(self.disk_full, self._writer)}',
@@ -362,6 +398,14 @@ class Recorder(Node):
             self.get_logger().info(line)
         else:  # shut down from outside: no /rosout any more, plain stderr
             print(f'[recorder] {line}', file=sys.stderr)
+
+
+    def report_counters(self):
+        """Print the node's times (monotonic [s]) as the nodes' counters line, on stderr."""
+        record = {'node': self.get_name(), 'fqn': self.get_fully_qualified_name(),
+                  'finished_at': self._finished_at, **self._times}
+        with contextlib.suppress(OSError):  # the log may be on a full disk
+            print('AFF_COUNTERS ' + json.dumps(record), file=sys.stderr, flush=True)
 
 
 def disk_full_line(exc, writer):
@@ -381,6 +425,7 @@ def main(args=None):
     # rclpy's own handlers shut the context down (or raise KeyboardInterrupt) at any point,
     # even inside a bag write; ours only ask the node to stop at its next tick.
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    spare_final_collection()
     try:
         node = Recorder()
     except (ConfigError, FileExistsError) as exc:

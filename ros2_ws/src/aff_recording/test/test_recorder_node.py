@@ -9,6 +9,8 @@ recorder. Waits are bounded by deadlines that only turn a hang into a failure; n
 asserted about timing.
 """
 
+import contextlib
+import json
 import signal
 import subprocess
 import sys
@@ -118,6 +120,18 @@ def stop(proc):
         raise AssertionError('recorder did not exit') from None
 
 
+@contextlib.contextmanager
+def until_exit(plant, proc):
+    """Run the block, then wait for the recorder to exit by itself (0); reap it either way."""
+    try:
+        yield
+        plant.spin_until(lambda: proc.poll() is not None, 'recorder exit')
+    finally:
+        _, err = stop(proc)
+        plant.close()
+    assert proc.returncode == 0, err
+
+
 def check_values(bag_dir, n_clock, n_act):
     """Check times and values of the first ticks through rosbags (strict CDR reader)."""
     got = {'/clock': [], '/follower/actuators': []}
@@ -198,7 +212,7 @@ def test_signal_mid_run_leaves_a_finalised_bag(ros_env, tmp_path, signum):
             return False
         return bag.open_bag(mcap).message_counts().get('/follower/actuators', 0) >= first
 
-    try:
+    with until_exit(plant, proc):
         plant.wait_ready(proc)
         for k in range(first):
             plant.publish_tick(k)
@@ -206,11 +220,6 @@ def test_signal_mid_run_leaves_a_finalised_bag(ros_env, tmp_path, signum):
         for k in range(first, first + 20):
             plant.publish_tick(k)
         proc.send_signal(signum)
-        plant.spin_until(lambda: proc.poll() is not None, 'recorder exit')
-    finally:
-        _, err = stop(proc)
-        plant.close()
-    assert proc.returncode == 0, err
     opened = bag.open_bag(bag_dir)
     assert opened.complete                          # summary written: finalised
     counts = opened.message_counts()
@@ -280,3 +289,25 @@ def test_a_failing_live_view_stops_alone_and_the_recording_goes_on(ros_env, tmp_
     assert proc.returncode == 0, err
     assert err.count('live view stopped: error(') == 1  # struct.error, once
     check_values(bag_dir, n, n)
+
+
+def test_closes_once_every_node_said_done_without_waiting_for_quiet(ros_env, tmp_path):
+    """Lockstep's end: after 'finished', the nodes' /sim/done closes the bag, all in it."""
+    n = 50
+    bag_dir = tmp_path / 'run'
+    plant = FakePlant(ros_env)
+    done_pub = plant.node.create_publisher(String, '/sim/done', LATCHED_QOS)
+    # A quiet period longer than the test's deadline: only /sim/done can end the recording.
+    proc = start_recorder(tmp_path, bag_dir, {'done_nodes': ['/fake_plant'],
+                                              'drain_quiet_s': 10 * DEADLINE_S,
+                                              'drain_max_s': 10 * DEADLINE_S})
+    with until_exit(plant, proc):
+        plant.wait_ready(proc)
+        for k in range(n):
+            plant.publish_tick(k)
+        plant.status_pub.publish(String(data=f'finished {(n - 1) * DT_NS / 1e9:.3f}'))
+        # What a node says after its last tick (the recorder waits for all of it).
+        done_pub.publish(String(data=json.dumps({'node': '/fake_plant', 'sent': {
+            '/clock': n, '/follower/actuators': n, '/not/recorded': 3}})))
+    counts = bag.message_counts(bag_dir)
+    assert (counts['/clock'], counts['/follower/actuators'], counts['/sim/status']) == (n, n, 1)

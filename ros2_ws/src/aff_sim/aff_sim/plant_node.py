@@ -42,7 +42,7 @@ from aff_common.schema import NodeSchema
 
 from .helicopter.atmosphere import WindParams
 from .plant_backends import PlantModelDiverged, PlantTick
-from .point_mass import PointMassParams, PointMassPlant
+from .point_mass import PointMassParams, substeps
 
 SCHEMA = NodeSchema('plant', {
     'fidelity': ('point_mass', 'plant model: point_mass, helicopter or an installed plug-in'),
@@ -88,7 +88,8 @@ def build(values, rate_hz):
     cfg.model_params = PLANTS.params_of(SCHEMA, values, cfg.fidelity, 'plant.fidelity')
     model.validate(cfg.model_params, cfg)
     try:
-        PointMassPlant(cfg.point_mass).substeps(cfg.period_ns / NS_PER_S)
+        # The check alone: a plant built here would load its compiled loop for nothing.
+        substeps(cfg.point_mass, cfg.period_ns / NS_PER_S)
     except ValueError as exc:
         raise ConfigError(f'plant.rate_hz: {exc}') from None
     duration_ns = round(cfg.duration * NS_PER_S)

@@ -26,6 +26,14 @@ a publisher, the node publishes its fully-qualified name (``/follower/guidance``
 ``/sim/ready``. The orchestrator starts the clock when all nodes are ready, so no sample
 is lost to discovery.
 
+End of a lockstep run
+---------------------
+The plant publishes ``finished <T>`` on ``/sim/status``. A node whose ticks have passed
+``T`` (its last tick at or before ``T`` is done) publishes on ``/sim/done`` its full name
+and how many messages it sent on each output (JSON): the recorder, told which nodes to
+expect, closes the bag once every node said so and it holds that many of each, instead
+of waiting for a quiet second.
+
 Names
 -----
 Nodes give their topics relative names (``odom``, ``nav/odom``), placed by the namespace
@@ -58,6 +66,7 @@ from .qos import DATA_QOS, LATCHED_QOS
 from ..choices import STAMP_RULES, TIME_MODES
 from ..config import ConfigError
 from ..lockstep import needed_stamp, NS_PER_S, period_ns  # noqa: F401 (nodes import them here)
+from ..process import spare_final_collection
 from ..tick import Held
 
 _PARAMETER_TYPES = {
@@ -115,13 +124,16 @@ class BackPressuredPublisher:
 
     def __init__(self, publisher):
         self._publisher = publisher
+        self.sent = 0  # messages published (the end of a lockstep run, /sim/done)
 
     def publish(self, msg):
         """Publish ``msg`` (a message or its CDR bytes), waiting out a lagging reader."""
         deadline = None
         while True:
             try:
-                return self._publisher.publish(msg)
+                self._publisher.publish(msg)
+                self.sent += 1
+                return
             except _rclpy.RCLError as exc:
                 if 'cannot publish data' not in str(exc):
                     raise
@@ -172,8 +184,14 @@ class SimNode(Node):
         self._next_tick = 0
         self._last_realtime_tick = -1
         self._ready_pub = self.create_publisher(String, '/sim/ready', LATCHED_QOS)
+        self._end_ns = None  # lockstep: the end of the run, from 'finished <T>' [ns]
+        self._done_pub = None
+        if self.time_mode == 'lockstep':
+            self._done_pub = self.create_publisher(String, '/sim/done', LATCHED_QOS)
+            self.create_subscription(String, '/sim/status', self._on_status, LATCHED_QOS)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._ready_timer = None
+        self._built_at = self._ready_at = None  # time.monotonic() [s]
 
     # --- declaration helpers ----------------------------------------------------------
 
@@ -252,6 +270,7 @@ class SimNode(Node):
     def start_schedule(self):
         """Start the readiness handshake and, in realtime mode, the tick timer."""
         self._cpu_at_start = time.process_time()
+        self._built_at = time.monotonic()  # the run's phase timings (aff_bringup.timing)
         self._ready_timer = self.create_timer(0.05, self._check_ready, clock=self._steady)
         if self.time_mode == 'realtime':
             self.create_timer(self.period_ns / NS_PER_S, self._on_realtime_timer)
@@ -320,7 +339,10 @@ class SimNode(Node):
                         del inbox[oldest]
             self._next_tick += self.period_ns
             self.ticks += 1
-            if self.on_tick(t, inputs) is False:
+            stop = self.on_tick(t, inputs) is False
+            if self._end_ns is not None:
+                self._say_done_at_the_end()
+            if stop:
                 return
 
     def _on_realtime_timer(self):
@@ -335,6 +357,23 @@ class SimNode(Node):
         self.ticks += 1
         self.on_tick(t, {item.topic: item.latest for item in self._inputs})
 
+    # --- the end of a lockstep run ---------------------------------------------------------
+
+    def _on_status(self, msg):
+        word, _, end = msg.data.partition(' ')
+        if word == 'finished' and end and self._end_ns is None:
+            self._end_ns = round(float(end) * NS_PER_S)
+            self._say_done_at_the_end()
+
+    def _say_done_at_the_end(self):
+        """Once past the run's end, say on /sim/done how many messages each output sent."""
+        if self._done_pub is None or self._next_tick <= self._end_ns:
+            return
+        sent = {topic: pub.sent for topic, pub in self._outputs.items()}
+        self._done_pub.publish(String(data=json.dumps(
+            {'node': self.get_fully_qualified_name(), 'sent': sent})))
+        self._done_pub = None  # once
+
     # --- readiness ----------------------------------------------------------------------
 
     def _check_ready(self):
@@ -345,6 +384,7 @@ class SimNode(Node):
             return
         # The full name: two namespaces may each run a node of this name.
         self._ready_pub.publish(String(data=self.get_fully_qualified_name()))
+        self._ready_at = time.monotonic()
         self._ready_timer.cancel()
 
     def report_counters(self, **extra):
@@ -352,7 +392,8 @@ class SimNode(Node):
         counters = {'node': self.get_name(), 'fqn': self.get_fully_qualified_name(),
                     'ticks': self.ticks,
                     'rejected': dict(self.rejected), 'cpu_s': time.process_time(),
-                    'cpu_after_start_s': time.process_time() - self._cpu_at_start, **extra}
+                    'cpu_after_start_s': time.process_time() - self._cpu_at_start,
+                    'built_at': self._built_at, 'ready_at': self._ready_at, **extra}
         print('AFF_COUNTERS ' + json.dumps(counters), file=sys.stderr, flush=True)
 
 
@@ -399,6 +440,7 @@ def run_node(node_factory, args=None):
     Ctrl-C and SIGTERM end the spin; the node's counters are reported on the way out.
     """
     rclpy.init(args=args)
+    spare_final_collection()
     node = None
     code = 0
     profile_dir = os.environ.get('AFF_PROFILE_DIR')  # developers: cProfile each node
@@ -448,6 +490,7 @@ def run_nodes(node_factories, args=None):
     rclpy nodes talking over topics: only the process and the executor are shared.
     """
     rclpy.init(args=args)
+    spare_final_collection()
     nodes = []
     code = 0
     profile_dir = os.environ.get('AFF_PROFILE_DIR')
