@@ -16,7 +16,7 @@ from aff_common.ros.simnode import SimNode
 from aff_common.topics import TOPIC_TYPES
 
 # Not the graph's data: the run control, the logs, and rclpy's own.
-CONTROL = {'/sim/ready', '/sim/status', '/sim/start', '/rosout', '/parameter_events'}
+CONTROL = {'/sim/ready', '/sim/status', '/sim/start', '/sim/done', '/rosout', '/parameter_events'}
 
 
 def node_class(spec):
