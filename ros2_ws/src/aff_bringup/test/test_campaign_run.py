@@ -121,10 +121,12 @@ def test_a_failed_run_is_a_row_with_its_reason(tmp_path):
 # lands mid-campaign (with 20 s runs the eight could all end within one poll of the table).
 SEEDS = """
 name: resume
-duration: 100
+duration: 200
 factors:
   seed: 8
 """
+# 200 s runs (about 5 s each in process): the interrupt lands while runs are left, however
+# late the polling below sees the first row.
 
 
 @pytest.mark.graph
@@ -138,14 +140,14 @@ def test_an_interrupted_campaign_resumes_without_running_a_run_twice(tmp_path):
     first = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                              stdin=subprocess.DEVNULL)
     while first.poll() is None and not (table.exists() and
-                                        len(runner.read_rows(str(out / 'resume'))) >= 2):
+                                        len(runner.read_rows(str(out / 'resume'))) >= 1):
         time.sleep(0.2)
     first.send_signal(signal.SIGINT)
     _, err = first.communicate(timeout=120)
     assert first.returncode == 130, err[-2000:]
     assert 'same command resumes' in err
     done = [r['run_id'] for r in runner.read_rows(str(out / 'resume'))]
-    assert 2 <= len(done) < 8 and len(set(done)) == len(done)
+    assert 1 <= len(done) < 8 and len(set(done)) == len(done)
     second = subprocess.run(cmd, capture_output=True, text=True, stdin=subprocess.DEVNULL,
                             timeout=600)
     assert second.returncode == 0, second.stderr[-2000:]
