@@ -121,12 +121,10 @@ def test_a_failed_run_is_a_row_with_its_reason(tmp_path):
 # lands mid-campaign (with 20 s runs the eight could all end within one poll of the table).
 SEEDS = """
 name: resume
-duration: 200
+duration: 100
 factors:
   seed: 8
 """
-# 200 s runs (about 5 s each in process): the interrupt lands while runs are left, however
-# late the polling below sees the first row.
 
 
 @pytest.mark.graph
@@ -137,17 +135,20 @@ def test_an_interrupted_campaign_resumes_without_running_a_run_twice(tmp_path):
     table = out / 'resume' / 'results.parquet'
     cmd = [sys.executable, '-m', 'aff_bringup.cli', 'campaign', str(path), '--out', str(out),
            '--workers', '1']
+    # The campaign gets SIGINT's default (Ctrl-C) whatever this suite inherited: a suite
+    # started as a background job has SIGINT ignored, and so would the campaign.
     first = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                             stdin=subprocess.DEVNULL)
+                             stdin=subprocess.DEVNULL,
+                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     while first.poll() is None and not (table.exists() and
-                                        len(runner.read_rows(str(out / 'resume'))) >= 1):
+                                        len(runner.read_rows(str(out / 'resume'))) >= 2):
         time.sleep(0.2)
     first.send_signal(signal.SIGINT)
     _, err = first.communicate(timeout=120)
     assert first.returncode == 130, err[-2000:]
     assert 'same command resumes' in err
     done = [r['run_id'] for r in runner.read_rows(str(out / 'resume'))]
-    assert 1 <= len(done) < 8 and len(set(done)) == len(done)
+    assert 2 <= len(done) < 8 and len(set(done)) == len(done)
     second = subprocess.run(cmd, capture_output=True, text=True, stdin=subprocess.DEVNULL,
                             timeout=600)
     assert second.returncode == 0, second.stderr[-2000:]
