@@ -160,3 +160,13 @@ def test_the_in_process_engine_is_this_graph(string3):
         for key in ('R', 'sig_V_ad', 'sig_V_com_sat', 'follower_heading'):
             # The engine runs the nodes' own ticks on the same bytes (tests/test_engines.py).
             assert np.array_equal(loop[key], recorded[key][:n]), (ns, key)
+
+
+def test_the_bag_viewer_finds_each_followers_target_range_and_rotor(string3):
+    """aff-sitl view's scene of a formation bag: every follower's target, R_com and model."""
+    from aff_recording.view import bag_vehicles
+    path, _, _ = string3
+    vehicles = bag_vehicles(bag.open_bag(path))
+    assert [(v.name, v.target, v.range_cmd, v.rotor) for v in vehicles[1:]] == [
+        (ns[1:], t[1:], 100 * 0.3048, True)
+        for ns, t in zip(NAMESPACES, ['/leader'] + NAMESPACES[:2])]

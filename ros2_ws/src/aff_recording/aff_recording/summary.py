@@ -255,7 +255,7 @@ def _both_units(stats):
     return {'ft': {k: v / FT for k, v in stats.items()}, 'm': stats}
 
 
-def _recorded_config(source):
+def recorded_config(source):
     """Return ``{node: parameters}`` of the run, from the (open) bag's MCAP metadata."""
     config = source.mcap_metadata().get('config', {})
     return {node: json.loads(text) for node, text in config.items()}
@@ -388,7 +388,7 @@ def summarize(bag_dir, run_result=None):
     """Return the summary dict of a run (see :func:`format_table` for what it holds)."""
     source = (bag_dir if hasattr(bag_dir, 'raw_messages')
               else bag.open_bag(bag_dir, in_memory=True))
-    config = _recorded_config(source)
+    config = recorded_config(source)
     if 'formation' in source.mcap_metadata():
         from .formation_summary import summarize_formation
         return summarize_formation(source, config, run_result)

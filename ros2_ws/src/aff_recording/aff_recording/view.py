@@ -8,15 +8,15 @@ vehicles the bag's metadata names), paced by its log times at ``rate`` times rea
 nobody would be gone before the app connects), and with ``loop`` begins again at the end.
 """
 
-import json
 import time
 
 from aff_common.plugins import PLANTS
 from aff_common.topics import FOLLOWER_NS, LEADER_NS, odom_topic
 
 from . import baginput
-from .formation_summary import formation_info
+from .formation_summary import follower_config, formation_info
 from .live import LiveVehicle, LiveView
+from .summary import recorded_config
 
 SUBSCRIBE_GRACE_S = 1.0
 """After the first subscription, how long playback waits for the client's others [s]."""
@@ -34,20 +34,17 @@ def bag_vehicles(source):
     disc or not) its plant's.
     """
     from aff_guidance.guidance_node import build
-    config = {node: json.loads(text)
-              for node, text in source.mcap_metadata().get('config', {}).items()}
+    config = recorded_config(source)
     info = formation_info(source)
     namespaces, targets = ((info['namespaces'], info['targets']) if info else
                            ([FOLLOWER_NS], [LEADER_NS]))
     vehicles = [LiveVehicle(LEADER_NS.strip('/'), odom_topic(LEADER_NS), leader=True)]
     for namespace, target in zip(namespaces, targets):
-        def params(node, namespace=namespace):
-            return config.get(f'{namespace}/{node}', config.get(node, {})) if info else \
-                config.get(node, {})
-        guidance = params('guidance')
+        own = follower_config(config, namespace) if info else config  # by node name
+        guidance = own.get('guidance', {})
         range_cmd = build(guidance, guidance.get('rate_hz', 50.0)).range_cmd if guidance \
             else None
-        fidelity = params('plant').get('fidelity', 'point_mass')
+        fidelity = own.get('plant', {}).get('fidelity', 'point_mass')
         vehicles.append(LiveVehicle(namespace.strip('/'), odom_topic(namespace),
                                     rotor=PLANTS.get(fidelity, 'plant.fidelity').rotor_state,
                                     target=target.strip('/'), range_cmd=range_cmd))
